@@ -1,0 +1,22 @@
+//! The simulated keeper world of `keeper-world.md` as one typed, validated configuration.
+//!
+//! [`WorldConfig`] is the editable, serialisable form (mm, degrees, seconds; `Default` = the
+//! spec); [`WorldConfig::check`] validates it once and yields a [`World`] whose parts
+//! ([`Field`], [`ActionSet`], [`MotionNoise`], [`Camera`], landmarks, [`Ball`],
+//! [`FilterParams`]) use mm and radians inside. Every number of the spec lives in the
+//! configuration, none as a literal elsewhere.
+
+mod config;
+mod field;
+mod geometry;
+mod model;
+mod rng;
+
+pub use config::{
+    ActionConfig, BallConfig, CameraConfig, DEFAULT_ACTIONS, DEFAULT_LANDMARKS, FieldConfig, FilterConfig,
+    FilterKind, LandmarkConfig, MotionNoiseConfig, WorldConfig, WorldError,
+};
+pub use field::Field;
+pub use geometry::{Motion, Pose, ball_after_motion, wrap_angle};
+pub use model::{Action, ActionSet, Ball, Camera, FilterParams, Landmark, MotionNoise, World, goal_bearing};
+pub use rng::{Rng64, rng_from_seed, splitmix64};
