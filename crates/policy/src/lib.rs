@@ -1,0 +1,39 @@
+//! Files for solved policies and data exports.
+//!
+//! * [`write_policy`] / [`PolicyFile::open`] — the binary policy format: a versioned header
+//!   describing the state space, the actions and a hash of the model configuration, the values
+//!   V\* (`f32`) and codes π\* (`u8`), and a CRC-32; written atomically, read through a memory
+//!   map, refused with a precise [`PolicyError`] when truncated, corrupt, of another version or
+//!   for another configuration.
+//! * [`export_numpy`] — `value_<subspace>.npy`, `policy_<subspace>.npy` and `grid.json` for
+//!   NumPy users, who need none of this code.
+//! * [`npy`] — a small `.npy`/`.npz` writer (and header reader) used by the exports.
+//! * [`write_atomically`] — temporary file, `fsync`, rename: nothing is ever left half-written.
+
+mod atomic;
+mod error;
+mod export;
+mod file;
+pub mod npy;
+
+pub use atomic::write_atomically;
+pub use error::PolicyError;
+pub use export::{GridJson, export_numpy};
+pub use file::{FORMAT_VERSION, PolicyFile, PolicyHeader, write_policy};
+
+/// A stable 64-bit FNV-1a hash, used for model-configuration hashes (not cryptographic).
+///
+/// # Examples
+///
+/// ```
+/// assert_eq!(rtqmdp_policy::fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+/// assert_ne!(rtqmdp_policy::fnv1a64(b"a"), rtqmdp_policy::fnv1a64(b"b"));
+/// ```
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
