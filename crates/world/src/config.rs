@@ -217,9 +217,9 @@ pub struct FilterConfig {
     pub motion_noise_inflation: f64,
     /// Standard MCL resamples when ESS < this × N (0.5).
     pub ess_threshold: f64,
-    /// σ of the position jitter after resampling \[mm\] (10; a project choice).
+    /// σ of the position jitter after resampling \[mm\] (20; a project choice, tuned: 10 and 30 converge less often).
     pub jitter_xy: f64,
-    /// σ of the heading jitter after resampling \[deg\] (1; a project choice).
+    /// σ of the heading jitter after resampling \[deg\] (2; a project choice, tuned with jitter_xy).
     pub jitter_theta: f64,
     /// Tries per reset particle before falling back to a uniform free pose (50).
     pub reset_tries: usize,
@@ -233,8 +233,8 @@ impl Default for FilterConfig {
             gate_sigmas: 3.0,
             motion_noise_inflation: 1.5,
             ess_threshold: 0.5,
-            jitter_xy: 10.0,
-            jitter_theta: 1.0,
+            jitter_xy: 20.0,
+            jitter_theta: 2.0,
             reset_tries: 50,
         }
     }

@@ -1,0 +1,376 @@
+//! The generic particle filter: a state type and five replaceable parts.
+//!
+//! One update ([`ParticleFilter::update`]) runs, in order:
+//!
+//! 1. **predict** ([`Predict`]): move every particle by the control, then drop particles the
+//!    [`Support`] rejects (e.g. poses inside walls);
+//! 2. **reweight / eliminate** ([`Reweight`]): multiply each weight by the observation's factor
+//!    (0 eliminates); when no particle keeps a positive weight, **reset** from that observation
+//!    ([`Reweight::sample_consistent`], falling back to [`Support::sample_uniform`]);
+//! 3. **resample** ([`Resample`]) when the resampler asks for it, back to the target count;
+//! 4. **postprocess** ([`Postprocess`]) every particle drawn by the resampler (e.g. jitter).
+//!
+//! The filter owns its buffers: after the first update at a given particle count no update
+//! allocates.
+
+/// Moves one particle by a control (the motion model).
+pub trait Predict<S, U: ?Sized> {
+    /// Replaces `s` by a draw from the motion model given control `u`.
+    fn predict<R: rand::Rng + ?Sized>(&self, s: &mut S, u: &U, rng: &mut R);
+}
+
+/// The observation model: reweighting factors and the states consistent with an observation.
+pub trait Reweight<S, O: ?Sized> {
+    /// Whether `o` can be used at all (e.g. finite numbers, a known identity). Rejected
+    /// observations are skipped. Default: every observation.
+    fn accepts(&self, _o: &O) -> bool {
+        true
+    }
+    /// The factor (≥ 0; 0 eliminates) by which a particle at `s` is reweighted after `o`.
+    /// Negative or non-finite factors are treated as 0 by the filter.
+    fn factor(&self, s: &S, o: &O) -> f64;
+    /// Draws a state consistent with `o` for a reset, or `None` when it cannot (the filter
+    /// then draws from [`Support::sample_uniform`]). `support` tells valid states.
+    fn sample_consistent<R: rand::Rng + ?Sized, P: Support<S>>(
+        &self,
+        o: &O,
+        support: &P,
+        rng: &mut R,
+    ) -> Option<S>;
+}
+
+/// The set of valid states and the initial (uninformed) distribution.
+pub trait Support<S> {
+    /// True when `s` is a valid state (e.g. a pose in free space with finite numbers).
+    fn is_valid(&self, s: &S) -> bool;
+    /// Draws a state uniformly over the valid states.
+    fn sample_uniform<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> S;
+}
+
+/// Resampling: when, and how.
+pub trait Resample {
+    /// Whether to resample now. `weights` are normalised (sum 1), `target` is the particle
+    /// count the filter keeps.
+    fn should_resample(&self, weights: &[f64], target: usize) -> bool;
+    /// Writes `target` indices into `out` (cleared first), drawn in proportion to `weights`
+    /// (normalised). Must not allocate when `out` has capacity `target`.
+    fn resample<R: rand::Rng + ?Sized>(&self, weights: &[f64], target: usize, out: &mut Vec<usize>, rng: &mut R);
+}
+
+/// Changes a particle after resampling (jitter, roughening, reinvigoration).
+pub trait Postprocess<S> {
+    /// Postprocesses one freshly resampled particle; must leave it valid for `support`.
+    fn postprocess<R: rand::Rng + ?Sized, P: Support<S>>(&self, s: &mut S, support: &P, rng: &mut R);
+}
+
+/// A postprocess that does nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoPostprocess;
+
+impl<S> Postprocess<S> for NoPostprocess {
+    fn postprocess<R: rand::Rng + ?Sized, P: Support<S>>(&self, _s: &mut S, _support: &P, _rng: &mut R) {}
+}
+
+/// Effective sample size `1 / Σ wᵢ²` of normalised weights.
+pub fn effective_sample_size(weights: &[f64]) -> f64 {
+    let s2: f64 = weights.iter().map(|w| w * w).sum();
+    if s2 > 0.0 { 1.0 / s2 } else { 0.0 }
+}
+
+/// Systematic (low-variance) resampling, triggered when the effective sample size falls below
+/// `threshold × target`, or when the particle count differs from the target.
+///
+/// `threshold = 1.0` resamples whenever any weight differs from uniform (uniform MCL: after any
+/// elimination); `0.5` is standard MCL's `N/2` rule.
+#[derive(Debug, Clone, Copy)]
+pub struct Systematic {
+    /// ESS threshold as a fraction of the target count, in `[0, 1]`.
+    pub threshold: f64,
+}
+
+impl Resample for Systematic {
+    fn should_resample(&self, weights: &[f64], target: usize) -> bool {
+        if weights.len() != target {
+            return true;
+        }
+        let ess = effective_sample_size(weights);
+        ess < self.threshold * target as f64 - 1e-6
+    }
+
+    fn resample<R: rand::Rng + ?Sized>(&self, weights: &[f64], target: usize, out: &mut Vec<usize>, rng: &mut R) {
+        use rand::RngExt;
+        out.clear();
+        if weights.is_empty() || target == 0 {
+            return;
+        }
+        let step = 1.0 / target as f64;
+        let mut u = rng.random::<f64>() * step;
+        let mut c = weights[0];
+        let mut i = 0;
+        let last = weights.len() - 1;
+        for _ in 0..target {
+            while u > c && i < last {
+                i += 1;
+                c += weights[i];
+            }
+            out.push(i);
+            u += step;
+        }
+    }
+}
+
+/// Counters of what the filter did (for diagnostics and tests).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FilterStats {
+    /// Calls to [`ParticleFilter::update`].
+    pub updates: u64,
+    /// Observations used (accepted).
+    pub observations: u64,
+    /// Observations skipped because the model rejected them.
+    pub rejected_observations: u64,
+    /// Resets from an observation (every particle inconsistent).
+    pub resets: u64,
+    /// Resets to the uniform distribution (every particle invalid after predict).
+    pub uniform_resets: u64,
+    /// Resampling steps.
+    pub resamples: u64,
+}
+
+/// A particle filter over states `S` with the parts `M` (predict), `W` (reweight), `Rs`
+/// (resample), `Pp` (postprocess) and `Sp` (support).
+#[derive(Debug, Clone)]
+pub struct ParticleFilter<S, M, W, Rs, Pp, Sp> {
+    /// Motion model.
+    pub motion: M,
+    /// Observation model.
+    pub measurement: W,
+    /// Resampler.
+    pub resampler: Rs,
+    /// Postprocess after resampling.
+    pub postprocess: Pp,
+    /// Valid states and the uninformed distribution.
+    pub support: Sp,
+    target: usize,
+    particles: Vec<S>,
+    weights: Vec<f64>,
+    scratch: Vec<S>,
+    indices: Vec<usize>,
+    stats: FilterStats,
+}
+
+impl<S, M, W, Rs, Pp, Sp> ParticleFilter<S, M, W, Rs, Pp, Sp>
+where
+    S: Clone,
+    Rs: Resample,
+    Pp: Postprocess<S>,
+    Sp: Support<S>,
+{
+    /// A filter keeping `target` particles (≥ 1), initialised uniformly over the support.
+    pub fn new<R: rand::Rng + ?Sized>(
+        target: usize,
+        motion: M,
+        measurement: W,
+        resampler: Rs,
+        postprocess: Pp,
+        support: Sp,
+        rng: &mut R,
+    ) -> Self {
+        let target = target.max(1);
+        let mut f = ParticleFilter {
+            motion,
+            measurement,
+            resampler,
+            postprocess,
+            support,
+            target,
+            particles: Vec::with_capacity(target),
+            weights: Vec::with_capacity(target),
+            scratch: Vec::with_capacity(target),
+            indices: Vec::with_capacity(target),
+            stats: FilterStats::default(),
+        };
+        f.reset_uniform(rng);
+        f
+    }
+
+    /// The particles (their count may differ from [`Self::target`] after
+    /// [`Self::set_particles`]; it is never zero).
+    pub fn particles(&self) -> &[S] {
+        &self.particles
+    }
+    /// The normalised weights (sum 1), one per particle.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+    /// The particle count N the filter resamples to.
+    pub fn target(&self) -> usize {
+        self.target
+    }
+    /// Changes N (used from the next resampling on). `n` is clamped to ≥ 1.
+    pub fn set_target(&mut self, n: usize) {
+        self.target = n.max(1);
+    }
+    /// What the filter has done so far.
+    pub fn stats(&self) -> FilterStats {
+        self.stats
+    }
+
+    /// Replaces the particle set by `particles` with equal weights. Invalid particles are
+    /// dropped; if none is valid the set is drawn uniformly from the support instead.
+    /// Returns the number of particles kept from the input.
+    pub fn set_particles<R: rand::Rng + ?Sized>(&mut self, particles: &[S], rng: &mut R) -> usize {
+        self.particles.clear();
+        self.particles.extend(particles.iter().filter(|s| self.support.is_valid(s)).cloned());
+        let kept = self.particles.len();
+        if kept == 0 {
+            self.reset_uniform(rng);
+        } else {
+            let w = 1.0 / kept as f64;
+            self.weights.clear();
+            self.weights.resize(kept, w);
+        }
+        kept
+    }
+
+    /// Replaces the particle set by weighted particles. Invalid particles and non-finite or
+    /// negative weights are dropped; weights are normalised; if nothing remains the set is drawn
+    /// uniformly. Returns the number kept.
+    pub fn set_weighted_particles<R: rand::Rng + ?Sized>(&mut self, particles: &[S], weights: &[f64], rng: &mut R) -> usize {
+        self.particles.clear();
+        self.weights.clear();
+        for (s, &w) in particles.iter().zip(weights) {
+            if w.is_finite() && w > 0.0 && self.support.is_valid(s) {
+                self.particles.push(s.clone());
+                self.weights.push(w);
+            }
+        }
+        let kept = self.particles.len();
+        if kept == 0 || !self.normalise() {
+            self.reset_uniform(rng);
+            return 0;
+        }
+        kept
+    }
+
+    /// Draws `target` particles uniformly over the support, equal weights.
+    pub fn reset_uniform<R: rand::Rng + ?Sized>(&mut self, rng: &mut R) {
+        self.particles.clear();
+        for _ in 0..self.target {
+            self.particles.push(self.support.sample_uniform(rng));
+        }
+        self.weights.clear();
+        self.weights.resize(self.target, 1.0 / self.target as f64);
+    }
+
+    /// Normalises the weights; false when their sum is zero or not finite.
+    fn normalise(&mut self) -> bool {
+        let sum: f64 = self.weights.iter().sum();
+        if !(sum.is_finite() && sum > 0.0) {
+            return false;
+        }
+        let inv = 1.0 / sum;
+        for w in &mut self.weights {
+            *w *= inv;
+        }
+        true
+    }
+
+    /// Motion update: every particle moves by `u`; particles the support rejects get weight 0.
+    /// If none remains valid the set is reset uniformly. Weights stay normalised.
+    pub fn predict<U: ?Sized, R: rand::Rng + ?Sized>(&mut self, u: &U, rng: &mut R)
+    where
+        M: Predict<S, U>,
+    {
+        let mut any_invalid = false;
+        for (s, w) in self.particles.iter_mut().zip(self.weights.iter_mut()) {
+            self.motion.predict(s, u, rng);
+            if !self.support.is_valid(s) {
+                *w = 0.0;
+                any_invalid = true;
+            }
+        }
+        if any_invalid && !self.normalise() {
+            self.stats.uniform_resets += 1;
+            self.reset_uniform(rng);
+        }
+    }
+
+    /// Measurement update with one observation: reweight (or eliminate), and reset from the
+    /// observation when no particle keeps a positive weight. Returns false when the model
+    /// rejected the observation (nothing changed).
+    pub fn observe<O: ?Sized, R: rand::Rng + ?Sized>(&mut self, o: &O, rng: &mut R) -> bool
+    where
+        W: Reweight<S, O>,
+    {
+        if !self.measurement.accepts(o) {
+            self.stats.rejected_observations += 1;
+            return false;
+        }
+        self.stats.observations += 1;
+        for (s, w) in self.particles.iter().zip(self.weights.iter_mut()) {
+            let f = self.measurement.factor(s, o);
+            *w = if f.is_finite() && f > 0.0 { *w * f } else { 0.0 };
+        }
+        if !self.normalise() {
+            self.stats.resets += 1;
+            self.reset_from(o, rng);
+        }
+        true
+    }
+
+    /// Draws `target` particles consistent with `o` (uniform fallback per particle), equal weights.
+    pub fn reset_from<O: ?Sized, R: rand::Rng + ?Sized>(&mut self, o: &O, rng: &mut R)
+    where
+        W: Reweight<S, O>,
+    {
+        self.particles.clear();
+        for _ in 0..self.target {
+            let s = match self.measurement.sample_consistent(o, &self.support, rng) {
+                Some(s) if self.support.is_valid(&s) => s,
+                _ => self.support.sample_uniform(rng),
+            };
+            self.particles.push(s);
+        }
+        self.weights.clear();
+        self.weights.resize(self.target, 1.0 / self.target as f64);
+    }
+
+    /// Resamples if the resampler asks for it, then postprocesses the drawn particles.
+    /// Returns whether it resampled.
+    pub fn resample<R: rand::Rng + ?Sized>(&mut self, rng: &mut R) -> bool {
+        if !self.resampler.should_resample(&self.weights, self.target) {
+            return false;
+        }
+        self.stats.resamples += 1;
+        self.resampler.resample(&self.weights, self.target, &mut self.indices, rng);
+        self.scratch.clear();
+        for &i in &self.indices {
+            self.scratch.push(self.particles[i].clone());
+        }
+        std::mem::swap(&mut self.particles, &mut self.scratch);
+        for s in &mut self.particles {
+            self.postprocess.postprocess(s, &self.support, rng);
+        }
+        let n = self.particles.len();
+        self.weights.clear();
+        self.weights.resize(n, 1.0 / n as f64);
+        true
+    }
+
+    /// One full update: predict with `control` (if any), observe every observation in order,
+    /// then resample/postprocess.
+    pub fn update<U: ?Sized, O, R: rand::Rng + ?Sized>(&mut self, control: Option<&U>, observations: &[O], rng: &mut R)
+    where
+        M: Predict<S, U>,
+        W: Reweight<S, O>,
+    {
+        self.stats.updates += 1;
+        if let Some(u) = control {
+            self.predict(u, rng);
+        }
+        for o in observations {
+            self.observe(o, rng);
+        }
+        self.resample(rng);
+    }
+}

@@ -1,0 +1,406 @@
+//! Monte Carlo localisation parts for robot poses on the keeper field.
+//!
+//! [`PoseMotion`] (predict), [`LandmarkGate`] (uniform MCL: eliminate inconsistent particles),
+//! [`LandmarkGaussian`] (standard MCL: Gaussian likelihood), [`Systematic`] resampling,
+//! [`Jitter`] (postprocess) and [`FreeSpace`] (support). [`pose_filter`] assembles them from a
+//! [`World`].
+
+use crate::core::{ParticleFilter, Postprocess, Predict, Reweight, Support, Systematic};
+use rand::RngExt;
+use rand_distr::{Distribution, StandardNormal};
+use rtqmdp_world::{Field, FilterKind, Motion, MotionNoise, Pose, World, wrap_angle};
+use std::f64::consts::PI;
+
+/// What a detection is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Target {
+    /// Landmark `i` of [`World::landmarks`].
+    Landmark(usize),
+    /// The ball.
+    Ball,
+}
+
+/// One camera detection: identity, bearing in the robot frame and distance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    /// What was seen.
+    pub target: Target,
+    /// Bearing in the robot frame \[rad\], positive to the left.
+    pub bearing: f64,
+    /// Distance \[mm\].
+    pub distance: f64,
+}
+
+/// Odometry of one sub-step of an action, the control of [`PoseMotion`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Odometry {
+    /// Commanded displacement of this sub-step, in the robot frame at its start.
+    pub delta: Motion,
+    /// Fraction of one action this sub-step covers, in `(0, 1]` (scales the noise so that the
+    /// sub-steps of an action add up to one action's noise).
+    pub fraction: f64,
+}
+
+/// The filter's motion model: the world's [`MotionNoise`] with σ multiplied by `inflation`,
+/// spread over sub-steps.
+///
+/// For a sub-step covering fraction `f` of an action, the multiplicative σ is
+/// `inflation·scale_sigma/√f` and the additive σ is `inflation·add_sigma·√f`: independent
+/// sub-steps then add up to the variance of one whole action. A zero delta does nothing
+/// (standing still is noise-free).
+#[derive(Debug, Clone, Copy)]
+pub struct PoseMotion {
+    /// The world's motion noise.
+    pub noise: MotionNoise,
+    /// Factor on every σ (1 = the true model).
+    pub inflation: f64,
+}
+
+impl Predict<Pose, Odometry> for PoseMotion {
+    #[inline]
+    fn predict<R: rand::Rng + ?Sized>(&self, s: &mut Pose, u: &Odometry, rng: &mut R) {
+        let m = &u.delta;
+        if m.is_zero() {
+            return;
+        }
+        let f = u.fraction.clamp(1e-6, 1.0);
+        let sf = f.sqrt();
+        let k = self.inflation;
+        let scale = k * self.noise.scale_sigma / sf;
+        let axy = k * self.noise.add_sigma_xy * sf;
+        let at = k * self.noise.add_sigma_theta * sf;
+        let mut n = || -> f64 { StandardNormal.sample(&mut *rng) };
+        let dx = if m.dx != 0.0 { m.dx * (1.0 + scale * n()) } else { 0.0 } + axy * n();
+        let dy = if m.dy != 0.0 { m.dy * (1.0 + scale * n()) } else { 0.0 } + axy * n();
+        let dt = if m.dtheta != 0.0 { m.dtheta * (1.0 + scale * n()) } else { 0.0 } + at * n();
+        *s = s.compose(&Motion::new(dx, dy, dt));
+    }
+}
+
+/// Landmark positions and the detection noise shared by both observation models.
+#[derive(Debug, Clone)]
+pub struct LandmarkSensor {
+    /// Landmark positions \[mm\], indexed like [`World::landmarks`].
+    pub landmarks: Vec<(f64, f64)>,
+    /// σ of the bearing \[rad\].
+    pub bearing_sigma: f64,
+    /// σ of the distance as a fraction of the (predicted, i.e. true) distance.
+    pub distance_sigma_ratio: f64,
+}
+
+impl LandmarkSensor {
+    /// From the world's landmarks and camera.
+    pub fn from_world(world: &World) -> Self {
+        LandmarkSensor {
+            landmarks: world.landmarks.iter().map(|l| (l.x, l.y)).collect(),
+            bearing_sigma: world.camera.bearing_sigma,
+            distance_sigma_ratio: world.camera.distance_sigma_ratio,
+        }
+    }
+
+    /// The landmark position of a usable detection (finite numbers, a known landmark).
+    #[inline]
+    fn landmark_of(&self, o: &Detection) -> Option<(f64, f64)> {
+        match o.target {
+            Target::Landmark(i) if o.bearing.is_finite() && o.distance.is_finite() => self.landmarks.get(i).copied(),
+            _ => None,
+        }
+    }
+
+    /// Normalised errors `(z_bearing, z_distance)` and the predicted distance of a detection for a particle at `s`.
+    #[inline]
+    fn z(&self, s: &Pose, lm: (f64, f64), o: &Detection) -> (f64, f64, f64) {
+        let (ex, ey) = (lm.0 - s.x, lm.1 - s.y);
+        let d = (ex * ex + ey * ey).sqrt().max(1.0);
+        let b = ey.atan2(ex) - s.theta;
+        let zb = wrap_angle(o.bearing - b) / self.bearing_sigma;
+        let zd = (o.distance - d) / (self.distance_sigma_ratio * d);
+        (zb, zd, d)
+    }
+
+    /// A pose uniformly distributed over the poses whose predicted bearing and distance lie
+    /// within `gate` σ of the detection (free or not; the caller checks), or `None` when the
+    /// gate admits no distance.
+    fn sample_gated<R: rand::Rng + ?Sized>(&self, lm: (f64, f64), o: &Detection, gate: f64, rng: &mut R) -> Option<Pose> {
+        // |d_obs − d| ≤ g·ρ·d  ⇔  d_obs/(1+gρ) ≤ d ≤ d_obs/(1−gρ)
+        let gr = gate * self.distance_sigma_ratio;
+        let dmin = (o.distance / (1.0 + gr)).max(0.0);
+        let dmax = if gr < 1.0 { o.distance / (1.0 - gr) } else { o.distance.max(0.0) * 10.0 + 1.0 };
+        if !(dmax > dmin && dmax.is_finite()) {
+            return None;
+        }
+        // area-uniform in the annulus
+        let u: f64 = rng.random();
+        let d = (dmin * dmin + u * (dmax * dmax - dmin * dmin)).sqrt();
+        let alpha = rng.random_range(-PI..PI);
+        let (x, y) = (lm.0 + d * alpha.cos(), lm.1 + d * alpha.sin());
+        let bg = (gate * self.bearing_sigma).min(PI);
+        let beta = o.bearing + rng.random_range(-bg..=bg);
+        // the landmark is at field angle alpha + π from the particle
+        Some(Pose::new(x, y, alpha + PI - beta))
+    }
+}
+
+/// Uniform MCL's observation model: a particle is consistent with a detection when its
+/// predicted bearing is within ±`gate`·σ and its predicted distance within ±`gate`·σ of the
+/// detection (σ of the distance = ratio × predicted distance). Factor 1 or 0.
+#[derive(Debug, Clone)]
+pub struct LandmarkGate {
+    /// Landmarks and noise.
+    pub sensor: LandmarkSensor,
+    /// Gate half-width in σ (3).
+    pub gate: f64,
+    /// Tries per reset particle.
+    pub reset_tries: usize,
+}
+
+/// Standard MCL's observation model: Gaussian likelihood in bearing and distance,
+/// `exp(−(z_b² + z_d²)/2) · d_obs/d` (the last factor is the distance σ's normalisation).
+#[derive(Debug, Clone)]
+pub struct LandmarkGaussian {
+    /// Landmarks and noise.
+    pub sensor: LandmarkSensor,
+    /// Gate (in σ) of the region reset particles are drawn from.
+    pub reset_gate: f64,
+    /// Tries per reset particle.
+    pub reset_tries: usize,
+}
+
+fn sample_free<R: rand::Rng + ?Sized, P: Support<Pose>>(
+    sensor: &LandmarkSensor,
+    o: &Detection,
+    gate: f64,
+    tries: usize,
+    support: &P,
+    rng: &mut R,
+) -> Option<Pose> {
+    let lm = sensor.landmark_of(o)?;
+    for _ in 0..tries {
+        let p = sensor.sample_gated(lm, o, gate, rng)?;
+        if support.is_valid(&p) {
+            return Some(p);
+        }
+    }
+    None
+}
+
+impl Reweight<Pose, Detection> for LandmarkGate {
+    fn accepts(&self, o: &Detection) -> bool {
+        self.sensor.landmark_of(o).is_some()
+    }
+    #[inline]
+    fn factor(&self, s: &Pose, o: &Detection) -> f64 {
+        let Some(lm) = self.sensor.landmark_of(o) else { return 1.0 };
+        let (zb, zd, _) = self.sensor.z(s, lm, o);
+        if zb.abs() <= self.gate && zd.abs() <= self.gate { 1.0 } else { 0.0 }
+    }
+    fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(&self, o: &Detection, support: &P, rng: &mut R) -> Option<Pose> {
+        sample_free(&self.sensor, o, self.gate, self.reset_tries, support, rng)
+    }
+}
+
+impl Reweight<Pose, Detection> for LandmarkGaussian {
+    fn accepts(&self, o: &Detection) -> bool {
+        self.sensor.landmark_of(o).is_some()
+    }
+    #[inline]
+    fn factor(&self, s: &Pose, o: &Detection) -> f64 {
+        let Some(lm) = self.sensor.landmark_of(o) else { return 1.0 };
+        let (zb, zd, dp) = self.sensor.z(s, lm, o);
+        // N(d_obs; d, (ρ d)²) ∝ exp(−z²/2)/d; the constant d_obs keeps the factor near 1
+        (-0.5 * (zb * zb + zd * zd)).exp() * (o.distance.max(1.0) / dp)
+    }
+    fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(&self, o: &Detection, support: &P, rng: &mut R) -> Option<Pose> {
+        sample_free(&self.sensor, o, self.reset_gate, self.reset_tries, support, rng)
+    }
+}
+
+/// Either observation model, chosen at run time by [`FilterKind`].
+#[derive(Debug, Clone)]
+pub enum LandmarkModel {
+    /// Uniform MCL.
+    Gate(LandmarkGate),
+    /// Standard MCL.
+    Gaussian(LandmarkGaussian),
+}
+
+impl Reweight<Pose, Detection> for LandmarkModel {
+    fn accepts(&self, o: &Detection) -> bool {
+        match self {
+            LandmarkModel::Gate(m) => m.accepts(o),
+            LandmarkModel::Gaussian(m) => m.accepts(o),
+        }
+    }
+    #[inline]
+    fn factor(&self, s: &Pose, o: &Detection) -> f64 {
+        match self {
+            LandmarkModel::Gate(m) => m.factor(s, o),
+            LandmarkModel::Gaussian(m) => m.factor(s, o),
+        }
+    }
+    fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(&self, o: &Detection, support: &P, rng: &mut R) -> Option<Pose> {
+        match self {
+            LandmarkModel::Gate(m) => m.sample_consistent(o, support, rng),
+            LandmarkModel::Gaussian(m) => m.sample_consistent(o, support, rng),
+        }
+    }
+}
+
+/// Support of poses: finite, and free for the robot disc on the field.
+#[derive(Debug, Clone)]
+pub struct FreeSpace {
+    /// The field.
+    pub field: Field,
+}
+
+impl Support<Pose> for FreeSpace {
+    #[inline]
+    fn is_valid(&self, s: &Pose) -> bool {
+        s.theta.is_finite() && self.field.is_free(s.x, s.y)
+    }
+    fn sample_uniform<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Pose {
+        self.field.sample_free_pose(rng)
+    }
+}
+
+/// Gaussian jitter after resampling (keeps duplicates apart so the cloud can spread over the
+/// consistent region); a jittered pose that is not valid is retried, then left unchanged.
+#[derive(Debug, Clone, Copy)]
+pub struct Jitter {
+    /// σ in x and y \[mm\].
+    pub sigma_xy: f64,
+    /// σ in θ \[rad\].
+    pub sigma_theta: f64,
+}
+
+impl Postprocess<Pose> for Jitter {
+    #[inline]
+    fn postprocess<R: rand::Rng + ?Sized, P: Support<Pose>>(&self, s: &mut Pose, support: &P, rng: &mut R) {
+        if self.sigma_xy == 0.0 && self.sigma_theta == 0.0 {
+            return;
+        }
+        for _ in 0..3 {
+            let a: f64 = StandardNormal.sample(&mut *rng);
+            let b: f64 = StandardNormal.sample(&mut *rng);
+            let c: f64 = StandardNormal.sample(&mut *rng);
+            let p = Pose::new(s.x + self.sigma_xy * a, s.y + self.sigma_xy * b, s.theta + self.sigma_theta * c);
+            if support.is_valid(&p) {
+                *s = p;
+                return;
+            }
+        }
+    }
+}
+
+/// The pose filter assembled from the world: uniform MCL or standard MCL by [`FilterKind`].
+pub type PoseFilter = ParticleFilter<Pose, PoseMotion, LandmarkModel, Systematic, Jitter, FreeSpace>;
+
+/// Builds a [`PoseFilter`] of `n` particles (uniform over the free poses) with the world's
+/// filter parameters.
+///
+/// Uniform MCL: [`LandmarkGate`] with `filter.gate_sigmas`, resampling after any elimination
+/// (ESS threshold 1). Standard MCL: [`LandmarkGaussian`], resampling below
+/// `filter.ess_threshold × N`. Both: motion noise ×`filter.motion_noise_inflation`, jitter
+/// `filter.jitter_xy` / `filter.jitter_theta` after resampling, resets from the detection that
+/// eliminated every particle.
+pub fn pose_filter<R: rand::Rng + ?Sized>(world: &World, kind: FilterKind, n: usize, rng: &mut R) -> PoseFilter {
+    let p = &world.filter;
+    let sensor = LandmarkSensor::from_world(world);
+    let (measurement, threshold) = match kind {
+        FilterKind::Uniform => (
+            LandmarkModel::Gate(LandmarkGate { sensor, gate: p.gate_sigmas, reset_tries: p.reset_tries }),
+            1.0,
+        ),
+        FilterKind::Standard => (
+            LandmarkModel::Gaussian(LandmarkGaussian { sensor, reset_gate: p.gate_sigmas, reset_tries: p.reset_tries }),
+            p.ess_threshold,
+        ),
+    };
+    ParticleFilter::new(
+        n,
+        PoseMotion { noise: world.noise, inflation: p.motion_noise_inflation },
+        measurement,
+        Systematic { threshold },
+        Jitter { sigma_xy: p.jitter_xy, sigma_theta: p.jitter_theta },
+        FreeSpace { field: world.field.clone() },
+        rng,
+    )
+}
+
+/// Weighted mean pose (circular mean for θ), standard deviations and covariance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseEstimate {
+    /// Weighted mean; θ is the circular mean.
+    pub mean: Pose,
+    /// Standard deviation in x \[mm\].
+    pub std_x: f64,
+    /// Standard deviation in y \[mm\].
+    pub std_y: f64,
+    /// Standard deviation of θ about the circular mean, deviations wrapped to `[-π, π)` \[rad\].
+    pub std_theta: f64,
+    /// Covariance of (x, y, θ) with wrapped θ deviations (mm², mm·rad, rad²).
+    pub cov: [[f64; 3]; 3],
+    /// Mean resultant length of θ in `[0, 1]` (1 = all headings equal).
+    pub theta_concentration: f64,
+}
+
+impl PoseEstimate {
+    /// From particles and weights (normalised or not; non-finite and negative weights count 0).
+    /// Returns `None` when there is no positive finite weight.
+    pub fn from_particles(particles: &[Pose], weights: &[f64]) -> Option<PoseEstimate> {
+        let (mut sw, mut mx, mut my, mut sc, mut ss) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (p, &w) in particles.iter().zip(weights) {
+            if !(w.is_finite() && w > 0.0) {
+                continue;
+            }
+            sw += w;
+            mx += w * p.x;
+            my += w * p.y;
+            sc += w * p.theta.cos();
+            ss += w * p.theta.sin();
+        }
+        if !(sw > 0.0 && sw.is_finite()) {
+            return None;
+        }
+        let (mx, my) = (mx / sw, my / sw);
+        let mt = if sc == 0.0 && ss == 0.0 { 0.0 } else { ss.atan2(sc) };
+        let mut c = [[0.0; 3]; 3];
+        for (p, &w) in particles.iter().zip(weights) {
+            if !(w.is_finite() && w > 0.0) {
+                continue;
+            }
+            let d = [p.x - mx, p.y - my, wrap_angle(p.theta - mt)];
+            for i in 0..3 {
+                for j in 0..3 {
+                    c[i][j] += w * d[i] * d[j];
+                }
+            }
+        }
+        for row in &mut c {
+            for v in row.iter_mut() {
+                *v /= sw;
+            }
+        }
+        Some(PoseEstimate {
+            mean: Pose::new(mx, my, mt),
+            std_x: c[0][0].sqrt(),
+            std_y: c[1][1].sqrt(),
+            std_theta: c[2][2].sqrt(),
+            cov: c,
+            theta_concentration: (sc * sc + ss * ss).sqrt() / sw,
+        })
+    }
+}
+
+impl<M, W, Rs, Pp, Sp> ParticleFilter<Pose, M, W, Rs, Pp, Sp>
+where
+    Rs: crate::core::Resample,
+    Pp: Postprocess<Pose>,
+    Sp: Support<Pose>,
+{
+    /// The weighted mean, standard deviations and covariance of the particles.
+    pub fn estimate(&self) -> PoseEstimate {
+        PoseEstimate::from_particles(self.particles(), self.weights())
+            .expect("the particle set is never empty and its weights are normalised")
+    }
+}

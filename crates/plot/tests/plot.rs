@@ -1,0 +1,22 @@
+use rtqmdp_plot::FieldPlot;
+use rtqmdp_world::{Pose, World};
+
+#[test]
+fn writes_png_and_svg_with_all_layers() {
+    let world = World::default();
+    let dir = tempfile::tempdir().unwrap();
+    let traj: Vec<Pose> = (0..50).map(|i| Pose::from_degrees(2000.0 - 10.0 * i as f64, -1000.0 + 20.0 * i as f64, 90.0)).collect();
+    let parts: Vec<Pose> = (0..200).map(|i| Pose::from_degrees(-500.0 + 5.0 * i as f64, 300.0, i as f64 * 7.0)).collect();
+    let mut plot = FieldPlot::new(&world, "test plot");
+    plot.add_particles(&parts, "particles").add_trajectory(&traj, "path").add_pose(traj[10], "true pose");
+    let png = dir.path().join("a.png");
+    let svg = dir.path().join("a.svg");
+    plot.save_png(&png).unwrap();
+    plot.save_svg(&svg).unwrap();
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    let s = std::fs::read_to_string(&svg).unwrap();
+    assert!(s.contains("<svg") && s.contains("test plot") && s.contains("beacon_own_left"));
+    // zoomed view for Fig. 6 style plots
+    FieldPlot::new(&world, "zoom").zoom((1000.0, 2400.0), (-1350.0, 1350.0)).add_trajectory(&traj, "Δ = 50").save_png(dir.path().join("z.png")).unwrap();
+    assert!(plot.to_svg_string().unwrap().contains("path"));
+}

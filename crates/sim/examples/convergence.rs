@@ -1,0 +1,52 @@
+//! Convergence from an unknown pose (the issue-4 test scenario) over many seeds, with optional
+//! overrides: `convergence [uniform|standard] [trials] [jitter_xy_mm] [jitter_theta_deg] [duration_s]`.
+
+use rtqmdp_sim::localize::{self, LocalizeScenario};
+use rtqmdp_world::{FilterKind, WorldConfig};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let kind = match args.get(1).map(String::as_str) {
+        Some("standard") => FilterKind::Standard,
+        _ => FilterKind::Uniform,
+    };
+    let trials: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(50);
+    let mut cfg = WorldConfig::default();
+    if let Some(j) = args.get(3).and_then(|s| s.parse().ok()) {
+        cfg.filter.jitter_xy = j;
+    }
+    if let Some(j) = args.get(4).and_then(|s| s.parse().ok()) {
+        cfg.filter.jitter_theta = j;
+    }
+    let duration: f64 = args.get(5).and_then(|s| s.parse().ok()).unwrap_or(10.0);
+    let world = cfg.check().expect("valid world");
+    let mut e = vec![];
+    for seed in 0..trials {
+        let s = LocalizeScenario { seed, filter: kind, duration_s: duration, snapshot_times_s: vec![], ..Default::default() };
+        let run = localize::run(&s, &world).expect("run");
+        let l = run.last();
+        e.push((l.position_error(), l.heading_error().to_degrees(), run.resets, l.estimate.std_x.max(l.estimate.std_y)));
+    }
+    let mut pos: Vec<f64> = e.iter().map(|x| x.0).collect();
+    let mut th: Vec<f64> = e.iter().map(|x| x.1).collect();
+    let mut sd: Vec<f64> = e.iter().map(|x| x.3).collect();
+    pos.sort_by(f64::total_cmp);
+    th.sort_by(f64::total_cmp);
+    sd.sort_by(f64::total_cmp);
+    let q = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    let ok = e.iter().filter(|x| x.0 <= 150.0 && x.1 <= 10.0).count();
+    println!(
+        "{kind:?} jitter ({}, {}) after {duration} s: {ok}/{trials} within 150 mm and 10°; pos err p10/p50/p90/max {:.0}/{:.0}/{:.0}/{:.0} mm; heading err p50/p90/max {:.1}/{:.1}/{:.1}°; max(std_x,std_y) p50 {:.0} mm; resets {}",
+        cfg.filter.jitter_xy,
+        cfg.filter.jitter_theta,
+        q(&pos, 0.1),
+        q(&pos, 0.5),
+        q(&pos, 0.9),
+        pos[pos.len() - 1],
+        q(&th, 0.5),
+        q(&th, 0.9),
+        th[th.len() - 1],
+        q(&sd, 0.5),
+        e.iter().map(|x| x.2).sum::<u64>()
+    );
+}

@@ -1,0 +1,373 @@
+//! The localisation scenario: a seeded run of the simulator with a pose filter beside it.
+//!
+//! [`run`] (script of actions) or [`run_with_policy`] (a decision maker reading the filter)
+//! returns a [`LocalizeRun`]; [`write_csv`] writes its rows atomically, [`write_snapshots`]
+//! the particle-cloud plots, [`write_outputs`] both into a folder.
+
+use crate::{HeadMode, SimError, Simulator};
+use rtqmdp_filter::{FilterKind, PoseEstimate, PoseFilter, pose_filter};
+use rtqmdp_plot::FieldPlot;
+use rtqmdp_world::{Pose, World, rng_from_seed};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// A pose in configuration units (mm, mm, degrees).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseDeg {
+    /// x \[mm\].
+    pub x: f64,
+    /// y \[mm\].
+    pub y: f64,
+    /// θ \[deg\].
+    pub theta: f64,
+}
+
+impl PoseDeg {
+    /// As a [`Pose`] (radians).
+    pub fn pose(&self) -> Pose {
+        Pose::from_degrees(self.x, self.y, self.theta)
+    }
+}
+
+/// The initial belief of the filter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialBelief {
+    /// Uniform over the free poses of the whole field, θ uniform (an unknown pose).
+    #[default]
+    Unknown,
+    /// Every particle at the true start pose.
+    Known,
+}
+
+/// Moving the robot without telling the filter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Kidnap {
+    /// When \[s\] (at the first action boundary at or after it).
+    pub at_s: f64,
+    /// Where to (`None`: a free pose drawn with the scenario's seed).
+    pub to: Option<PoseDeg>,
+}
+
+/// A seeded localisation scenario. `Default` is the scenario of the tests: unknown start pose
+/// (true pose drawn uniformly from the free poses with the seed, belief uniform), head panning,
+/// robot standing still, uniform MCL with the world's N, 10 s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LocalizeScenario {
+    /// Seed of every random stream of the run.
+    pub seed: u64,
+    /// True start pose; `None` draws one uniformly from the free poses.
+    pub start: Option<PoseDeg>,
+    /// Initial belief.
+    pub belief: InitialBelief,
+    /// Actions by name, one per 0.5 s, executed in order; `"stand"` stands still for one action.
+    /// After the script ends the robot stands still (or the script repeats, see `repeat`).
+    pub script: Vec<String>,
+    /// Repeat the script until the end of the run.
+    pub repeat: bool,
+    /// Simulated duration \[s\] (rounded up to whole actions).
+    pub duration_s: f64,
+    /// Filter kind.
+    pub filter: FilterKind,
+    /// Particle count; `None` uses `filter.particles` of the world.
+    pub particles: Option<usize>,
+    /// Head behaviour.
+    pub head: HeadMode,
+    /// A static ball at (x, y) \[mm\], if any.
+    pub ball: Option<[f64; 2]>,
+    /// Optional kidnapping.
+    pub kidnap: Option<Kidnap>,
+    /// Times \[s\] at which the particle cloud is kept for snapshots (the first frame at or after
+    /// each; 0 = the initial cloud).
+    pub snapshot_times_s: Vec<f64>,
+}
+
+impl Default for LocalizeScenario {
+    fn default() -> Self {
+        LocalizeScenario {
+            seed: 0,
+            start: None,
+            belief: InitialBelief::Unknown,
+            script: Vec::new(),
+            repeat: false,
+            duration_s: 10.0,
+            filter: FilterKind::Uniform,
+            particles: None,
+            head: HeadMode::Pan,
+            ball: None,
+            kidnap: None,
+            snapshot_times_s: vec![0.0, 1.0, 3.0, 10.0],
+        }
+    }
+}
+
+/// One row of `localize.csv` (internal units; the CSV uses degrees).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalizeRow {
+    /// Time \[s\].
+    pub t_s: f64,
+    /// True pose.
+    pub truth: Pose,
+    /// The filter's estimate after this frame's update.
+    pub estimate: PoseEstimate,
+    /// Wall collisions so far.
+    pub collisions: u64,
+}
+
+impl LocalizeRow {
+    /// Position error \[mm\].
+    pub fn position_error(&self) -> f64 {
+        (self.estimate.mean.x - self.truth.x).hypot(self.estimate.mean.y - self.truth.y)
+    }
+    /// Absolute heading error \[rad\].
+    pub fn heading_error(&self) -> f64 {
+        rtqmdp_world::wrap_angle(self.estimate.mean.theta - self.truth.theta).abs()
+    }
+}
+
+/// The particle cloud at one moment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    /// Time \[s\].
+    pub t_s: f64,
+    /// True pose.
+    pub truth: Pose,
+    /// Estimate.
+    pub estimate: PoseEstimate,
+    /// Particles (equal weights after resampling; see `weights`).
+    pub particles: Vec<Pose>,
+    /// Their weights.
+    pub weights: Vec<f64>,
+}
+
+/// The result of a localisation run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalizeRun {
+    /// Frame-by-frame rows, the first at t = 0 (before any observation).
+    pub rows: Vec<LocalizeRow>,
+    /// The clouds at the requested snapshot times.
+    pub snapshots: Vec<Snapshot>,
+    /// Wall collisions.
+    pub collisions: u64,
+    /// Filter resets from an observation (every particle inconsistent).
+    pub resets: u64,
+    /// Seed used.
+    pub seed: u64,
+}
+
+impl LocalizeRun {
+    /// The last row.
+    pub fn last(&self) -> &LocalizeRow {
+        self.rows.last().expect("a run has at least the initial row")
+    }
+    /// True poses, one per row.
+    pub fn true_trajectory(&self) -> Vec<Pose> {
+        self.rows.iter().map(|r| r.truth).collect()
+    }
+    /// Estimated poses, one per row.
+    pub fn estimated_trajectory(&self) -> Vec<Pose> {
+        self.rows.iter().map(|r| r.estimate.mean).collect()
+    }
+}
+
+fn resolve_script(s: &LocalizeScenario, world: &World) -> Result<Vec<Option<usize>>, SimError> {
+    s.script
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            if name == "stand" {
+                Ok(None)
+            } else {
+                world
+                    .actions
+                    .index_of(name)
+                    .map(Some)
+                    .ok_or_else(|| SimError::UnknownAction { path: format!("script[{i}]"), name: name.clone() })
+            }
+        })
+        .collect()
+}
+
+/// Runs the scenario with its script of actions.
+pub fn run(scenario: &LocalizeScenario, world: &World) -> Result<LocalizeRun, SimError> {
+    let script = resolve_script(scenario, world)?;
+    let repeat = scenario.repeat && !script.is_empty();
+    run_with_policy(scenario, world, |_filter, _t, step| {
+        if repeat { script[step % script.len()] } else { script.get(step).copied().flatten() }
+    })
+}
+
+/// Runs the scenario, asking `policy(filter, t_s, step)` for the action (`None` = stand still)
+/// before every action; the scenario's script is ignored.
+pub fn run_with_policy<F>(scenario: &LocalizeScenario, world: &World, mut policy: F) -> Result<LocalizeRun, SimError>
+where
+    F: FnMut(&PoseFilter, f64, usize) -> Option<usize>,
+{
+    if !(scenario.duration_s.is_finite() && scenario.duration_s >= 0.0) {
+        return Err(SimError::InvalidScenario {
+            path: "duration_s".into(),
+            expected: "a finite number >= 0".into(),
+            found: scenario.duration_s.to_string(),
+        });
+    }
+    let n = scenario.particles.unwrap_or(world.filter.particles);
+    if n == 0 {
+        return Err(SimError::InvalidScenario { path: "particles".into(), expected: "at least 1".into(), found: "0".into() });
+    }
+    let seed = scenario.seed;
+    let mut setup_rng = rng_from_seed(seed, 3);
+    let start = match scenario.start {
+        Some(p) => p.pose(),
+        None => world.field.sample_free_pose(&mut setup_rng),
+    };
+    let mut sim = Simulator::new(world, start, seed)?;
+    sim.set_head(scenario.head);
+    sim.set_ball(scenario.ball.map(|b| (b[0], b[1])));
+    let mut frng = rng_from_seed(seed, 2);
+    let mut filter = pose_filter(world, scenario.filter, n, &mut frng);
+    if scenario.belief == InitialBelief::Known {
+        filter.set_particles(&[start], &mut frng);
+    }
+    let kidnap_to = match scenario.kidnap {
+        Some(Kidnap { to: Some(p), .. }) => Some(p.pose()),
+        Some(Kidnap { to: None, .. }) => Some(world.field.sample_free_pose(&mut setup_rng)),
+        None => None,
+    };
+    let mut kidnapped = false;
+
+    let steps = (scenario.duration_s / world.action_duration - 1e-9).ceil().max(0.0) as usize;
+    let frames = world.camera.frames_per_action;
+    let mut rows = Vec::with_capacity(steps * frames + 1);
+    let mut snapshots = Vec::new();
+    let mut snap_times: Vec<f64> = scenario.snapshot_times_s.iter().copied().filter(|t| t.is_finite()).collect();
+    snap_times.sort_by(|a, b| a.total_cmp(b));
+    let mut next_snap = 0;
+    let take = |t: f64, truth: Pose, f: &PoseFilter, snaps: &mut Vec<Snapshot>, next: &mut usize| {
+        while *next < snap_times.len() && t + 1e-9 >= snap_times[*next] {
+            snaps.push(Snapshot {
+                t_s: t,
+                truth,
+                estimate: f.estimate(),
+                particles: f.particles().to_vec(),
+                weights: f.weights().to_vec(),
+            });
+            *next += 1;
+        }
+    };
+    rows.push(LocalizeRow { t_s: 0.0, truth: start, estimate: filter.estimate(), collisions: 0 });
+    take(0.0, start, &filter, &mut snapshots, &mut next_snap);
+
+    for step in 0..steps {
+        if let (Some(k), Some(to), false) = (scenario.kidnap, kidnap_to, kidnapped) {
+            if sim.time() + 1e-9 >= k.at_s {
+                sim.kidnap(to)?;
+                kidnapped = true;
+            }
+        }
+        let action = policy(&filter, sim.time(), step);
+        if let Some(a) = action {
+            if a >= world.actions.len() {
+                return Err(SimError::InvalidScenario {
+                    path: format!("policy action at step {step}"),
+                    expected: format!("an action index < {}", world.actions.len()),
+                    found: a.to_string(),
+                });
+            }
+        }
+        sim.step(action, |fr| {
+            filter.update(Some(&fr.odometry), fr.detections, &mut frng);
+            rows.push(LocalizeRow { t_s: fr.t_s, truth: fr.true_pose, estimate: filter.estimate(), collisions: fr.collisions });
+            take(fr.t_s, fr.true_pose, &filter, &mut snapshots, &mut next_snap);
+        });
+    }
+    Ok(LocalizeRun { rows, snapshots, collisions: sim.collisions(), resets: filter.stats().resets, seed })
+}
+
+/// The CSV header of `localize.csv`.
+pub const CSV_HEADER: &str = "t_s,true_x,true_y,true_theta,est_x,est_y,est_theta,std_x,std_y,std_theta,collisions";
+
+/// Writes the rows as CSV (mm and degrees) to `path` atomically: a temporary file in the same
+/// folder, then a rename.
+pub fn write_csv(rows: &[LocalizeRow], path: &Path) -> Result<(), SimError> {
+    let io = |source| SimError::Io { path: path.display().to_string(), source };
+    let mut text = String::with_capacity(rows.len() * 96 + 100);
+    text.push_str(CSV_HEADER);
+    text.push('\n');
+    for r in rows {
+        use std::fmt::Write as _;
+        let _ = writeln!(
+            text,
+            "{:.3},{:.1},{:.1},{:.2},{:.1},{:.1},{:.2},{:.1},{:.1},{:.2},{}",
+            r.t_s,
+            r.truth.x,
+            r.truth.y,
+            r.truth.theta.to_degrees(),
+            r.estimate.mean.x,
+            r.estimate.mean.y,
+            r.estimate.mean.theta.to_degrees(),
+            r.estimate.std_x,
+            r.estimate.std_y,
+            r.estimate.std_theta.to_degrees(),
+            r.collisions
+        );
+    }
+    let file_name = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let tmp = path.with_file_name(format!(".{file_name}.tmp{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+/// Writes one PNG and one SVG per snapshot into `dir` (`snapshot_t{t:05.1}s.png` / `.svg`), each
+/// showing the particle cloud, the true pose, the estimate and the true path so far. Returns the
+/// files written.
+pub fn write_snapshots(run: &LocalizeRun, world: &World, dir: &Path) -> Result<Vec<PathBuf>, SimError> {
+    let mut out = Vec::new();
+    for s in &run.snapshots {
+        let path_so_far: Vec<Pose> = run.rows.iter().take_while(|r| r.t_s <= s.t_s + 1e-9).map(|r| r.truth).collect();
+        let title = format!(
+            "seed {}, t = {:.1} s: error {:.0} mm, {:.1}°; std ({:.0}, {:.0}) mm, {:.1}°",
+            run.seed,
+            s.t_s,
+            (s.estimate.mean.x - s.truth.x).hypot(s.estimate.mean.y - s.truth.y),
+            rtqmdp_world::wrap_angle(s.estimate.mean.theta - s.truth.theta).abs().to_degrees(),
+            s.estimate.std_x,
+            s.estimate.std_y,
+            s.estimate.std_theta.to_degrees()
+        );
+        let mut plot = FieldPlot::new(world, &title);
+        plot.add_particles(&s.particles, "particles");
+        if path_so_far.len() > 1 {
+            plot.add_trajectory(&path_so_far, "true path");
+        }
+        plot.add_pose(s.truth, "true pose").add_pose(s.estimate.mean, "estimate");
+        let stem = format!("snapshot_t{:05.1}s", s.t_s);
+        for ext in ["png", "svg"] {
+            let p = dir.join(format!("{stem}.{ext}"));
+            if ext == "png" { plot.save_png(&p)? } else { plot.save_svg(&p)? }
+            out.push(p);
+        }
+    }
+    Ok(out)
+}
+
+/// Creates `dir` if needed and writes `dir/localize.csv` and the snapshots. Returns the files.
+pub fn write_outputs(run: &LocalizeRun, world: &World, dir: &Path) -> Result<Vec<PathBuf>, SimError> {
+    std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: dir.display().to_string(), source })?;
+    let csv = dir.join("localize.csv");
+    write_csv(&run.rows, &csv)?;
+    let mut files = vec![csv];
+    files.extend(write_snapshots(run, world, dir)?);
+    Ok(files)
+}

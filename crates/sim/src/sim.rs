@@ -1,0 +1,237 @@
+//! The world simulator: true pose, actions with motion noise, collisions, head and camera.
+
+use rand::RngExt;
+use rand_distr::{Distribution, StandardNormal};
+use rtqmdp_filter::{Detection, Odometry, Target};
+use rtqmdp_world::{Motion, Pose, Rng64, World, rng_from_seed, wrap_angle};
+use serde::{Deserialize, Serialize};
+
+use crate::SimError;
+
+/// Where the head points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeadMode {
+    /// Continuous triangle-wave panning (`camera.pan_amplitude`, `camera.pan_speed`).
+    #[default]
+    Pan,
+    /// Point at the ball while it can be brought into view (its true bearing within
+    /// ±(pan amplitude + half field of view)), pan otherwise. Uses the true ball bearing, as
+    /// if the head tracked the ball perfectly.
+    TrackBall,
+}
+
+/// One camera frame, handed to the caller during [`Simulator::step`].
+#[derive(Debug, Clone, Copy)]
+pub struct Frame<'a> {
+    /// Simulated time at the frame \[s\].
+    pub t_s: f64,
+    /// Index of this frame within its action, `0..frames_per_action`.
+    pub index: usize,
+    /// Commanded motion since the previous frame (what odometry reports; zero when standing
+    /// still), with the fraction of an action it covers.
+    pub odometry: Odometry,
+    /// Head pan angle \[rad\] in the robot frame.
+    pub pan: f64,
+    /// True pose at the frame (for evaluation only).
+    pub true_pose: Pose,
+    /// Detections of this frame (landmarks in index order, then the ball).
+    pub detections: &'a [Detection],
+    /// Total wall collisions so far.
+    pub collisions: u64,
+}
+
+/// What one action did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutcome {
+    /// The realised (noisy) displacement drawn for the action (before any collision).
+    pub realised: Motion,
+    /// Whether the robot hit a wall during the action (and stayed there).
+    pub collided: bool,
+    /// True pose at the end of the action.
+    pub pose: Pose,
+}
+
+/// The simulated world. Reproducible: the same world, start, seed and calls give the same run.
+///
+/// Random streams (from [`rng_from_seed`]): 0 = motion noise, 1 = camera. A filter run beside
+/// the simulator should use another stream.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    world: World,
+    pose: Pose,
+    t: f64,
+    motion_rng: Rng64,
+    camera_rng: Rng64,
+    collisions: u64,
+    head: HeadMode,
+    ball: Option<(f64, f64)>,
+    detections: Vec<Detection>,
+}
+
+impl Simulator {
+    /// A simulator at `start` (must be free) at time 0.
+    pub fn new(world: &World, start: Pose, seed: u64) -> Result<Self, SimError> {
+        if !start.is_finite() || !world.field.is_pose_free(&start) {
+            return Err(SimError::NotFree { x: start.x, y: start.y });
+        }
+        Ok(Simulator {
+            world: world.clone(),
+            pose: start,
+            t: 0.0,
+            motion_rng: rng_from_seed(seed, 0),
+            camera_rng: rng_from_seed(seed, 1),
+            collisions: 0,
+            head: HeadMode::Pan,
+            ball: None,
+            detections: Vec::with_capacity(world.landmarks.len() + 1),
+        })
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+    /// True pose.
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+    /// Simulated time \[s\].
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+    /// Wall collisions so far (at most one per action).
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+    /// The ball position in the field frame \[mm\], if any.
+    pub fn ball(&self) -> Option<(f64, f64)> {
+        self.ball
+    }
+    /// Puts a static ball at `(x, y)` \[mm\] in the field frame, or removes it.
+    pub fn set_ball(&mut self, ball: Option<(f64, f64)>) {
+        self.ball = ball;
+    }
+    /// Sets the head mode.
+    pub fn set_head(&mut self, head: HeadMode) {
+        self.head = head;
+    }
+    /// Moves the robot to `pose` without telling odometry (the kidnapped robot).
+    pub fn kidnap(&mut self, pose: Pose) -> Result<(), SimError> {
+        if !pose.is_finite() || !self.world.field.is_pose_free(&pose) {
+            return Err(SimError::NotFree { x: pose.x, y: pose.y });
+        }
+        self.pose = pose;
+        Ok(())
+    }
+
+    /// Head pan \[rad\] at time `t` for the current true pose.
+    pub fn pan_at(&self, t: f64) -> f64 {
+        let cam = &self.world.camera;
+        if let (HeadMode::TrackBall, Some((bx, by))) = (self.head, self.ball) {
+            let (b, _) = self.pose.bearing_distance(bx, by);
+            if b.abs() <= cam.pan_amplitude + cam.half_fov {
+                return b.clamp(-cam.pan_amplitude, cam.pan_amplitude);
+            }
+        }
+        cam.pan_angle(t)
+    }
+
+    /// Runs one action (`None` = stand still for one action's duration), calling `on_frame`
+    /// for each of the `camera.frames_per_action` frames, evenly spaced, the last at the end.
+    ///
+    /// The realised displacement is drawn once from the motion noise; the robot follows
+    /// `start.compose(s · realised)` for progress `s ∈ [0, 1]`. When the next frame's pose is
+    /// not free the robot stops at the last free point (bisection) for the rest of the action
+    /// and one collision is counted. Odometry always reports the commanded motion.
+    ///
+    /// # Panics
+    /// When `action` is out of range.
+    pub fn step<F: FnMut(&Frame<'_>)>(&mut self, action: Option<usize>, mut on_frame: F) -> StepOutcome {
+        let nominal = action.map(|a| self.world.actions.get(a).motion).unwrap_or(Motion::ZERO);
+        let realised = match action {
+            Some(_) => self.world.noise.sample(&nominal, &mut self.motion_rng),
+            None => Motion::ZERO,
+        };
+        let start = self.pose;
+        let k = self.world.camera.frames_per_action;
+        let dt = self.world.camera.frame_period(self.world.action_duration);
+        let t0 = self.t;
+        let mut stuck = false;
+        let mut last_s = 0.0;
+        for i in 0..k {
+            let s = (i + 1) as f64 / k as f64;
+            if !stuck && action.is_some() {
+                let next = start.compose(&scale(&realised, s));
+                if self.world.field.is_pose_free(&next) {
+                    self.pose = next;
+                    last_s = s;
+                } else {
+                    let (mut lo, mut hi) = (last_s, s);
+                    for _ in 0..20 {
+                        let mid = 0.5 * (lo + hi);
+                        if self.world.field.is_pose_free(&start.compose(&scale(&realised, mid))) {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    self.pose = start.compose(&scale(&realised, lo));
+                    stuck = true;
+                    self.collisions += 1;
+                }
+            }
+            self.t = t0 + (i + 1) as f64 * dt;
+            let pan = self.pan_at(self.t);
+            self.observe(pan);
+            let frame = Frame {
+                t_s: self.t,
+                index: i,
+                odometry: Odometry { delta: nominal.segment(i as f64 / k as f64, s), fraction: 1.0 / k as f64 },
+                pan,
+                true_pose: self.pose,
+                detections: &self.detections,
+                collisions: self.collisions,
+            };
+            on_frame(&frame);
+        }
+        self.t = t0 + self.world.action_duration;
+        StepOutcome { realised, collided: stuck, pose: self.pose }
+    }
+
+    /// Fills `self.detections` for the current pose and head pan.
+    fn observe(&mut self, pan: f64) {
+        self.detections.clear();
+        let cam = self.world.camera;
+        let rng = &mut self.camera_rng;
+        let pose = self.pose;
+        let mut detect = |target: Target, x: f64, y: f64, out: &mut Vec<Detection>| {
+            let (b, d) = pose.bearing_distance(x, y);
+            if !cam.in_view(b, pan) {
+                return;
+            }
+            let p = cam.detection_probability(d);
+            if p <= 0.0 || rng.random::<f64>() >= p {
+                return;
+            }
+            let nb: f64 = StandardNormal.sample(&mut *rng);
+            let nd: f64 = StandardNormal.sample(&mut *rng);
+            out.push(Detection {
+                target,
+                bearing: wrap_angle(b + cam.bearing_sigma * nb),
+                distance: d * (1.0 + cam.distance_sigma_ratio * nd),
+            });
+        };
+        for (i, l) in self.world.landmarks.iter().enumerate() {
+            detect(Target::Landmark(i), l.x, l.y, &mut self.detections);
+        }
+        if let Some((bx, by)) = self.ball {
+            detect(Target::Ball, bx, by, &mut self.detections);
+        }
+    }
+}
+
+#[inline]
+fn scale(m: &Motion, s: f64) -> Motion {
+    Motion::new(m.dx * s, m.dy * s, m.dtheta * s)
+}
