@@ -1,5 +1,62 @@
-//! `rtqmdp`: a thin command-line front end over the rtqmdp library crates.
+//! `rtqmdp`: a thin command-line front end over the rtqmdp library crates. It parses, calls
+//! the libraries, and prints; every algorithm lives in a library crate.
 
-fn main() -> anyhow::Result<()> {
-    Ok(())
+mod bench;
+mod export;
+mod progress;
+mod solve;
+mod tasks;
+
+use clap::{Parser, Subcommand};
+
+/// Real-time decision making under uncertainty of state estimation (real-time Q_MDP).
+#[derive(Parser)]
+#[command(name = "rtqmdp", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve a task by value iteration and write the policy, the NumPy export and solve.json.
+    Solve(solve::SolveArgs),
+    /// Write the discrete MDP the solver solves as scipy-readable CSR matrices in an .npz.
+    ExportMdp(export::ExportArgs),
+    /// Show task configurations.
+    #[command(subcommand)]
+    Config(ConfigCommand),
+    /// Benchmarks that print JSON.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+#[derive(Subcommand)]
+enum ConfigCommand {
+    /// Print a task's configuration as TOML: the built-in defaults, or FILE checked and
+    /// completed with the defaults.
+    Show {
+        /// The task.
+        task: tasks::TaskName,
+        /// A TOML file to check and print instead of the defaults.
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+    },
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Solve(args) => solve::run(args),
+        Command::Config(ConfigCommand::Show { task, config }) => tasks::show_config(task, config.as_deref()),
+        Command::Bench(cmd) => bench::run(cmd),
+        Command::ExportMdp(args) => export::run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
 }

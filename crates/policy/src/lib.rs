@@ -8,12 +8,14 @@
 //! * [`export_numpy`] — `value_<subspace>.npy`, `policy_<subspace>.npy` and `grid.json` for
 //!   NumPy users, who need none of this code.
 //! * [`npy`] — a small `.npy`/`.npz` writer (and header reader) used by the exports.
+//! * [`mdp_export`] — a model as explicit CSR matrices in an `.npz` for scipy/pymdptoolbox.
 //! * [`write_atomically`] — temporary file, `fsync`, rename: nothing is ever left half-written.
 
 mod atomic;
 mod error;
 mod export;
 mod file;
+pub mod mdp_export;
 pub mod npy;
 
 pub use atomic::write_atomically;

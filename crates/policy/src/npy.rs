@@ -34,7 +34,11 @@ npy_element!(u32, "<u4");
 /// The `.npy` header for an array of `T` with `shape`.
 pub fn header<T: NpyElement>(shape: &[usize]) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let shape_txt = if dims.len() == 1 { format!("({},)", dims[0]) } else { format!("({})", dims.join(", ")) };
+    let shape_txt = match dims.len() {
+        0 => "()".to_string(),
+        1 => format!("({},)", dims[0]),
+        _ => format!("({})", dims.join(", ")),
+    };
     let mut dict = format!("{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}", T::DESCR, shape_txt);
     // magic (6) + version (2) + length (2) + dict + '\n' must be a multiple of 64.
     let total = (10 + dict.len() + 1).next_multiple_of(64);

@@ -1,0 +1,88 @@
+//! `rtqmdp export-mdp TASK --out mdp.npz`.
+
+use crate::tasks::{Task, TaskConfig, TaskName, build, load_config};
+use anyhow::{Context, Result, bail};
+use rtqmdp_mdp::Model;
+use rtqmdp_policy::GridJson;
+use rtqmdp_policy::mdp_export::{build_explicit, estimate_nonzeros, estimated_bytes};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `rtqmdp export-mdp`.
+#[derive(Debug, clap::Args)]
+pub struct ExportArgs {
+    /// The task.
+    pub task: TaskName,
+    /// The `.npz` file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// A TOML configuration.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Discount γ in (0, 1], overriding the configuration's.
+    #[arg(long)]
+    pub discount: Option<f64>,
+    /// Refuse exports larger than this many GiB (default: half the available memory).
+    #[arg(long)]
+    pub max_gib: Option<f64>,
+}
+
+fn available_gib() -> f64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("MemAvailable:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .map(|kb| kb / (1024.0 * 1024.0))
+        .unwrap_or(8.0)
+}
+
+/// `rtqmdp export-mdp`.
+pub fn run(args: ExportArgs) -> Result<ExitCode> {
+    let mut config = load_config(args.task, args.config.as_deref())?;
+    if let Some(g) = args.discount {
+        match &mut config {
+            TaskConfig::Keeper(c) => c.discount = g,
+            TaskConfig::Return(c) => c.discount = g,
+        }
+    }
+    let task = build(config, args.config.as_deref())?;
+    match &task {
+        Task::Keeper(t) => export(t.as_ref(), &task, &args),
+        Task::Return(t) => export(t.as_ref(), &task, &args),
+    }
+}
+
+fn export<M: Model>(model: &M, task: &Task, args: &ExportArgs) -> Result<ExitCode> {
+    let n = model.space().len();
+    let nnz = estimate_nonzeros(model, (n / 20_000).max(1));
+    let bytes = estimated_bytes(nnz, n + 1, model.n_actions());
+    let gib = bytes as f64 / (1u64 << 30) as f64;
+    let limit = args.max_gib.unwrap_or_else(|| available_gib() / 2.0);
+    if gib > limit {
+        bail!(
+            "the explicit {} MDP would have about {:.2e} non-zeros and need about {gib:.1} GiB in memory and on disk \
+             (limit {limit:.1} GiB; raise it with --max-gib, or export a coarser grid with --config)",
+            args.task.as_str(),
+            nnz as f64
+        );
+    }
+    eprintln!("building {} rows x {} actions (about {:.2e} non-zeros, {gib:.2} GiB) ...", n + 1, model.n_actions(), nnz as f64);
+    let mdp = build_explicit(model);
+    let header = rtqmdp_policy::PolicyHeader {
+        task: args.task.as_str().into(),
+        space: model.space().clone(),
+        actions: (0..model.n_actions()).map(|a| model.action_info(a)).collect(),
+        config_hash: task.config_hash().into(),
+        solve: serde_json::Value::Null,
+    };
+    let info = serde_json::json!({
+        "task": args.task.as_str(),
+        "config_hash": task.config_hash(),
+        "rows": "grid cells in global order (sub-spaces in the order listed, each row-major like the .npy export), then one absorbing out-of-domain row",
+        "terminal_rows": "final and out-of-domain cells are absorbing: self-loop, reward 0; their values are folded into R",
+        "discount": model.discount(),
+        "grid": GridJson::from_header(&header),
+    });
+    mdp.write_npz(model, &info, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!("wrote {}", args.out.display());
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,95 @@
+//! Loading the built-in tasks from their defaults or a TOML file.
+
+use anyhow::{Context, Result};
+use rtqmdp_tasks::{KeeperConfig, KeeperTask, ReturnConfig, ReturnTask, parse_toml};
+use std::path::Path;
+use std::process::ExitCode;
+
+/// The built-in tasks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TaskName {
+    /// The goalkeeper of the paper's Table 1 (2,980,152 states).
+    Keeper,
+    /// Return to the goal from anywhere on the field (21,870 states).
+    #[value(alias = "return-to-goal")]
+    Return,
+}
+
+impl TaskName {
+    /// The name written into files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TaskName::Keeper => "keeper",
+            TaskName::Return => "return",
+        }
+    }
+}
+
+/// A task's configuration before checking.
+pub enum TaskConfig {
+    /// The keeper.
+    Keeper(Box<KeeperConfig>),
+    /// Return to the goal.
+    Return(Box<ReturnConfig>),
+}
+
+/// A checked task.
+pub enum Task {
+    /// The keeper.
+    Keeper(Box<KeeperTask>),
+    /// Return to the goal.
+    Return(Box<ReturnTask>),
+}
+
+impl Task {
+    /// Hash of the MDP-relevant configuration.
+    pub fn config_hash(&self) -> &str {
+        match self {
+            Task::Keeper(t) => t.config_hash(),
+            Task::Return(t) => t.config_hash(),
+        }
+    }
+}
+
+/// Reads the configuration of `task` from `file` (missing fields take the defaults), or the
+/// defaults.
+pub fn load_config(task: TaskName, file: Option<&Path>) -> Result<TaskConfig> {
+    let text = match file {
+        Some(f) => Some(std::fs::read_to_string(f).with_context(|| format!("reading config file {}", f.display()))?),
+        None => None,
+    };
+    let name = file.map(|f| f.display().to_string()).unwrap_or_default();
+    Ok(match (task, text) {
+        (TaskName::Keeper, None) => TaskConfig::Keeper(Box::default()),
+        (TaskName::Return, None) => TaskConfig::Return(Box::default()),
+        (TaskName::Keeper, Some(t)) => TaskConfig::Keeper(Box::new(parse_toml(&t, &name)?)),
+        (TaskName::Return, Some(t)) => TaskConfig::Return(Box::new(parse_toml(&t, &name)?)),
+    })
+}
+
+/// Checks a configuration and builds the task (samples its transition tables).
+pub fn build(config: TaskConfig, source: Option<&Path>) -> Result<Task> {
+    let place = || source.map(|f| format!("config file {}", f.display())).unwrap_or_else(|| "built-in configuration".into());
+    Ok(match config {
+        TaskConfig::Keeper(c) => Task::Keeper(Box::new(KeeperTask::new(*c).with_context(place)?)),
+        TaskConfig::Return(c) => Task::Return(Box::new(ReturnTask::new(*c).with_context(place)?)),
+    })
+}
+
+/// `rtqmdp config show`.
+pub fn show_config(task: TaskName, file: Option<&Path>) -> Result<ExitCode> {
+    let config = load_config(task, file)?;
+    // Check it, so that what is printed is a configuration the tools accept.
+    let text = match &config {
+        TaskConfig::Keeper(c) => {
+            c.world.check().context("world")?;
+            toml::to_string_pretty(c.as_ref())?
+        }
+        TaskConfig::Return(c) => {
+            c.world.check().context("world")?;
+            toml::to_string_pretty(c.as_ref())?
+        }
+    };
+    print!("{text}");
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,711 @@
+//! The goalkeeper MDP of the paper's Table 1 (§4).
+//!
+//! States: a visible sub-space (x, y, θ, r, φ) — pose in the field frame, ball in the robot
+//! frame — and an invisible sub-space (x, y, θ) for *ball invisible*. P is the product of a
+//! pose stencil per (θ cell, action) and a ball transition per (ball cell, action), see
+//! [`crate::transitions`]; R and the final states follow Table 1(b) and 1(c), evaluated at cell
+//! centres. The fast Bellman operator ([`KeeperTask`] as a [`Backup`]) never materialises
+//! P: for each pose row it first sums the pose stencil over whole ball rows (vectorised), then
+//! applies the ball transition to that sum.
+
+use crate::config::{KeeperConfig, check_discount, check_finite, check_theta, config_hash};
+use crate::error::{TaskError, invalid};
+use crate::transitions::{BallTable, PoseStencils};
+use rand::RngExt;
+use rayon::prelude::*;
+use rtqmdp_grid::{GridSpace, StateSpace};
+use rtqmdp_mdp::{
+    ActionInfo, Backup, CellKind, FINAL_CODE, Model, OUT_OF_DOMAIN_CODE, Successor, SweepMode,
+};
+use rtqmdp_world::{Pose, World, ball_after_motion, goal_bearing, rng_from_seed};
+
+/// Which kind of final state (Table 1(c)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FinalCase {
+    /// (i) wait in the goal (ball invisible).
+    WaitInGoal,
+    /// (ii) close the goal post.
+    ClosePost,
+    /// (iii) secure the ball.
+    SecureBall,
+}
+
+/// What a continuous keeper state is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum KeeperClass {
+    /// Pose outside the grid's box or not free, or the ball closer than r.lo (touched).
+    OutOfDomain,
+    /// A final state of this kind with its value.
+    Final(FinalCase, f64),
+    /// An ordinary state.
+    Regular,
+}
+
+/// Where the ball is, as the keeper task sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BallView {
+    /// Visible at robot-frame distance r \[mm\] and bearing φ \[rad\].
+    Visible {
+        /// Distance \[mm\].
+        r: f64,
+        /// Bearing \[rad\].
+        phi: f64,
+    },
+    /// Not visible (beyond the grid's r or φ range, or unknown).
+    Invisible,
+    /// Closer than the grid's minimum r: touched carelessly.
+    Touched,
+}
+
+const REGULAR: u8 = 0;
+const OUT: u8 = 4;
+
+/// The checked keeper task: grid, transition tables, rewards and final states.
+pub struct KeeperTask {
+    config: KeeperConfig,
+    world: World,
+    space: StateSpace,
+    pose: GridSpace,
+    /// (nx, ny, nθ) of the pose grid.
+    dims: [usize; 3],
+    n_ball: usize,
+    n_pose: usize,
+    pose_free: Vec<bool>,
+    /// Reward (3) for entering pose p' with the ball invisible.
+    r3: Vec<f32>,
+    /// Per global cell: 0 regular, 1..=3 final case (i)..(iii), 4 out of the domain.
+    kinds: Vec<u8>,
+    final_values: [f32; 4],
+    stencils: PoseStencils,
+    ball: BallTable,
+    step: f32,
+    ball_lost: f32,
+    out_reward: f32,
+    discount: f32,
+    hash: String,
+}
+
+impl KeeperTask {
+    /// Validates `config` and estimates the transition tables (seconds on two cores for the
+    /// default grid; the sampling is parallel and deterministic).
+    pub fn new(config: KeeperConfig) -> Result<Self, TaskError> {
+        let world = config.world.check()?;
+        let discount = check_discount(config.discount)? as f32;
+        let g = &config.grid;
+        check_theta(&g.theta, "grid.theta")?;
+        let ax = g.x.to_axis("x", "grid.x", false)?;
+        let ay = g.y.to_axis("y", "grid.y", false)?;
+        let at = g.theta.to_axis("theta", "grid.theta", true)?;
+        let ar = g.r.to_axis("r", "grid.r", false)?;
+        let ap = g.phi.to_axis("phi", "grid.phi", false)?;
+        if ar.lo <= 0.0 {
+            return Err(invalid("grid.r.lo", "a positive distance (closer is touching the ball)", ar.lo));
+        }
+        if ap.lo < -180.0 || ap.hi > 180.0 {
+            return Err(invalid("grid.phi", "a bearing range inside [-180, 180]", format!("[{}, {})", ap.lo, ap.hi)));
+        }
+        let rw = &config.rewards;
+        for (k, v) in [
+            ("rewards.step", rw.step),
+            ("rewards.ball_lost", rw.ball_lost),
+            ("rewards.ball_unseen_off_goal", rw.ball_unseen_off_goal),
+            ("rewards.unseen_goal_bearing", rw.unseen_goal_bearing),
+            ("rewards.unseen_x_below", rw.unseen_x_below),
+            ("rewards.out_of_domain", rw.out_of_domain),
+        ] {
+            check_finite(k, v)?;
+        }
+        let f = &config.finals;
+        for (k, v) in [
+            ("finals.wait_in_goal.value", f.wait_in_goal.value),
+            ("finals.wait_in_goal.x", f.wait_in_goal.x),
+            ("finals.wait_in_goal.half_x", f.wait_in_goal.half_x),
+            ("finals.wait_in_goal.half_y", f.wait_in_goal.half_y),
+            ("finals.wait_in_goal.min_abs_theta", f.wait_in_goal.min_abs_theta),
+            ("finals.close_post.value", f.close_post.value),
+            ("finals.close_post.x_min", f.close_post.x_min),
+            ("finals.close_post.x_max", f.close_post.x_max),
+            ("finals.close_post.min_abs_theta", f.close_post.min_abs_theta),
+            ("finals.close_post.max_abs_phi", f.close_post.max_abs_phi),
+            ("finals.close_post.y_offset", f.close_post.y_offset),
+            ("finals.secure_ball.value", f.secure_ball.value),
+            ("finals.secure_ball.max_abs_phi", f.secure_ball.max_abs_phi),
+            ("finals.secure_ball.max_r", f.secure_ball.max_r),
+            ("finals.secure_ball.min_abs_theta", f.secure_ball.min_abs_theta),
+            ("finals.secure_ball.min_abs_goal_bearing", f.secure_ball.min_abs_goal_bearing),
+        ] {
+            check_finite(k, v)?;
+        }
+        config.transitions.check("transitions")?;
+        if world.actions.len() > rtqmdp_mdp::MAX_ACTIONS {
+            return Err(invalid("world.actions", format!("at most {} actions", rtqmdp_mdp::MAX_ACTIONS), world.actions.len()));
+        }
+
+        let pose = GridSpace::new("invisible", vec![ax.clone(), ay.clone(), at.clone()])?;
+        let visible = GridSpace::new("visible", vec![ax.clone(), ay.clone(), at.clone(), ar.clone(), ap.clone()])?;
+        let space = StateSpace::new(vec![visible, pose.clone()])?;
+        let dims = [ax.count, ay.count, at.count];
+        let n_pose = pose.len();
+        let n_ball = ar.count * ap.count;
+
+        let stencils = PoseStencils::sample(&world, ax.width, ay.width, &at, config.transitions.pose_samples, config.transitions.seed);
+        let ball = BallTable::sample(&world, &ar, &ap, config.transitions.ball_samples, config.transitions.seed);
+
+        let hash = config_hash(
+            "keeper",
+            &(&config.discount, &config.grid, &config.rewards, &config.finals, &config.transitions, &config.world.field, &config.world.actions, &config.world.motion_noise),
+        );
+        let mut task = Self {
+            final_values: [0.0, f.wait_in_goal.value as f32, f.close_post.value as f32, f.secure_ball.value as f32],
+            step: rw.step as f32,
+            ball_lost: rw.ball_lost as f32,
+            out_reward: rw.out_of_domain as f32,
+            config,
+            world,
+            space,
+            pose,
+            dims,
+            n_ball,
+            n_pose,
+            pose_free: Vec::new(),
+            r3: Vec::new(),
+            kinds: Vec::new(),
+            stencils,
+            ball,
+            discount,
+            hash,
+        };
+        task.classify_cells();
+        Ok(task)
+    }
+
+    fn classify_cells(&mut self) {
+        let mut c = [0.0; 5];
+        self.pose_free = (0..self.n_pose)
+            .map(|p| {
+                self.pose.centre(p, &mut c[..3]);
+                self.world.field.is_free(c[0], c[1])
+            })
+            .collect();
+        let rw = self.config.rewards;
+        self.r3 = (0..self.n_pose)
+            .map(|p| {
+                self.pose.centre(p, &mut c[..3]);
+                let pose = Pose::from_degrees(c[0], c[1], c[2]);
+                let phi_g = goal_bearing(&pose, &self.world).to_degrees().abs();
+                if phi_g > rw.unseen_goal_bearing && c[0] < rw.unseen_x_below { rw.ball_unseen_off_goal as f32 } else { 0.0 }
+            })
+            .collect();
+        let vis = self.space.subspace(0).clone();
+        let n_vis = vis.len();
+        let mut kinds = vec![0u8; self.space.len()];
+        let (kv, ki) = kinds.split_at_mut(n_vis);
+        kv.par_chunks_mut(self.n_ball).enumerate().for_each(|(p, row)| {
+            let mut c = [0.0; 5];
+            for (b, k) in row.iter_mut().enumerate() {
+                vis.centre(p * self.n_ball + b, &mut c);
+                *k = self.kind_code(self.classify_deg(c[0], c[1], c[2], BallView::Visible { r: c[3], phi: c[4] }));
+            }
+        });
+        for (p, k) in ki.iter_mut().enumerate() {
+            let mut c = [0.0; 3];
+            self.pose.centre(p, &mut c);
+            *k = self.kind_code(self.classify_deg(c[0], c[1], c[2], BallView::Invisible));
+        }
+        self.kinds = kinds;
+    }
+
+    fn kind_code(&self, c: KeeperClass) -> u8 {
+        match c {
+            KeeperClass::Regular => REGULAR,
+            KeeperClass::Final(FinalCase::WaitInGoal, _) => 1,
+            KeeperClass::Final(FinalCase::ClosePost, _) => 2,
+            KeeperClass::Final(FinalCase::SecureBall, _) => 3,
+            KeeperClass::OutOfDomain => OUT,
+        }
+    }
+
+    /// The configuration the task was built from.
+    pub fn config(&self) -> &KeeperConfig {
+        &self.config
+    }
+
+    /// The checked world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Hash of everything in the configuration that changes the MDP (16 hex digits).
+    pub fn config_hash(&self) -> &str {
+        &self.hash
+    }
+
+    /// The pose grid (x, y, θ), which is also the invisible sub-space.
+    pub fn pose_grid(&self) -> &GridSpace {
+        &self.pose
+    }
+
+    /// Number of visible ball cells per pose (r × φ).
+    pub fn n_ball(&self) -> usize {
+        self.n_ball
+    }
+
+    /// The pose stencils.
+    pub fn stencils(&self) -> &PoseStencils {
+        &self.stencils
+    }
+
+    /// The ball transition table.
+    pub fn ball_table(&self) -> &BallTable {
+        &self.ball
+    }
+
+    /// Sizes of the transition tables: mean entries per pose stencil and per ball transition.
+    pub fn table_stats(&self) -> serde_json::Value {
+        let m = self.world.actions.len();
+        serde_json::json!({
+            "pose_stencils": self.dims[2] * m,
+            "pose_entries_mean": self.stencils.len() as f64 / (self.dims[2] * m) as f64,
+            "ball_transitions": self.n_ball * m,
+            "ball_entries_mean": self.ball.len() as f64 / (self.n_ball * m) as f64,
+            "pose_samples": self.config.transitions.pose_samples,
+            "ball_samples": self.config.transitions.ball_samples,
+        })
+    }
+
+    /// How the task sees a robot-frame ball position (r mm, φ rad).
+    pub fn ball_view(&self, r: f64, phi: f64) -> BallView {
+        let g = &self.config.grid;
+        if !(r.is_finite() && phi.is_finite()) {
+            return BallView::Invisible;
+        }
+        if r < g.r.lo {
+            BallView::Touched
+        } else if r >= g.r.hi || phi.to_degrees() < g.phi.lo || phi.to_degrees() >= g.phi.hi {
+            BallView::Invisible
+        } else {
+            BallView::Visible { r, phi }
+        }
+    }
+
+    /// Classifies a continuous state: out of the domain, final (Table 1(c), the most valuable
+    /// case when several hold), or regular.
+    pub fn classify(&self, pose: &Pose, ball: BallView) -> KeeperClass {
+        let ball_deg = match ball {
+            BallView::Visible { r, phi } => BallView::Visible { r, phi: phi.to_degrees() },
+            other => other,
+        };
+        self.classify_deg(pose.x, pose.y, pose.theta.to_degrees(), ball_deg)
+    }
+
+    /// [`classify`](Self::classify) with θ and φ in degrees, so that cell centres lying exactly
+    /// on a threshold (θ = ±150° against |θ| > 150°) are judged the same on both sides.
+    fn classify_deg(&self, x: f64, y: f64, theta_deg: f64, ball_deg: BallView) -> KeeperClass {
+        let g = &self.config.grid;
+        if !(x >= g.x.lo && x < g.x.hi && y >= g.y.lo && y < g.y.hi) || !self.world.field.is_free(x, y) {
+            return KeeperClass::OutOfDomain;
+        }
+        let f = &self.config.finals;
+        let th = theta_deg.abs();
+        match ball_deg {
+            BallView::Touched => KeeperClass::OutOfDomain,
+            BallView::Invisible => {
+                let w = &f.wait_in_goal;
+                if (x - w.x).abs() < w.half_x && y.abs() < w.half_y && th > w.min_abs_theta {
+                    KeeperClass::Final(FinalCase::WaitInGoal, w.value)
+                } else {
+                    KeeperClass::Regular
+                }
+            }
+            BallView::Visible { r, phi } => {
+                let mut best: Option<(FinalCase, f64)> = None;
+                let s = &f.secure_ball;
+                let phi_g = goal_bearing(&Pose::from_degrees(x, y, theta_deg), &self.world).to_degrees().abs();
+                if phi.abs() < s.max_abs_phi && r < s.max_r && (th > s.min_abs_theta || phi_g > s.min_abs_goal_bearing) {
+                    best = Some((FinalCase::SecureBall, s.value));
+                }
+                let c = &f.close_post;
+                if x > c.x_min
+                    && x < c.x_max
+                    && th > c.min_abs_theta
+                    && (phi.abs() < c.max_abs_phi || (phi < 0.0 && y > c.y_offset) || (phi > 0.0 && y < -c.y_offset))
+                    && best.is_none_or(|(_, v)| c.value > v)
+                {
+                    best = Some((FinalCase::ClosePost, c.value));
+                }
+                match best {
+                    Some((case, v)) => KeeperClass::Final(case, v),
+                    None => KeeperClass::Regular,
+                }
+            }
+        }
+    }
+
+    /// The global cell of a continuous state, or `None` when it is outside the grid (the pose
+    /// off the grid's box, or the ball touched).
+    pub fn cell_of(&self, pose: &Pose, ball: BallView) -> Option<usize> {
+        let (x, y, t) = (pose.x, pose.y, pose.theta.to_degrees());
+        let p = self.pose.locate(&[x, y, t]).cell()?;
+        match ball {
+            BallView::Touched => None,
+            BallView::Invisible => Some(self.space.global(1, p)),
+            BallView::Visible { r, phi } => {
+                let vis = self.space.subspace(0);
+                vis.locate(&[x, y, t, r, phi.to_degrees()]).cell().map(|c| self.space.global(0, c))
+            }
+        }
+    }
+
+    /// Global index of the invisible cell of pose cell `p`.
+    #[inline]
+    fn inv(&self, p: usize) -> usize {
+        self.n_pose * self.n_ball + p
+    }
+
+    /// Pose cell reached from pose cell `p` by a stencil step, or `None` off the grid or into a
+    /// cell that is not free.
+    #[inline]
+    fn target(&self, p: usize, dix: i32, diy: i32, itheta: u32) -> Option<usize> {
+        let [nx, ny, nt] = self.dims;
+        let (ix, iy) = ((p / (ny * nt)) as i32, ((p / nt) % ny) as i32);
+        let (jx, jy) = (ix + dix, iy + diy);
+        if jx < 0 || jy < 0 || jx >= nx as i32 || jy >= ny as i32 {
+            return None;
+        }
+        let q = (jx as usize * ny + jy as usize) * nt + itheta as usize;
+        self.pose_free[q].then_some(q)
+    }
+
+    /// Stage A for one visible pose row: `y[b'] = Σ_k p_k γ V(p'_k, b')` over free targets,
+    /// `y[n_ball]` the invisible column including rewards (2) and (3); returns the mass that
+    /// leaves the domain.
+    #[inline]
+    fn pose_stage(&self, p: usize, a: usize, src: &Source<'_>, y: &mut [f32]) -> f32 {
+        let nb = self.n_ball;
+        let g = self.discount;
+        y.fill(0.0);
+        let (yv, yi) = y.split_at_mut(nb);
+        let mut out_mass = 0.0f32;
+        let mut inv = 0.0f32;
+        let it = p % self.dims[2];
+        for s in self.stencils.get(it, a) {
+            let Some(q) = self.target(p, s.dix, s.diy, s.itheta) else {
+                out_mass += s.p;
+                continue;
+            };
+            let pg = s.p * g;
+            let row = src.row(q, nb);
+            for (o, &v) in yv.iter_mut().zip(row) {
+                *o += pg * v;
+            }
+            inv += s.p * (self.r3[q] + self.ball_lost) + pg * src.inv(q);
+        }
+        yi[0] = inv;
+        out_mass
+    }
+
+    /// Stage B: Q of ball cell `b` under action `a` from the stage-A sums.
+    #[inline]
+    fn ball_stage(&self, a: usize, b: usize, y: &[f32], out_mass: f32) -> f32 {
+        let (t, w) = self.ball.get(a, b);
+        let mut q = self.step + self.out_reward * (out_mass + (1.0 - out_mass) * self.ball.p_touch(a, b));
+        for (&t, &w) in t.iter().zip(w) {
+            q += w * y[t as usize];
+        }
+        q
+    }
+
+    /// Q of the invisible cell of pose `p` under action `a`.
+    #[inline]
+    fn q_invisible(&self, p: usize, a: usize, vinv: &dyn Fn(usize) -> f32) -> f32 {
+        let it = p % self.dims[2];
+        let mut q = self.step;
+        for s in self.stencils.get(it, a) {
+            match self.target(p, s.dix, s.diy, s.itheta) {
+                None => q += s.p * self.out_reward,
+                Some(t) => q += s.p * (self.r3[t] + self.discount * vinv(t)),
+            }
+        }
+        q
+    }
+
+    /// Brute-force estimate of Q(s, a) for regular visible cell `s` from the continuous model
+    /// with *joint* noise (pose and ball moved by the same realised motion), `samples` draws
+    /// spread uniformly over the 5-D cell, successor cells valued with `v`. Returns (mean,
+    /// standard error). This is the reference the factorised P is measured against.
+    pub fn brute_force_q(&self, s: usize, a: usize, v: &[f32], samples: usize, seed: u64) -> (f64, f64) {
+        let vis = self.space.subspace(0);
+        let mut rng = rng_from_seed(seed, s as u64 * 64 + a as u64);
+        let nominal = self.world.actions.get(a).motion;
+        let axes = vis.axes();
+        let mut idx = [0usize; 5];
+        vis.unflat(s, &mut idx);
+        let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+        for _ in 0..samples {
+            let mut x = [0.0; 5];
+            for k in 0..5 {
+                let lo = axes[k].lower(idx[k]);
+                x[k] = rng.random_range(lo..lo + axes[k].width);
+            }
+            let m = self.world.noise.sample(&nominal, &mut rng);
+            let pose2 = Pose::from_degrees(x[0], x[1], x[2]).compose(&m);
+            let (r2, phi2) = ball_after_motion(x[3], x[4].to_radians(), &m);
+            let ret = self.step as f64 + self.value_of_entering(&pose2, self.ball_view(r2, phi2), v);
+            sum += ret;
+            sum2 += ret * ret;
+        }
+        let n = samples as f64;
+        let mean = sum / n;
+        (mean, ((sum2 / n - mean * mean).max(0.0) / n).sqrt())
+    }
+
+    /// Reward after the step cost plus discounted value of entering the continuous state
+    /// (`pose`, `ball`) from a ball-visible state, with the successor valued at its cell as
+    /// the discrete model does (a pose cell that is not free is out of the domain).
+    fn value_of_entering(&self, pose: &Pose, ball: BallView, v: &[f32]) -> f64 {
+        let g = self.discount as f64;
+        let Some(p) = self.pose.locate(&[pose.x, pose.y, pose.theta.to_degrees()]).cell() else {
+            return self.out_reward as f64;
+        };
+        if !self.pose_free[p] {
+            return self.out_reward as f64;
+        }
+        match ball {
+            BallView::Touched => self.out_reward as f64,
+            BallView::Invisible => (self.ball_lost + self.r3[p]) as f64 + g * v[self.inv(p)] as f64,
+            BallView::Visible { .. } => match self.cell_of(pose, ball) {
+                Some(c) => g * v[c] as f64,
+                None => self.out_reward as f64,
+            },
+        }
+    }
+
+    /// One sweep over the invisible sub-space (Jacobi, or full Gauss–Seidel in one block).
+    fn sweep_invisible(&self, in_place: bool, v: &[f32], v_next: &mut [f32], policy: &mut [u8]) -> f32 {
+        let base = self.n_pose * self.n_ball;
+        let m = self.world.actions.len();
+        let mut max_change = 0.0f32;
+        let (vn, pn) = (&mut v_next[base..], &mut policy[base..]);
+        vn.copy_from_slice(&v[base..]);
+        for p in 0..self.n_pose {
+            let k = self.kinds[base + p];
+            if k != REGULAR {
+                vn[p] = if k == OUT { 0.0 } else { self.final_values[k as usize] };
+                pn[p] = if k == OUT { OUT_OF_DOMAIN_CODE } else { FINAL_CODE };
+                continue;
+            }
+            let (mut best, mut arg) = (f32::NEG_INFINITY, 0u8);
+            for a in 0..m {
+                let q = if in_place {
+                    let cur: &[f32] = vn;
+                    self.q_invisible(p, a, &|t| cur[t])
+                } else {
+                    self.q_invisible(p, a, &|t| v[base + t])
+                };
+                if q > best {
+                    best = q;
+                    arg = a as u8;
+                }
+            }
+            max_change = max_change.max((best - v[base + p]).abs());
+            vn[p] = best;
+            pn[p] = arg;
+        }
+        max_change
+    }
+}
+
+/// Where stage A reads values: the previous sweep, or the current block for rows inside it.
+struct Source<'a> {
+    old: &'a [f32],
+    block: &'a [f32],
+    block_rows: std::ops::Range<usize>,
+    inv: &'a [f32],
+}
+
+impl Source<'_> {
+    #[inline]
+    fn row(&self, q: usize, nb: usize) -> &[f32] {
+        if self.block_rows.contains(&q) {
+            let o = (q - self.block_rows.start) * nb;
+            &self.block[o..o + nb]
+        } else {
+            &self.old[q * nb..(q + 1) * nb]
+        }
+    }
+    #[inline]
+    fn inv(&self, q: usize) -> f32 {
+        self.inv[q]
+    }
+}
+
+impl Model for KeeperTask {
+    fn space(&self) -> &StateSpace {
+        &self.space
+    }
+    fn n_actions(&self) -> usize {
+        self.world.actions.len()
+    }
+    fn action_info(&self, a: usize) -> ActionInfo {
+        let act = self.world.actions.get(a);
+        ActionInfo {
+            name: act.name.clone(),
+            displacement: Some(vec![act.motion.dx, act.motion.dy, act.motion.dtheta.to_degrees()]),
+        }
+    }
+    fn discount(&self) -> f64 {
+        self.discount as f64
+    }
+    fn cell_kind(&self, s: usize) -> CellKind {
+        match self.kinds[s] {
+            REGULAR => CellKind::Regular,
+            OUT => CellKind::OutOfDomain,
+            k => CellKind::Final(self.final_values[k as usize]),
+        }
+    }
+    fn successors(&self, s: usize, a: usize, visit: &mut dyn FnMut(Successor, f32, f32)) {
+        let nb = self.n_ball;
+        let out = self.step + self.out_reward;
+        if s >= self.n_pose * nb {
+            let p = s - self.n_pose * nb;
+            for st in self.stencils.get(p % self.dims[2], a) {
+                match self.target(p, st.dix, st.diy, st.itheta) {
+                    None => visit(Successor::OutOfDomain, st.p, out),
+                    Some(q) => visit(Successor::State(self.inv(q)), st.p, self.step + self.r3[q]),
+                }
+            }
+            return;
+        }
+        let (p, b) = (s / nb, s % nb);
+        let (targets, probs) = self.ball.get(a, b);
+        let touch = self.ball.p_touch(a, b);
+        for st in self.stencils.get(p % self.dims[2], a) {
+            let Some(q) = self.target(p, st.dix, st.diy, st.itheta) else {
+                visit(Successor::OutOfDomain, st.p, out);
+                continue;
+            };
+            for (&t, &w) in targets.iter().zip(probs) {
+                if t as usize == nb {
+                    visit(Successor::State(self.inv(q)), st.p * w, self.step + self.ball_lost + self.r3[q]);
+                } else {
+                    visit(Successor::State(q * nb + t as usize), st.p * w, self.step);
+                }
+            }
+            if touch > 0.0 {
+                visit(Successor::OutOfDomain, st.p * touch, out);
+            }
+        }
+    }
+}
+
+impl Backup for KeeperTask {
+    fn n_states(&self) -> usize {
+        self.space.len()
+    }
+    fn n_actions(&self) -> usize {
+        self.world.actions.len()
+    }
+    fn cell_kind(&self, s: usize) -> CellKind {
+        Model::cell_kind(self, s)
+    }
+    fn out_of_domain_value(&self) -> f32 {
+        0.0
+    }
+    fn supports(&self, _mode: SweepMode) -> bool {
+        true
+    }
+
+    fn sweep(&self, mode: SweepMode, v: &[f32], v_next: &mut [f32], policy: &mut [u8]) -> f32 {
+        let nb = self.n_ball;
+        let m = self.world.actions.len();
+        let base = self.n_pose * nb;
+        let (in_place, rows_per_block) = match mode {
+            SweepMode::Jacobi => (false, 16),
+            SweepMode::BlockGaussSeidel { block } => (true, (block / nb).max(1)),
+        };
+        // The invisible part first; in place, the visible part then reads its new values.
+        let inv_change = self.sweep_invisible(in_place, v, v_next, policy);
+        let (vis_next, inv_next) = v_next.split_at_mut(base);
+        let inv_src: &[f32] = if in_place { inv_next } else { &v[base..] };
+        let vis_change = vis_next
+            .par_chunks_mut(rows_per_block * nb)
+            .zip(policy[..base].par_chunks_mut(rows_per_block * nb))
+            .enumerate()
+            .map_init(
+                || (vec![0.0f32; nb + 1], vec![0.0f32; nb], vec![0u8; nb]),
+                |(y, best, arg), (c, (vn, pn))| {
+                    let first = c * rows_per_block;
+                    let rows = first..first + vn.len() / nb;
+                    vn.copy_from_slice(&v[rows.start * nb..rows.end * nb]);
+                    let mut max_change = 0.0f32;
+                    // Descending pose order: values flow from the goal (high x) outwards, so
+                    // in place a row mostly reads rows already updated this sweep.
+                    for p in rows.clone().rev() {
+                        let o = (p - first) * nb;
+                        let kinds = &self.kinds[p * nb..(p + 1) * nb];
+                        if !self.pose_free[p] {
+                            vn[o..o + nb].fill(0.0);
+                            pn[o..o + nb].fill(OUT_OF_DOMAIN_CODE);
+                            continue;
+                        }
+                        best.fill(f32::NEG_INFINITY);
+                        for a in 0..m {
+                            let out_mass = {
+                                let src = Source {
+                                    old: &v[..base],
+                                    block: if in_place { &vn[..] } else { &[] },
+                                    block_rows: if in_place { rows.clone() } else { 0..0 },
+                                    inv: inv_src,
+                                };
+                                self.pose_stage(p, a, &src, y)
+                            };
+                            for b in 0..nb {
+                                if kinds[b] != REGULAR {
+                                    continue;
+                                }
+                                let q = self.ball_stage(a, b, y, out_mass);
+                                if q > best[b] {
+                                    best[b] = q;
+                                    arg[b] = a as u8;
+                                }
+                            }
+                        }
+                        for b in 0..nb {
+                            let k = kinds[b];
+                            let (val, code) = match k {
+                                REGULAR => (best[b], arg[b]),
+                                OUT => (0.0, OUT_OF_DOMAIN_CODE),
+                                k => (self.final_values[k as usize], FINAL_CODE),
+                            };
+                            max_change = max_change.max((val - v[p * nb + b]).abs());
+                            vn[o + b] = val;
+                            pn[o + b] = code;
+                        }
+                    }
+                    max_change
+                },
+            )
+            .reduce(|| 0.0, f32::max);
+        inv_change.max(vis_change)
+    }
+
+    fn q_values(&self, s: usize, v: &[f32], out: &mut [f32]) {
+        let nb = self.n_ball;
+        let base = self.n_pose * nb;
+        if s >= base {
+            let p = s - base;
+            for (a, o) in out.iter_mut().enumerate() {
+                *o = self.q_invisible(p, a, &|t| v[base + t]);
+            }
+            return;
+        }
+        let (p, b) = (s / nb, s % nb);
+        let mut y = vec![0.0f32; nb + 1];
+        let src = Source { old: &v[..base], block: &[], block_rows: 0..0, inv: &v[base..] };
+        for (a, o) in out.iter_mut().enumerate() {
+            let out_mass = self.pose_stage(p, a, &src, &mut y);
+            *o = self.ball_stage(a, b, &y, out_mass);
+        }
+    }
+}

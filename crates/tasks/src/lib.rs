@@ -1,0 +1,21 @@
+//! The paper's tasks as MDPs over grid state spaces.
+//!
+//! * [`keeper::KeeperTask`] — the RoboCup goalkeeper of Table 1: 2,973,348 ball-visible cells
+//!   (x, y, θ, r, φ) and 6,804 ball-invisible cells (x, y, θ), 40 walking actions, rewards
+//!   (1)–(4), final states (i)–(iii). It is both a [`Model`](rtqmdp_mdp::Model) (explicit
+//!   successors, for exports and checks) and a fast factorised [`Backup`](rtqmdp_mdp::Backup).
+//! * [`return_goal::ReturnTask`] — the pose-only return-to-goal task of §3.4 (21,870 cells).
+//! * [`config`] — their typed TOML configurations with the paper's defaults.
+//! * [`transitions`] — the Monte Carlo cell averages of the motion model (pose stencils, ball
+//!   transitions) both tasks share.
+
+pub mod config;
+mod error;
+pub mod keeper;
+pub mod return_goal;
+pub mod transitions;
+
+pub use config::{KeeperConfig, ReturnConfig, parse_toml};
+pub use error::TaskError;
+pub use keeper::KeeperTask;
+pub use return_goal::ReturnTask;

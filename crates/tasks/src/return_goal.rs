@@ -1,0 +1,138 @@
+//! The return-to-goal task (paper §3.4; `keeper-world.md`): a pose-only MDP over the whole
+//! field whose final states are the free cells inside the goal mouth (x > 2100).
+
+use crate::config::{ReturnConfig, check_discount, check_finite, check_theta, config_hash};
+use crate::error::TaskError;
+use crate::transitions::PoseStencils;
+use rtqmdp_grid::{GridSpace, StateSpace};
+use rtqmdp_mdp::{ActionInfo, CellKind, Model, Successor};
+use rtqmdp_world::{Pose, World};
+
+/// The checked return-to-goal task.
+pub struct ReturnTask {
+    config: ReturnConfig,
+    world: World,
+    space: StateSpace,
+    dims: [usize; 3],
+    kinds: Vec<CellKind>,
+    stencils: PoseStencils,
+    step: f32,
+    out_reward: f32,
+    hash: String,
+}
+
+impl ReturnTask {
+    /// Validates `config` and samples the pose stencils.
+    pub fn new(config: ReturnConfig) -> Result<Self, TaskError> {
+        let world = config.world.check()?;
+        check_discount(config.discount)?;
+        check_theta(&config.grid.theta, "grid.theta")?;
+        let ax = config.grid.x.to_axis("x", "grid.x", false)?;
+        let ay = config.grid.y.to_axis("y", "grid.y", false)?;
+        let at = config.grid.theta.to_axis("theta", "grid.theta", true)?;
+        let step = check_finite("step", config.step)? as f32;
+        let out_reward = check_finite("out_of_domain", config.out_of_domain)? as f32;
+        let final_value = check_finite("final_value", config.final_value)? as f32;
+        check_finite("final_x_above", config.final_x_above)?;
+        config.transitions.check("transitions")?;
+        let pose = GridSpace::new("pose", vec![ax.clone(), ay.clone(), at.clone()])?;
+        let dims = [ax.count, ay.count, at.count];
+        let mut c = [0.0; 3];
+        let kinds = (0..pose.len())
+            .map(|p| {
+                pose.centre(p, &mut c);
+                if !world.field.is_free(c[0], c[1]) {
+                    CellKind::OutOfDomain
+                } else if c[0] > config.final_x_above {
+                    CellKind::Final(final_value)
+                } else {
+                    CellKind::Regular
+                }
+            })
+            .collect();
+        let stencils = PoseStencils::sample(&world, ax.width, ay.width, &at, config.transitions.pose_samples, config.transitions.seed);
+        let hash = config_hash(
+            "return",
+            &(
+                &config.discount,
+                &config.grid,
+                &config.final_x_above,
+                &config.final_value,
+                &config.step,
+                &config.out_of_domain,
+                &config.transitions,
+                &config.world.field,
+                &config.world.actions,
+                &config.world.motion_noise,
+            ),
+        );
+        Ok(Self { config, world, space: StateSpace::single(pose), dims, kinds, stencils, step, out_reward, hash })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ReturnConfig {
+        &self.config
+    }
+
+    /// The checked world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Hash of everything in the configuration that changes the MDP.
+    pub fn config_hash(&self) -> &str {
+        &self.hash
+    }
+
+    /// The pose grid.
+    pub fn grid(&self) -> &GridSpace {
+        self.space.subspace(0)
+    }
+
+    /// The cell of a continuous pose, if it is on the grid.
+    pub fn cell_of(&self, pose: &Pose) -> Option<usize> {
+        self.grid().locate(&[pose.x, pose.y, pose.theta.to_degrees()]).cell()
+    }
+
+    /// Whether a continuous pose has reached the goal (x > `final_x_above` and free).
+    pub fn is_final(&self, pose: &Pose) -> bool {
+        pose.x > self.config.final_x_above && self.world.field.is_free(pose.x, pose.y)
+    }
+}
+
+impl Model for ReturnTask {
+    fn space(&self) -> &StateSpace {
+        &self.space
+    }
+    fn n_actions(&self) -> usize {
+        self.world.actions.len()
+    }
+    fn action_info(&self, a: usize) -> ActionInfo {
+        let act = self.world.actions.get(a);
+        ActionInfo { name: act.name.clone(), displacement: Some(vec![act.motion.dx, act.motion.dy, act.motion.dtheta.to_degrees()]) }
+    }
+    fn discount(&self) -> f64 {
+        self.config.discount
+    }
+    fn cell_kind(&self, s: usize) -> CellKind {
+        self.kinds[s]
+    }
+    #[inline]
+    fn successors(&self, s: usize, a: usize, visit: &mut dyn FnMut(Successor, f32, f32)) {
+        let [nx, ny, nt] = self.dims;
+        let (ix, iy) = ((s / (ny * nt)) as i32, ((s / nt) % ny) as i32);
+        for st in self.stencils.get(s % nt, a) {
+            let (jx, jy) = (ix + st.dix, iy + st.diy);
+            if jx < 0 || jy < 0 || jx >= nx as i32 || jy >= ny as i32 {
+                visit(Successor::OutOfDomain, st.p, self.step + self.out_reward);
+                continue;
+            }
+            let q = (jx as usize * ny + jy as usize) * nt + st.itheta as usize;
+            if self.kinds[q] == CellKind::OutOfDomain {
+                visit(Successor::OutOfDomain, st.p, self.step + self.out_reward);
+            } else {
+                visit(Successor::State(q), st.p, self.step);
+            }
+        }
+    }
+}
