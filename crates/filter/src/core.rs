@@ -8,7 +8,8 @@
 //!    (0 eliminates); when no particle keeps a positive weight, **reset** from that observation
 //!    ([`Reweight::sample_consistent`], falling back to [`Support::sample_uniform`]);
 //! 3. **resample** ([`Resample`]) when the resampler asks for it, back to the target count;
-//! 4. **postprocess** ([`Postprocess`]) every particle drawn by the resampler (e.g. jitter).
+//! 4. **postprocess** ([`Postprocess`]) every particle drawn by the resampler (e.g. jitter),
+//!    told whether it is the first copy of its source particle or a duplicate.
 //!
 //! The filter owns its buffers: after the first update at a given particle count no update
 //! allocates.
@@ -60,7 +61,8 @@ pub trait Resample {
 /// Changes a particle after resampling (jitter, roughening, reinvigoration).
 pub trait Postprocess<S> {
     /// Postprocesses one freshly resampled particle; must leave it valid for `support`.
-    fn postprocess<R: rand::Rng + ?Sized, P: Support<S>>(&self, s: &mut S, support: &P, rng: &mut R);
+    /// `duplicate` is false for the first copy of each source particle, true for further copies.
+    fn postprocess<R: rand::Rng + ?Sized, P: Support<S>>(&self, s: &mut S, duplicate: bool, support: &P, rng: &mut R);
 }
 
 /// A postprocess that does nothing.
@@ -68,7 +70,7 @@ pub trait Postprocess<S> {
 pub struct NoPostprocess;
 
 impl<S> Postprocess<S> for NoPostprocess {
-    fn postprocess<R: rand::Rng + ?Sized, P: Support<S>>(&self, _s: &mut S, _support: &P, _rng: &mut R) {}
+    fn postprocess<R: rand::Rng + ?Sized, P: Support<S>>(&self, _s: &mut S, _duplicate: bool, _support: &P, _rng: &mut R) {}
 }
 
 /// Effective sample size `1 / Σ wᵢ²` of normalised weights.
@@ -155,6 +157,7 @@ pub struct ParticleFilter<S, M, W, Rs, Pp, Sp> {
     weights: Vec<f64>,
     scratch: Vec<S>,
     indices: Vec<usize>,
+    seen: Vec<bool>,
     stats: FilterStats,
 }
 
@@ -187,6 +190,7 @@ where
             weights: Vec::with_capacity(target),
             scratch: Vec::with_capacity(target),
             indices: Vec::with_capacity(target),
+            seen: Vec::with_capacity(target),
             stats: FilterStats::default(),
         };
         f.reset_uniform(rng);
@@ -344,13 +348,15 @@ where
         self.stats.resamples += 1;
         self.resampler.resample(&self.weights, self.target, &mut self.indices, rng);
         self.scratch.clear();
+        self.seen.clear();
+        self.seen.resize(self.particles.len(), false);
         for &i in &self.indices {
-            self.scratch.push(self.particles[i].clone());
+            let mut s = self.particles[i].clone();
+            let duplicate = std::mem::replace(&mut self.seen[i], true);
+            self.postprocess.postprocess(&mut s, duplicate, &self.support, rng);
+            self.scratch.push(s);
         }
         std::mem::swap(&mut self.particles, &mut self.scratch);
-        for s in &mut self.particles {
-            self.postprocess.postprocess(s, &self.support, rng);
-        }
         let n = self.particles.len();
         self.weights.clear();
         self.weights.resize(n, 1.0 / n as f64);

@@ -7,6 +7,7 @@
 //! model and the resampling threshold ([`pose_filter`]).
 
 pub mod core;
+mod fastmath;
 pub mod pose;
 
 pub use crate::core::{

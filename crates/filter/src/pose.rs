@@ -7,7 +7,7 @@
 
 use crate::core::{ParticleFilter, Postprocess, Predict, Reweight, Support, Systematic};
 use rand::RngExt;
-use rand_distr::{Distribution, StandardNormal};
+use crate::fastmath::{normals, sin_cos};
 use rtqmdp_world::{Field, FilterKind, Motion, MotionNoise, Pose, World, wrap_angle};
 use std::f64::consts::PI;
 
@@ -47,7 +47,8 @@ pub struct Odometry {
 /// For a sub-step covering fraction `f` of an action, the multiplicative σ is
 /// `inflation·scale_sigma/√f` and the additive σ is `inflation·add_sigma·√f`: independent
 /// sub-steps then add up to the variance of one whole action. A zero delta does nothing
-/// (standing still is noise-free).
+/// (standing still is noise-free). The Gaussian draws come from a 4096-quantile table
+/// (unit variance, tails cut at ±3.7σ), five per random `u64`, for speed.
 #[derive(Debug, Clone, Copy)]
 pub struct PoseMotion {
     /// The world's motion noise.
@@ -69,11 +70,12 @@ impl Predict<Pose, Odometry> for PoseMotion {
         let scale = k * self.noise.scale_sigma / sf;
         let axy = k * self.noise.add_sigma_xy * sf;
         let at = k * self.noise.add_sigma_theta * sf;
-        let mut n = || -> f64 { StandardNormal.sample(&mut *rng) };
-        let dx = if m.dx != 0.0 { m.dx * (1.0 + scale * n()) } else { 0.0 } + axy * n();
-        let dy = if m.dy != 0.0 { m.dy * (1.0 + scale * n()) } else { 0.0 } + axy * n();
-        let dt = if m.dtheta != 0.0 { m.dtheta * (1.0 + scale * n()) } else { 0.0 } + at * n();
-        *s = s.compose(&Motion::new(dx, dy, dt));
+        let mut n = normals(rng);
+        let dx = if m.dx != 0.0 { m.dx * (1.0 + scale * n.next()) } else { 0.0 } + axy * n.next();
+        let dy = if m.dy != 0.0 { m.dy * (1.0 + scale * n.next()) } else { 0.0 } + axy * n.next();
+        let dt = if m.dtheta != 0.0 { m.dtheta * (1.0 + scale * n.next()) } else { 0.0 } + at * n.next();
+        let (sn, cs) = sin_cos(s.theta);
+        *s = s.compose_with(&Motion::new(dx, dy, dt), cs, sn);
     }
 }
 
@@ -112,7 +114,7 @@ impl LandmarkSensor {
     fn z(&self, s: &Pose, lm: (f64, f64), o: &Detection) -> (f64, f64, f64) {
         let (ex, ey) = (lm.0 - s.x, lm.1 - s.y);
         let d = (ex * ex + ey * ey).sqrt().max(1.0);
-        let b = ey.atan2(ex) - s.theta;
+        let b = crate::fastmath::atan2(ey, ex) - s.theta;
         let zb = wrap_angle(o.bearing - b) / self.bearing_sigma;
         let zd = (o.distance - d) / (self.distance_sigma_ratio * d);
         (zb, zd, d)
@@ -133,7 +135,8 @@ impl LandmarkSensor {
         let u: f64 = rng.random();
         let d = (dmin * dmin + u * (dmax * dmax - dmin * dmin)).sqrt();
         let alpha = rng.random_range(-PI..PI);
-        let (x, y) = (lm.0 + d * alpha.cos(), lm.1 + d * alpha.sin());
+        let (sa, ca) = sin_cos(alpha);
+        let (x, y) = (lm.0 + d * ca, lm.1 + d * sa);
         let bg = (gate * self.bearing_sigma).min(PI);
         let beta = o.bearing + rng.random_range(-bg..=bg);
         // the landmark is at field angle alpha + π from the particle
@@ -265,24 +268,32 @@ impl Support<Pose> for FreeSpace {
 
 /// Gaussian jitter after resampling (keeps duplicates apart so the cloud can spread over the
 /// consistent region); a jittered pose that is not valid is retried, then left unchanged.
+/// Draws come from the same quantile table as [`PoseMotion`]'s.
 #[derive(Debug, Clone, Copy)]
 pub struct Jitter {
     /// σ in x and y \[mm\].
     pub sigma_xy: f64,
     /// σ in θ \[rad\].
     pub sigma_theta: f64,
+    /// Jitter only duplicates (further copies of a resampled particle), leaving first copies.
+    pub duplicates_only: bool,
+}
+
+impl From<rtqmdp_world::Jitter> for Jitter {
+    fn from(j: rtqmdp_world::Jitter) -> Self {
+        Jitter { sigma_xy: j.sigma_xy, sigma_theta: j.sigma_theta, duplicates_only: j.duplicates_only }
+    }
 }
 
 impl Postprocess<Pose> for Jitter {
     #[inline]
-    fn postprocess<R: rand::Rng + ?Sized, P: Support<Pose>>(&self, s: &mut Pose, support: &P, rng: &mut R) {
-        if self.sigma_xy == 0.0 && self.sigma_theta == 0.0 {
+    fn postprocess<R: rand::Rng + ?Sized, P: Support<Pose>>(&self, s: &mut Pose, duplicate: bool, support: &P, rng: &mut R) {
+        if (self.duplicates_only && !duplicate) || (self.sigma_xy == 0.0 && self.sigma_theta == 0.0) {
             return;
         }
         for _ in 0..3 {
-            let a: f64 = StandardNormal.sample(&mut *rng);
-            let b: f64 = StandardNormal.sample(&mut *rng);
-            let c: f64 = StandardNormal.sample(&mut *rng);
+            let mut n = normals(&mut *rng);
+            let (a, b, c) = (n.next(), n.next(), n.next());
             let p = Pose::new(s.x + self.sigma_xy * a, s.y + self.sigma_xy * b, s.theta + self.sigma_theta * c);
             if support.is_valid(&p) {
                 *s = p;
@@ -301,8 +312,8 @@ pub type PoseFilter = ParticleFilter<Pose, PoseMotion, LandmarkModel, Systematic
 /// Uniform MCL: [`LandmarkGate`] with `filter.gate_sigmas`, resampling after any elimination
 /// (ESS threshold 1). Standard MCL: [`LandmarkGaussian`], resampling below
 /// `filter.ess_threshold × N`. Both: motion noise ×`filter.motion_noise_inflation`, jitter
-/// `filter.jitter_xy` / `filter.jitter_theta` after resampling, resets from the detection that
-/// eliminated every particle.
+/// after resampling (`filter.uniform_jitter` / `filter.standard_jitter`), resets from the
+/// detection that eliminated every particle.
 pub fn pose_filter<R: rand::Rng + ?Sized>(world: &World, kind: FilterKind, n: usize, rng: &mut R) -> PoseFilter {
     let p = &world.filter;
     let sensor = LandmarkSensor::from_world(world);
@@ -321,7 +332,10 @@ pub fn pose_filter<R: rand::Rng + ?Sized>(world: &World, kind: FilterKind, n: us
         PoseMotion { noise: world.noise, inflation: p.motion_noise_inflation },
         measurement,
         Systematic { threshold },
-        Jitter { sigma_xy: p.jitter_xy, sigma_theta: p.jitter_theta },
+        Jitter::from(match kind {
+            FilterKind::Uniform => p.uniform_jitter,
+            FilterKind::Standard => p.standard_jitter,
+        }),
         FreeSpace { field: world.field.clone() },
         rng,
     )

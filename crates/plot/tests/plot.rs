@@ -1,3 +1,5 @@
+//! Tests of the field plots.
+
 use rtqmdp_plot::FieldPlot;
 use rtqmdp_world::{Pose, World};
 

@@ -1,5 +1,6 @@
 //! Convergence from an unknown pose (the issue-4 test scenario) over many seeds, with optional
-//! overrides: `convergence [uniform|standard] [trials] [jitter_xy_mm] [jitter_theta_deg] [duration_s]`.
+//! overrides: `convergence [uniform|standard] [trials] [jitter_xy_mm] [jitter_theta_deg]
+//! [duration_s] [dup|all] [motion_noise_inflation]`.
 
 use rtqmdp_sim::localize::{self, LocalizeScenario};
 use rtqmdp_world::{FilterKind, WorldConfig};
@@ -12,12 +13,23 @@ fn main() {
     };
     let trials: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(50);
     let mut cfg = WorldConfig::default();
+    let jit = match kind {
+        FilterKind::Uniform => &mut cfg.filter.uniform_jitter,
+        FilterKind::Standard => &mut cfg.filter.standard_jitter,
+    };
     if let Some(j) = args.get(3).and_then(|s| s.parse().ok()) {
-        cfg.filter.jitter_xy = j;
+        jit.xy = j;
     }
     if let Some(j) = args.get(4).and_then(|s| s.parse().ok()) {
-        cfg.filter.jitter_theta = j;
+        jit.theta = j;
     }
+    if let Some(d) = args.get(6) {
+        jit.duplicates_only = d == "dup";
+    }
+    if let Some(g) = args.get(7).and_then(|s| s.parse().ok()) {
+        cfg.filter.motion_noise_inflation = g;
+    }
+    let jit = jit.clone();
     let duration: f64 = args.get(5).and_then(|s| s.parse().ok()).unwrap_or(10.0);
     let world = cfg.check().expect("valid world");
     let mut e = vec![];
@@ -36,9 +48,10 @@ fn main() {
     let q = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
     let ok = e.iter().filter(|x| x.0 <= 150.0 && x.1 <= 10.0).count();
     println!(
-        "{kind:?} jitter ({}, {}) after {duration} s: {ok}/{trials} within 150 mm and 10°; pos err p10/p50/p90/max {:.0}/{:.0}/{:.0}/{:.0} mm; heading err p50/p90/max {:.1}/{:.1}/{:.1}°; max(std_x,std_y) p50 {:.0} mm; resets {}",
-        cfg.filter.jitter_xy,
-        cfg.filter.jitter_theta,
+        "{kind:?} jitter ({}, {}, dup-only {}) after {duration} s: {ok}/{trials} within 150 mm and 10°; pos err p10/p50/p90/max {:.0}/{:.0}/{:.0}/{:.0} mm; heading err p50/p90/max {:.1}/{:.1}/{:.1}°; max(std_x,std_y) p50 {:.0} mm; resets {}",
+        jit.xy,
+        jit.theta,
+        jit.duplicates_only,
         q(&pos, 0.1),
         q(&pos, 0.5),
         q(&pos, 0.9),

@@ -2,7 +2,7 @@
 
 use crate::field::Field;
 use crate::geometry::Motion;
-use crate::model::{Action, ActionSet, Ball, Camera, FilterParams, Landmark, MotionNoise, World};
+use crate::model::{Action, ActionSet, Ball, Camera, FilterParams, Jitter, Landmark, MotionNoise, World};
 use serde::{Deserialize, Serialize};
 
 /// Why a [`WorldConfig`] was rejected. Every variant names the offending field path.
@@ -203,6 +203,30 @@ pub enum FilterKind {
     Standard,
 }
 
+/// Gaussian jitter added to particles after resampling (sections `[filter.uniform_jitter]`,
+/// `[filter.standard_jitter]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JitterConfig {
+    /// σ in x and y \[mm\].
+    pub xy: f64,
+    /// σ in θ \[deg\].
+    pub theta: f64,
+    /// Jitter only the duplicates drawn by resampling, leaving the first copy of each particle
+    /// where it was (false: jitter every resampled particle).
+    pub duplicates_only: bool,
+}
+
+impl JitterConfig {
+    fn check(&self, path: &str) -> Result<Jitter, WorldError> {
+        Ok(Jitter {
+            sigma_xy: non_negative(&format!("{path}.xy"), self.xy)?,
+            sigma_theta: non_negative(&format!("{path}.theta"), self.theta)?.to_radians(),
+            duplicates_only: self.duplicates_only,
+        })
+    }
+}
+
 /// Particle-filter defaults (section `[filter]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -217,10 +241,11 @@ pub struct FilterConfig {
     pub motion_noise_inflation: f64,
     /// Standard MCL resamples when ESS < this × N (0.5).
     pub ess_threshold: f64,
-    /// σ of the position jitter after resampling \[mm\] (20; a project choice, tuned: 10 and 30 converge less often).
-    pub jitter_xy: f64,
-    /// σ of the heading jitter after resampling \[deg\] (2; a project choice, tuned with jitter_xy).
-    pub jitter_theta: f64,
+    /// Jitter after resampling in uniform MCL (80 mm, 8°, duplicates only; a project choice,
+    /// tuned on the convergence test, see the filter crate's docs).
+    pub uniform_jitter: JitterConfig,
+    /// Jitter after resampling in standard MCL (20 mm, 2°, every particle; a project choice).
+    pub standard_jitter: JitterConfig,
     /// Tries per reset particle before falling back to a uniform free pose (50).
     pub reset_tries: usize,
 }
@@ -233,8 +258,8 @@ impl Default for FilterConfig {
             gate_sigmas: 3.0,
             motion_noise_inflation: 1.5,
             ess_threshold: 0.5,
-            jitter_xy: 20.0,
-            jitter_theta: 2.0,
+            uniform_jitter: JitterConfig { xy: 80.0, theta: 8.0, duplicates_only: true },
+            standard_jitter: JitterConfig { xy: 20.0, theta: 2.0, duplicates_only: false },
             reset_tries: 50,
         }
     }
@@ -467,8 +492,8 @@ impl WorldConfig {
             gate_sigmas: positive("filter.gate_sigmas", p.gate_sigmas)?,
             motion_noise_inflation: non_negative("filter.motion_noise_inflation", p.motion_noise_inflation)?,
             ess_threshold: probability("filter.ess_threshold", p.ess_threshold)?,
-            jitter_xy: non_negative("filter.jitter_xy", p.jitter_xy)?,
-            jitter_theta: non_negative("filter.jitter_theta", p.jitter_theta)?.to_radians(),
+            uniform_jitter: p.uniform_jitter.check("filter.uniform_jitter")?,
+            standard_jitter: p.standard_jitter.check("filter.standard_jitter")?,
             reset_tries: p.reset_tries,
         };
 

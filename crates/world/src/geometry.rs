@@ -5,6 +5,18 @@ use std::f64::consts::{PI, TAU};
 /// Wraps an angle in radians to `[-π, π)`. NaN and infinities give NaN.
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
+    // fast paths for the common case of an angle at most one turn out of range
+    if (-PI..PI).contains(&a) {
+        return a;
+    }
+    if (PI..3.0 * PI).contains(&a) {
+        let w = a - TAU;
+        return if w < PI { w } else { -PI };
+    }
+    if (-3.0 * PI..-PI).contains(&a) {
+        let w = a + TAU;
+        return if w >= -PI { w } else { -PI };
+    }
     let w = (a + PI).rem_euclid(TAU) - PI;
     if w >= PI { w - TAU } else { w }
 }

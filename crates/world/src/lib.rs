@@ -14,9 +14,9 @@ mod rng;
 
 pub use config::{
     ActionConfig, BallConfig, CameraConfig, DEFAULT_ACTIONS, DEFAULT_LANDMARKS, FieldConfig, FilterConfig,
-    FilterKind, LandmarkConfig, MotionNoiseConfig, WorldConfig, WorldError,
+    FilterKind, JitterConfig, LandmarkConfig, MotionNoiseConfig, WorldConfig, WorldError,
 };
 pub use field::Field;
 pub use geometry::{Motion, Pose, ball_after_motion, wrap_angle};
-pub use model::{Action, ActionSet, Ball, Camera, FilterParams, Landmark, MotionNoise, World, goal_bearing};
+pub use model::{Action, ActionSet, Ball, Camera, FilterParams, Jitter, Landmark, MotionNoise, World, goal_bearing};
 pub use rng::{Rng64, rng_from_seed, splitmix64};

@@ -167,6 +167,17 @@ pub struct Ball {
     pub invisible_bearing: f64,
 }
 
+/// Gaussian jitter after resampling (checked).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Jitter {
+    /// σ in x and y \[mm\].
+    pub sigma_xy: f64,
+    /// σ in θ \[rad\].
+    pub sigma_theta: f64,
+    /// Jitter only duplicates (further copies of a resampled particle).
+    pub duplicates_only: bool,
+}
+
 /// Particle-filter defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterParams {
@@ -180,10 +191,10 @@ pub struct FilterParams {
     pub motion_noise_inflation: f64,
     /// Standard MCL resamples when the effective sample size falls below this fraction of N.
     pub ess_threshold: f64,
-    /// Standard deviation of the jitter added to particles after resampling \[mm\].
-    pub jitter_xy: f64,
-    /// Standard deviation of the heading jitter added after resampling \[rad\].
-    pub jitter_theta: f64,
+    /// Jitter after resampling in uniform MCL.
+    pub uniform_jitter: Jitter,
+    /// Jitter after resampling in standard MCL.
+    pub standard_jitter: Jitter,
     /// Tries per particle when drawing reset particles consistent with a detection before
     /// falling back to a uniform free pose.
     pub reset_tries: usize,

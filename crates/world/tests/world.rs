@@ -1,3 +1,5 @@
+//! Tests of the world configuration, geometry and validation.
+
 use rtqmdp_world::*;
 use std::f64::consts::PI;
 
@@ -116,6 +118,16 @@ fn wrap_angle_range() {
         assert!(((w - a) / (2.0 * PI)).fract().abs() < 1e-9 || ((w - a) / (2.0 * PI)).fract().abs() > 1.0 - 1e-9);
     }
     assert_eq!(wrap_angle(PI), -PI);
+    assert_eq!(wrap_angle(3.0 * PI), -PI);
+    assert_eq!(wrap_angle(-PI), -PI);
+    assert!((wrap_angle(-3.0 * PI - 0.5) - (PI - 0.5)).abs() < 1e-12);
+    let mut x = -40.0;
+    while x < 40.0 {
+        let w = wrap_angle(x);
+        let r = (x + PI).rem_euclid(2.0 * PI) - PI;
+        assert!((-PI..PI).contains(&w) && ((w - r).abs() < 1e-12 || (w - r).abs() > 2.0 * PI - 1e-9), "{x}: {w} vs {r}");
+        x += 0.0137;
+    }
     assert!(wrap_angle(f64::NAN).is_nan());
 }
 
@@ -267,8 +279,7 @@ fn validation_errors_name_the_field() {
     let mut c = WorldConfig::default();
     c.motion_noise.add_sigma_theta = -2.0;
     assert_eq!(err_path(c), "motion_noise.add_sigma_theta");
-    let mut c = WorldConfig::default();
-    c.action_duration = 0.0;
+    let c = WorldConfig { action_duration: 0.0, ..Default::default() };
     assert_eq!(err_path(c), "action_duration");
 
     let mut c = WorldConfig::default();

@@ -1,0 +1,206 @@
+//! Fast math for the filter's inner loops: `atan2`, `sin_cos`, and table-driven Gaussian draws.
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+use std::sync::OnceLock;
+
+/// `(sin a, cos a)` for finite `a` (any range; most accurate and fastest for |a| ≤ 2π):
+/// quadrant reduction and Taylor polynomials on `[-π/4, π/4]` (error < 1e-13).
+#[inline]
+pub fn sin_cos(a: f64) -> (f64, f64) {
+    if a.is_nan() || a.abs() > 8.0 * PI {
+        return a.sin_cos();
+    }
+    let k = (a * (2.0 / PI)).round();
+    let r = a - k * FRAC_PI_2;
+    let r2 = r * r;
+    // sin r = r − r³/3! + …  (to r¹⁵), cos r = 1 − r²/2! + … (to r¹⁴)
+    let s = r
+        * (1.0
+            + r2 * (-1.0 / 6.0
+                + r2 * (1.0 / 120.0
+                    + r2 * (-1.0 / 5040.0
+                        + r2 * (1.0 / 362_880.0
+                            + r2 * (-1.0 / 39_916_800.0 + r2 * (1.0 / 6_227_020_800.0 + r2 * (-1.0 / 1_307_674_368_000.0))))))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0
+                    + r2 * (1.0 / 40_320.0
+                        + r2 * (-1.0 / 3_628_800.0 + r2 * (1.0 / 479_001_600.0 + r2 * (-1.0 / 87_178_291_200.0)))))));
+    match (k as i64).rem_euclid(4) {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// Bits per table index of [`normals`].
+const TABLE_BITS: u32 = 12;
+const TABLE_LEN: usize = 1 << TABLE_BITS;
+
+/// Acklam's inverse of the standard normal CDF (relative error < 1.2e-9).
+#[allow(clippy::excessive_precision)]
+fn inverse_normal_cdf(p: f64) -> f64 {
+    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
+    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
+    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    let pl = 0.02425;
+    if p < pl {
+        let q = (-2.0 * p.ln()).sqrt();
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    } else if p <= 1.0 - pl {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    } else {
+        -inverse_normal_cdf(1.0 - p)
+    }
+}
+
+/// The standard normal quantiles at `(i + 0.5) / 4096`, rescaled to unit variance.
+fn table() -> &'static [f64; TABLE_LEN] {
+    static T: OnceLock<Box<[f64; TABLE_LEN]>> = OnceLock::new();
+    T.get_or_init(|| {
+        let mut t = Box::new([0.0; TABLE_LEN]);
+        for (i, v) in t.iter_mut().enumerate() {
+            *v = inverse_normal_cdf((i as f64 + 0.5) / TABLE_LEN as f64);
+        }
+        let var = t.iter().map(|v| v * v).sum::<f64>() / TABLE_LEN as f64;
+        let k = 1.0 / var.sqrt();
+        for v in t.iter_mut() {
+            *v *= k;
+        }
+        t
+    })
+}
+
+/// Draws of N(0, 1) for the filter's own noise, five per `u64`: each is one of 4096 equally
+/// likely normal quantiles (so the tails are cut at ±3.7σ; mean 0 and variance 1 exactly).
+/// Much cheaper than a ziggurat draw, and plenty for a particle filter's proposal noise.
+pub struct Normals<'r, R: rand::Rng + ?Sized> {
+    rng: &'r mut R,
+    bits: u64,
+    left: u32,
+    table: &'static [f64; TABLE_LEN],
+}
+
+/// A source of table-driven normal draws from `rng`.
+#[inline]
+pub fn normals<R: rand::Rng + ?Sized>(rng: &mut R) -> Normals<'_, R> {
+    Normals { rng, bits: 0, left: 0, table: table() }
+}
+
+impl<R: rand::Rng + ?Sized> Normals<'_, R> {
+    /// The next draw.
+    #[inline]
+    pub fn next(&mut self) -> f64 {
+        if self.left == 0 {
+            self.bits = self.rng.next_u64();
+            self.left = 5;
+        }
+        let i = (self.bits & (TABLE_LEN as u64 - 1)) as usize;
+        self.bits >>= TABLE_BITS;
+        self.left -= 1;
+        self.table[i]
+    }
+}
+
+/// `atan(z)` for `z ∈ [0, 1]`: Cephes' rational approximation (relative error ~1e-16) with
+/// one range reduction at 0.66.
+#[inline]
+fn atan01(z: f64) -> f64 {
+    const P: [f64; 5] = [
+        -8.750_608_600_031_904e-1,
+        -1.615_753_718_733_365e1,
+        -7.500_855_792_314_705e1,
+        -1.228_866_684_490_136e2,
+        -6.485_021_904_942_025e1,
+    ];
+    const Q: [f64; 5] = [
+        2.485_846_490_142_306e1,
+        1.650_270_098_316_988e2,
+        4.328_810_604_912_903e2,
+        4.853_903_996_359_137e2,
+        1.945_506_571_482_614e2,
+    ];
+    let (base, w) = if z > 0.66 { (FRAC_PI_4, (z - 1.0) / (z + 1.0)) } else { (0.0, z) };
+    let ww = w * w;
+    let p = (((P[0] * ww + P[1]) * ww + P[2]) * ww + P[3]) * ww + P[4];
+    let q = ((((ww + Q[0]) * ww + Q[1]) * ww + Q[2]) * ww + Q[3]) * ww + Q[4];
+    base + (w + w * ww * p / q)
+}
+
+/// `atan2(y, x)` in `[-π, π]`, within a few ulps of `f64::atan2`; NaN in, NaN out.
+#[inline]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay > ax;
+    let (num, den) = if swap { (ax, ay) } else { (ay, ax) };
+    let z = if den == 0.0 { 0.0 } else { num / den };
+    let mut a = atan01(z);
+    if swap {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 || (x == 0.0 && x.is_sign_negative()) {
+        a = PI - a;
+    }
+    if y < 0.0 || (y == 0.0 && y.is_sign_negative()) { -a } else { a }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn matches_std_atan2() {
+        let mut worst: f64 = 0.0;
+        let n = 2000;
+        for i in 0..n {
+            for r in [1e-3, 0.7, 1.0, 123.0, 5e4] {
+                let t = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * (i as f64 + 0.37) / n as f64;
+                let (y, x) = (r * t.sin(), r * t.cos());
+                worst = worst.max((super::atan2(y, x) - y.atan2(x)).abs());
+            }
+        }
+        assert!(worst < 1e-14, "{worst}");
+        assert_eq!(super::atan2(0.0, 1.0), 0.0);
+        assert!((super::atan2(1.0, 0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        assert!((super::atan2(0.0, -1.0) - std::f64::consts::PI).abs() < 1e-15);
+        assert!(super::atan2(f64::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn sin_cos_matches_std() {
+        let mut worst: f64 = 0.0;
+        let mut a = -25.0;
+        while a < 25.0 {
+            let (s, c) = super::sin_cos(a);
+            worst = worst.max((s - a.sin()).abs()).max((c - a.cos()).abs());
+            a += 0.000_731;
+        }
+        assert!(worst < 1e-13, "{worst}");
+        assert!(super::sin_cos(f64::NAN).0.is_nan());
+    }
+
+    #[test]
+    fn table_normals_have_unit_variance() {
+        let t = super::table();
+        let mean = t.iter().sum::<f64>() / t.len() as f64;
+        let var = t.iter().map(|v| v * v).sum::<f64>() / t.len() as f64;
+        assert!(mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-12);
+        assert!((t[t.len() - 1] - 3.6).abs() < 0.2, "{}", t[t.len() - 1]);
+        let mut rng = rtqmdp_world::rng_from_seed(1, 1);
+        let mut n = super::normals(&mut rng);
+        let (mut s, mut s2, mut s4) = (0.0, 0.0, 0.0);
+        let m = 200_000;
+        for _ in 0..m {
+            let x = n.next();
+            s += x;
+            s2 += x * x;
+            s4 += x * x * x * x;
+        }
+        let m = m as f64;
+        assert!((s / m).abs() < 0.01 && (s2 / m - 1.0).abs() < 0.01 && (s4 / m - 3.0).abs() < 0.1);
+    }
+}

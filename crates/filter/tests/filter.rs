@@ -1,0 +1,149 @@
+//! Tests of the generic filter and the pose parts.
+
+use rtqmdp_filter::*;
+use rtqmdp_world::{Motion, Pose, World, rng_from_seed};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+thread_local! { static ALLOCS: Cell<u64> = const { Cell::new(0) }; }
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+#[global_allocator]
+static A: Counting = Counting;
+fn allocs() -> u64 {
+    ALLOCS.with(|c| c.get())
+}
+
+fn detection(world: &World, truth: &Pose, i: usize) -> Detection {
+    let l = &world.landmarks[i];
+    let (b, d) = truth.bearing_distance(l.x, l.y);
+    Detection { target: Target::Landmark(i), bearing: b, distance: d }
+}
+
+#[test]
+fn systematic_resampling_is_proportional() {
+    let mut rng = rng_from_seed(1, 0);
+    let w = [0.5, 0.0, 0.25, 0.25];
+    let mut out = Vec::with_capacity(1000);
+    Systematic { threshold: 1.0 }.resample(&w, 1000, &mut out, &mut rng);
+    let count = |k| out.iter().filter(|&&i| i == k).count();
+    assert_eq!(out.len(), 1000);
+    assert!((count(0) as i64 - 500).abs() <= 1);
+    assert_eq!(count(1), 0);
+    assert!((count(2) as i64 - 250).abs() <= 1);
+    assert!((effective_sample_size(&[0.25; 4]) - 4.0).abs() < 1e-12);
+    assert!(!Systematic { threshold: 1.0 }.should_resample(&[0.25; 4], 4));
+    assert!(Systematic { threshold: 1.0 }.should_resample(&[0.25; 4], 5));
+    assert!(Systematic { threshold: 0.5 }.should_resample(&[0.97, 0.01, 0.01, 0.01], 4));
+}
+
+#[test]
+fn estimate_uses_a_circular_mean() {
+    let ps = [Pose::from_degrees(0.0, 0.0, 175.0), Pose::from_degrees(100.0, 0.0, -175.0)];
+    let e = PoseEstimate::from_particles(&ps, &[1.0, 1.0]).unwrap();
+    assert!((e.mean.theta_deg().abs() - 180.0).abs() < 1e-9, "{}", e.mean.theta_deg());
+    assert!((e.std_theta.to_degrees() - 5.0).abs() < 1e-9);
+    assert!((e.mean.x - 50.0).abs() < 1e-12 && (e.std_x - 50.0).abs() < 1e-12);
+    assert!((e.cov[0][0] - 2500.0).abs() < 1e-9);
+    let e = PoseEstimate::from_particles(&ps, &[3.0, 1.0]).unwrap();
+    assert!((e.mean.x - 25.0).abs() < 1e-12);
+    assert!(PoseEstimate::from_particles(&ps, &[0.0, f64::NAN]).is_none());
+}
+
+#[test]
+fn gate_eliminates_exactly_the_inconsistent_particles() {
+    let world = World::default();
+    let gate = LandmarkGate { sensor: LandmarkSensor::from_world(&world), gate: 3.0, reset_tries: 50 };
+    let truth = Pose::from_degrees(1000.0, 0.0, 0.0);
+    let o = detection(&world, &truth, 6); // own goal, 1100 mm ahead
+    assert_eq!(gate.factor(&truth, &o), 1.0);
+    // bearing 14° off is inside ±15°, 16° off is not
+    assert_eq!(gate.factor(&Pose::from_degrees(1000.0, 0.0, 14.0), &o), 1.0);
+    assert_eq!(gate.factor(&Pose::from_degrees(1000.0, 0.0, 16.0), &o), 0.0);
+    // distance: d_obs = 1100 is consistent with true d in [1100/1.45, 1100/0.55]
+    assert_eq!(gate.factor(&Pose::from_degrees(2100.0 - 1100.0 / 1.45 - 1.0, 0.0, 0.0), &o), 1.0);
+    assert_eq!(gate.factor(&Pose::from_degrees(2100.0 - 1100.0 / 1.45 + 1.0, 0.0, 0.0), &o), 0.0);
+    assert_eq!(gate.factor(&Pose::from_degrees(2100.0 - 1100.0 / 0.55 + 1.0, 0.0, 0.0), &o), 1.0);
+    assert_eq!(gate.factor(&Pose::from_degrees(2100.0 - 1100.0 / 0.55 - 1.0, 0.0, 0.0), &o), 0.0);
+    // reset particles are consistent and free
+    let support = FreeSpace { field: world.field.clone() };
+    let mut rng = rng_from_seed(2, 0);
+    for _ in 0..2000 {
+        let p = gate.sample_consistent(&o, &support, &mut rng).unwrap();
+        assert!(world.field.is_pose_free(&p));
+        assert_eq!(gate.factor(&p, &o), 1.0, "{p:?}");
+    }
+}
+
+#[test]
+fn reset_when_every_particle_is_inconsistent() {
+    let world = World::default();
+    let mut rng = rng_from_seed(3, 0);
+    let mut f = pose_filter(&world, FilterKind::Uniform, 300, &mut rng);
+    f.set_particles(&[Pose::from_degrees(-1500.0, 0.0, 0.0)], &mut rng);
+    let truth = Pose::from_degrees(1200.0, 300.0, 20.0);
+    let o = detection(&world, &truth, 6);
+    f.update::<Odometry, _, _>(None, &[o], &mut rng);
+    assert_eq!(f.stats().resets, 1);
+    assert_eq!(f.particles().len(), 300);
+    let gate = LandmarkGate { sensor: LandmarkSensor::from_world(&world), gate: 3.0, reset_tries: 50 };
+    let consistent = f.particles().iter().filter(|p| gate.factor(p, &o) == 1.0).count();
+    assert!(consistent >= 290, "{consistent}");
+}
+
+#[test]
+fn particles_in_walls_are_replaced() {
+    let world = World::default();
+    let mut rng = rng_from_seed(4, 0);
+    let mut f = pose_filter(&world, FilterKind::Uniform, 200, &mut rng);
+    let near_wall: Vec<Pose> = (0..200).map(|i| Pose::from_degrees(-1000.0 + i as f64, 1200.0, 90.0)).collect();
+    f.set_particles(&near_wall, &mut rng);
+    let odo = Odometry { delta: Motion::from_degrees(100.0, 0.0, 0.0), fraction: 1.0 };
+    f.update::<_, Detection, _>(Some(&odo), &[], &mut rng);
+    assert_eq!(f.particles().len(), 200);
+    assert!(f.particles().iter().all(|p| world.field.is_pose_free(p)));
+}
+
+#[test]
+fn steady_state_updates_do_not_allocate() {
+    let world = World::default();
+    for kind in [FilterKind::Uniform, FilterKind::Standard] {
+        let mut rng = rng_from_seed(5, 0);
+        let mut f = pose_filter(&world, kind, 1000, &mut rng);
+        let mut truth = Pose::from_degrees(1500.0, -300.0, 170.0);
+        f.set_particles(&[truth], &mut rng);
+        let m = Motion::from_degrees(100.0, 0.0, 0.0);
+        let odo = Odometry { delta: m.segment(0.0, 1.0 / 12.0), fraction: 1.0 / 12.0 };
+        let frame = |t: &Pose| [detection(&world, t, 2), detection(&world, t, 7), detection(&world, t, 3)];
+        for _ in 0..10 {
+            let obs = frame(&truth);
+            f.update(Some(&odo), &obs, &mut rng);
+            truth = truth.compose(&odo.delta);
+        }
+        let obs = frame(&truth);
+        let before = allocs();
+        for i in 0..200 {
+            let o = if i % 2 == 0 { &obs[..2] } else { &obs[..0] };
+            f.update(Some(&odo), o, &mut rng);
+        }
+        // inconsistent detections and resets must not allocate either
+        let bad = [Detection { target: Target::Landmark(0), bearing: 3.0, distance: 100.0 }];
+        f.update(Some(&odo), &bad, &mut rng);
+        assert_eq!(allocs() - before, 0, "{kind:?} allocated during updates");
+        if kind == FilterKind::Uniform {
+            assert!(f.stats().resets >= 1);
+        }
+    }
+}
