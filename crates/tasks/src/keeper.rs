@@ -58,6 +58,9 @@ pub enum BallView {
     Touched,
 }
 
+/// Margin (mm or degrees) by which the strict inequalities of Table 1 must hold.
+pub const BOUNDARY_EPS: f64 = 1e-9;
+
 const REGULAR: u8 = 0;
 const OUT: u8 = 4;
 
@@ -194,7 +197,11 @@ impl KeeperTask {
                 self.pose.centre(p, &mut c[..3]);
                 let pose = Pose::from_degrees(c[0], c[1], c[2]);
                 let phi_g = goal_bearing(&pose, &self.world).to_degrees().abs();
-                if phi_g > rw.unseen_goal_bearing && c[0] < rw.unseen_x_below { rw.ball_unseen_off_goal as f32 } else { 0.0 }
+                if phi_g > rw.unseen_goal_bearing + BOUNDARY_EPS && c[0] < rw.unseen_x_below - BOUNDARY_EPS {
+                    rw.ball_unseen_off_goal as f32
+                } else {
+                    0.0
+                }
             })
             .collect();
         let vis = self.space.subspace(0).clone();
@@ -293,7 +300,10 @@ impl KeeperTask {
     /// case when several hold), or regular.
     pub fn classify(&self, pose: &Pose, ball: BallView) -> KeeperClass {
         let ball_deg = match ball {
-            BallView::Visible { r, phi } => BallView::Visible { r, phi: phi.to_degrees() },
+            BallView::Visible { r, phi } => match self.ball_view(r, phi) {
+                BallView::Visible { r, phi } => BallView::Visible { r, phi: phi.to_degrees() },
+                other => other,
+            },
             other => other,
         };
         self.classify_deg(pose.x, pose.y, pose.theta.to_degrees(), ball_deg)
@@ -301,7 +311,13 @@ impl KeeperTask {
 
     /// [`classify`](Self::classify) with θ and φ in degrees, so that cell centres lying exactly
     /// on a threshold (θ = ±150° against |θ| > 150°) are judged the same on both sides.
+    ///
+    /// The strict inequalities of Table 1 hold only by more than [`BOUNDARY_EPS`], so that a
+    /// cell centre exactly on a threshold is outside on both sides of the mirror, whatever the
+    /// rounding of the trigonometry.
     fn classify_deg(&self, x: f64, y: f64, theta_deg: f64, ball_deg: BallView) -> KeeperClass {
+        let gt = |a: f64, b: f64| a > b + BOUNDARY_EPS;
+        let lt = |a: f64, b: f64| a < b - BOUNDARY_EPS;
         let g = &self.config.grid;
         if !(x >= g.x.lo && x < g.x.hi && y >= g.y.lo && y < g.y.hi) || !self.world.field.is_free(x, y) {
             return KeeperClass::OutOfDomain;
@@ -312,7 +328,7 @@ impl KeeperTask {
             BallView::Touched => KeeperClass::OutOfDomain,
             BallView::Invisible => {
                 let w = &f.wait_in_goal;
-                if (x - w.x).abs() < w.half_x && y.abs() < w.half_y && th > w.min_abs_theta {
+                if lt((x - w.x).abs(), w.half_x) && lt(y.abs(), w.half_y) && gt(th, w.min_abs_theta) {
                     KeeperClass::Final(FinalCase::WaitInGoal, w.value)
                 } else {
                     KeeperClass::Regular
@@ -322,14 +338,14 @@ impl KeeperTask {
                 let mut best: Option<(FinalCase, f64)> = None;
                 let s = &f.secure_ball;
                 let phi_g = goal_bearing(&Pose::from_degrees(x, y, theta_deg), &self.world).to_degrees().abs();
-                if phi.abs() < s.max_abs_phi && r < s.max_r && (th > s.min_abs_theta || phi_g > s.min_abs_goal_bearing) {
+                if lt(phi.abs(), s.max_abs_phi) && lt(r, s.max_r) && (gt(th, s.min_abs_theta) || gt(phi_g, s.min_abs_goal_bearing)) {
                     best = Some((FinalCase::SecureBall, s.value));
                 }
                 let c = &f.close_post;
-                if x > c.x_min
-                    && x < c.x_max
-                    && th > c.min_abs_theta
-                    && (phi.abs() < c.max_abs_phi || (phi < 0.0 && y > c.y_offset) || (phi > 0.0 && y < -c.y_offset))
+                if gt(x, c.x_min)
+                    && lt(x, c.x_max)
+                    && gt(th, c.min_abs_theta)
+                    && (lt(phi.abs(), c.max_abs_phi) || (lt(phi, 0.0) && gt(y, c.y_offset)) || (gt(phi, 0.0) && lt(y, -c.y_offset)))
                     && best.is_none_or(|(_, v)| c.value > v)
                 {
                     best = Some((FinalCase::ClosePost, c.value));
