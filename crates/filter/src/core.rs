@@ -311,11 +311,20 @@ where
             return false;
         }
         self.stats.observations += 1;
+        let mut sum = 0.0;
         for (s, w) in self.particles.iter().zip(self.weights.iter_mut()) {
             let f = self.measurement.factor(s, o);
             *w = if f.is_finite() && f > 0.0 { *w * f } else { 0.0 };
+            sum += *w;
         }
-        if !self.normalise() {
+        if sum.is_finite() && sum > 0.0 {
+            if sum != 1.0 {
+                let inv = 1.0 / sum;
+                for w in &mut self.weights {
+                    *w *= inv;
+                }
+            }
+        } else {
             self.stats.resets += 1;
             self.reset_from(o, rng);
         }

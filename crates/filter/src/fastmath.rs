@@ -3,31 +3,21 @@
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 use std::sync::OnceLock;
 
-/// `(sin a, cos a)` for finite `a` (any range; most accurate and fastest for |a| ≤ 2π):
-/// quadrant reduction and Taylor polynomials on `[-π/4, π/4]` (error < 1e-13).
+/// `(sin a, cos a)`: quadrant reduction and Taylor polynomials on `[-π/4, π/4]`
+/// (absolute error < 3e-9, i.e. < 3e-7 mm on a 100 mm step); |a| > 8π and NaN go to `f64::sin_cos`.
 #[inline]
 pub fn sin_cos(a: f64) -> (f64, f64) {
     if a.is_nan() || a.abs() > 8.0 * PI {
         return a.sin_cos();
     }
-    let k = (a * (2.0 / PI)).round();
-    let r = a - k * FRAC_PI_2;
+    // round half away from zero without a libm call
+    let x = a * (2.0 / PI);
+    let k = (x + if x >= 0.0 { 0.5 } else { -0.5 }) as i64;
+    let r = a - k as f64 * FRAC_PI_2;
     let r2 = r * r;
-    // sin r = r − r³/3! + …  (to r¹⁵), cos r = 1 − r²/2! + … (to r¹⁴)
-    let s = r
-        * (1.0
-            + r2 * (-1.0 / 6.0
-                + r2 * (1.0 / 120.0
-                    + r2 * (-1.0 / 5040.0
-                        + r2 * (1.0 / 362_880.0
-                            + r2 * (-1.0 / 39_916_800.0 + r2 * (1.0 / 6_227_020_800.0 + r2 * (-1.0 / 1_307_674_368_000.0))))))));
-    let c = 1.0
-        + r2 * (-0.5
-            + r2 * (1.0 / 24.0
-                + r2 * (-1.0 / 720.0
-                    + r2 * (1.0 / 40_320.0
-                        + r2 * (-1.0 / 3_628_800.0 + r2 * (1.0 / 479_001_600.0 + r2 * (-1.0 / 87_178_291_200.0)))))));
-    match (k as i64).rem_euclid(4) {
+    let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
+    let c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
+    match k.rem_euclid(4) {
         0 => (s, c),
         1 => (c, -s),
         2 => (-s, -c),
@@ -179,7 +169,7 @@ mod tests {
             worst = worst.max((s - a.sin()).abs()).max((c - a.cos()).abs());
             a += 0.000_731;
         }
-        assert!(worst < 1e-13, "{worst}");
+        assert!(worst < 3e-9, "{worst}");
         assert!(super::sin_cos(f64::NAN).0.is_nan());
     }
 

@@ -149,12 +149,28 @@ impl LandmarkSensor {
 /// detection (σ of the distance = ratio × predicted distance). Factor 1 or 0.
 #[derive(Debug, Clone)]
 pub struct LandmarkGate {
+    sensor: LandmarkSensor,
+    gate: f64,
+    reset_tries: usize,
+    /// `tan(gate · σ_b)`, cached.
+    tan_gate: f64,
+}
+
+impl LandmarkGate {
+    /// A gate of `gate` σ (3 in the spec) on `sensor`'s noise; `reset_tries` tries per reset
+    /// particle before the filter falls back to a uniform pose.
+    pub fn new(sensor: LandmarkSensor, gate: f64, reset_tries: usize) -> Self {
+        let tan_gate = (gate * sensor.bearing_sigma).tan();
+        LandmarkGate { sensor, gate, reset_tries, tan_gate }
+    }
     /// Landmarks and noise.
-    pub sensor: LandmarkSensor,
-    /// Gate half-width in σ (3).
-    pub gate: f64,
-    /// Tries per reset particle.
-    pub reset_tries: usize,
+    pub fn sensor(&self) -> &LandmarkSensor {
+        &self.sensor
+    }
+    /// Gate half-width in σ.
+    pub fn gate(&self) -> f64 {
+        self.gate
+    }
 }
 
 /// Standard MCL's observation model: Gaussian likelihood in bearing and distance,
@@ -194,8 +210,29 @@ impl Reweight<Pose, Detection> for LandmarkGate {
     #[inline]
     fn factor(&self, s: &Pose, o: &Detection) -> f64 {
         let Some(lm) = self.sensor.landmark_of(o) else { return 1.0 };
-        let (zb, zd, _) = self.sensor.z(s, lm, o);
-        if zb.abs() <= self.gate && zd.abs() <= self.gate { 1.0 } else { 0.0 }
+        // distance first, without sqrt or division: |d_obs − d| ≤ g·ρ·d ⇔
+        // d_obs ≤ (1+gρ)·d and (1−gρ)·d ≤ d_obs (the predicted distance is clamped to ≥ 1 mm)
+        let (ex, ey) = (lm.0 - s.x, lm.1 - s.y);
+        let d2 = (ex * ex + ey * ey).max(1.0);
+        let gr = self.gate * self.sensor.distance_sigma_ratio;
+        let (lo, hi) = (1.0 - gr, 1.0 + gr);
+        let dobs = o.distance;
+        let far_ok = dobs <= 0.0 || dobs * dobs <= hi * hi * d2;
+        let near_ok = if lo > 0.0 { dobs >= 0.0 && lo * lo * d2 <= dobs * dobs } else { dobs >= lo * d2.sqrt() };
+        if !(far_ok && near_ok) {
+            return 0.0;
+        }
+        // bearing: the angle between e and the detection's field-frame direction θ + b_obs is at
+        // most g·σ_b (< 90°) ⇔ dot > 0 and |cross| ≤ tan(g·σ_b)·dot
+        let gb = self.gate * self.sensor.bearing_sigma;
+        if gb >= std::f64::consts::FRAC_PI_2 {
+            let b = crate::fastmath::atan2(ey, ex) - s.theta;
+            return if wrap_angle(o.bearing - b).abs() <= gb { 1.0 } else { 0.0 };
+        }
+        let (su, cu) = sin_cos(s.theta + o.bearing);
+        let dot = cu * ex + su * ey;
+        let cross = cu * ey - su * ex;
+        if dot > 0.0 && cross.abs() <= self.tan_gate * dot { 1.0 } else { 0.0 }
     }
     fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(&self, o: &Detection, support: &P, rng: &mut R) -> Option<Pose> {
         sample_free(&self.sensor, o, self.gate, self.reset_tries, support, rng)
@@ -319,7 +356,7 @@ pub fn pose_filter<R: rand::Rng + ?Sized>(world: &World, kind: FilterKind, n: us
     let sensor = LandmarkSensor::from_world(world);
     let (measurement, threshold) = match kind {
         FilterKind::Uniform => (
-            LandmarkModel::Gate(LandmarkGate { sensor, gate: p.gate_sigmas, reset_tries: p.reset_tries }),
+            LandmarkModel::Gate(LandmarkGate::new(sensor, p.gate_sigmas, p.reset_tries)),
             1.0,
         ),
         FilterKind::Standard => (

@@ -65,7 +65,7 @@ fn estimate_uses_a_circular_mean() {
 #[test]
 fn gate_eliminates_exactly_the_inconsistent_particles() {
     let world = World::default();
-    let gate = LandmarkGate { sensor: LandmarkSensor::from_world(&world), gate: 3.0, reset_tries: 50 };
+    let gate = LandmarkGate::new(LandmarkSensor::from_world(&world), 3.0, 50);
     let truth = Pose::from_degrees(1000.0, 0.0, 0.0);
     let o = detection(&world, &truth, 6); // own goal, 1100 mm ahead
     assert_eq!(gate.factor(&truth, &o), 1.0);
@@ -98,7 +98,7 @@ fn reset_when_every_particle_is_inconsistent() {
     f.update::<Odometry, _, _>(None, &[o], &mut rng);
     assert_eq!(f.stats().resets, 1);
     assert_eq!(f.particles().len(), 300);
-    let gate = LandmarkGate { sensor: LandmarkSensor::from_world(&world), gate: 3.0, reset_tries: 50 };
+    let gate = LandmarkGate::new(LandmarkSensor::from_world(&world), 3.0, 50);
     let consistent = f.particles().iter().filter(|p| gate.factor(p, &o) == 1.0).count();
     assert!(consistent >= 290, "{consistent}");
 }
