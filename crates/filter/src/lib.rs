@@ -5,6 +5,35 @@
 //! [`Predict`], [`Reweight`], [`Resample`], [`Postprocess`], [`Support`]. [`pose`] holds the
 //! parts for robot poses; uniform MCL and standard MCL are two choices of the observation
 //! model and the resampling threshold ([`pose_filter`]).
+//!
+//! # Choices where the spec is silent
+//!
+//! - **Sub-stepped motion update.** The simulator reports, per camera frame, the commanded
+//!   motion since the previous frame ([`Odometry`]: the segment of the action's path
+//!   `start.compose(s·m)` between two progress fractions, and the fraction of an action it
+//!   covers). [`PoseMotion`] scales the noise so that the sub-steps of one action add up to the
+//!   variance of one action: multiplicative σ / √f, additive σ · √f.
+//! - **Motion-noise inflation**: every σ ×1.5 (`filter.motion_noise_inflation`).
+//! - **Distance σ** of a detection is 0.15 × the *predicted* (particle's) distance, i.e. the
+//!   generative model; the ±3σ gate is `d_obs/1.45 ≤ d ≤ d_obs/0.55`.
+//! - **Resampling.** Uniform MCL resamples (systematic) after every frame in which any particle
+//!   was eliminated; standard MCL when ESS < N/2. Observations of a frame are applied one by
+//!   one; the reset rule fires on the first one that leaves no particle.
+//! - **Jitter after resampling** (postprocess): uniform MCL jitters only the duplicates drawn by
+//!   resampling, σ = 80 mm and 8° (`filter.uniform_jitter`); standard MCL jitters every
+//!   resampled particle, σ = 20 mm and 2° (`filter.standard_jitter`). Without jitter, a robot
+//!   standing still has no motion noise to keep duplicates apart and the cloud collapses.
+//!   Values tuned on the 10 s convergence scenario over 200–400 seeds (see the `convergence`
+//!   example of `rtqmdp-sim`).
+//! - **Resets** draw each particle uniformly (area-uniform in the distance annulus, uniform in
+//!   the bearing window) from the poses consistent with the detection, rejecting poses that are
+//!   not free (`filter.reset_tries` tries, then a uniform free pose). Standard MCL uses the same
+//!   reset when every weight underflows to 0.
+//! - **Unusable observations** (non-finite numbers, unknown landmark index, the ball) are
+//!   skipped; non-finite or negative factors count as 0.
+//! - **Speed.** The filter's own Gaussian draws come from a 4096-quantile table (unit variance,
+//!   tails cut at ±3.7σ; five draws per random `u64`); `atan2` and `sin_cos` are polynomial
+//!   (errors < 1e-14 and < 3e-9).
 
 pub mod core;
 mod fastmath;

@@ -330,8 +330,8 @@ pub fn write_csv(rows: &[LocalizeRow], path: &Path) -> Result<(), SimError> {
 }
 
 /// Writes one PNG and one SVG per snapshot into `dir` (`snapshot_t{t:05.1}s.png` / `.svg`), each
-/// showing the particle cloud, the true pose, the estimate and the true path so far. Returns the
-/// files written.
+/// showing the particle cloud, the true pose, the estimate and (when the robot moved) the true
+/// path so far. Returns the files written.
 pub fn write_snapshots(run: &LocalizeRun, world: &World, dir: &Path) -> Result<Vec<PathBuf>, SimError> {
     let mut out = Vec::new();
     for s in &run.snapshots {
@@ -348,7 +348,8 @@ pub fn write_snapshots(run: &LocalizeRun, world: &World, dir: &Path) -> Result<V
         );
         let mut plot = FieldPlot::new(world, &title);
         plot.add_particles(&s.particles, "particles");
-        if path_so_far.len() > 1 {
+        let moved = path_so_far.iter().any(|p| (p.x - s.truth.x).hypot(p.y - s.truth.y) > 10.0);
+        if moved {
             plot.add_trajectory(&path_so_far, "true path");
         }
         plot.add_pose(s.truth, "true pose").add_pose(s.estimate.mean, "estimate");

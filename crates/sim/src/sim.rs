@@ -199,7 +199,11 @@ impl Simulator {
         StepOutcome { realised, collided: stuck, pose: self.pose }
     }
 
-    /// Fills `self.detections` for the current pose and head pan.
+    /// Fills `self.detections` for the current pose and head pan. Landmarks and the ball are
+    /// detected alike: inside the field of view, with probability `near_probability` up to
+    /// `near_range` and `far_probability` up to `far_range`; bearing + N(0, σ_b²), distance
+    /// × (1 + N(0, ratio²)). (The spec's "the ball is seen the same way" is read as the same
+    /// detection probabilities and noise.)
     fn observe(&mut self, pan: f64) {
         self.detections.clear();
         let cam = self.world.camera;
