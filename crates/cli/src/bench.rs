@@ -30,6 +30,25 @@ pub enum BenchCommand {
         #[arg(long)]
         keeper: bool,
     },
+    /// Error of the keeper's factorised P against a brute-force per-cell Monte Carlo estimate
+    /// with joint noise, on a random sample of regular ball-visible cells.
+    ModelError {
+        /// A `solve keeper` output folder (its V* values the successors).
+        #[arg(long, default_value = "results/keeper")]
+        policy: std::path::PathBuf,
+        /// The configuration the policy was solved with.
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Cells sampled.
+        #[arg(long, default_value_t = 200)]
+        cells: usize,
+        /// Monte Carlo samples per (cell, action) for the brute-force estimate.
+        #[arg(long, default_value_t = 4000)]
+        samples: usize,
+        /// Seed of the cell choice and the sampling.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -56,7 +75,77 @@ fn time_sweeps<B: Backup + ?Sized>(b: &B, mode: SweepMode, sweeps: usize, pool: 
 
 /// Runs a benchmark and prints its JSON on standard output.
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
-    let BenchCommand::Vi { size, actions, sweeps, solve_size, threads, keeper } = cmd;
+    match cmd {
+        BenchCommand::Vi { size, actions, sweeps, solve_size, threads, keeper } => vi(size, actions, sweeps, solve_size, threads, keeper),
+        BenchCommand::ModelError { policy, config, cells, samples, seed } => model_error(&policy, config.as_deref(), cells, samples, seed),
+    }
+}
+
+fn model_error(dir: &std::path::Path, config: Option<&std::path::Path>, cells: usize, samples: usize, seed: u64) -> Result<ExitCode> {
+    use anyhow::Context;
+    use rand::RngExt;
+    use rayon::prelude::*;
+    let cfg = match crate::tasks::load_config(crate::tasks::TaskName::Keeper, config)? {
+        crate::tasks::TaskConfig::Keeper(c) => c,
+        crate::tasks::TaskConfig::Return(_) => unreachable!("asked for the keeper"),
+    };
+    let task = rtqmdp_tasks::KeeperTask::new(*cfg)?;
+    let path = dir.join(crate::solve::POLICY_FILE);
+    let file = rtqmdp_policy::PolicyFile::open_for(&path, "keeper", task.config_hash())
+        .with_context(|| format!("run `rtqmdp solve keeper --out {}` first", dir.display()))?;
+    let v = file.values();
+    let n_vis = task.pose_grid().len() * task.n_ball();
+    let mut rng = rtqmdp_world::rng_from_seed(seed, 0);
+    let mut chosen = Vec::with_capacity(cells);
+    while chosen.len() < cells {
+        let s = rng.random_range(0..n_vis);
+        if Backup::cell_kind(&task, s) == rtqmdp_mdp::CellKind::Regular {
+            chosen.push(s);
+        }
+    }
+    let m = task.n_actions();
+    eprintln!("comparing {cells} cells x {m} actions, {samples} joint samples each ...");
+    let rows: Vec<(Vec<f32>, Vec<(f64, f64)>)> = chosen
+        .par_iter()
+        .map(|&s| {
+            let mut q = vec![0.0f32; m];
+            task.q_values(s, v, &mut q);
+            let bf = (0..m).map(|a| task.brute_force_q(s, a, v, samples, seed)).collect();
+            (q, bf)
+        })
+        .collect();
+    let (mut diffs, mut ses, mut regrets) = (Vec::new(), Vec::new(), Vec::new());
+    let mut argmax_differs = 0usize;
+    for (q, bf) in &rows {
+        for (a, &(mean, se)) in bf.iter().enumerate() {
+            diffs.push((q[a] as f64 - mean).abs());
+            ses.push(se);
+        }
+        let best_f = (0..m).fold(0, |b, a| if q[a] > q[b] { a } else { b });
+        let best_bf = (0..m).fold(0, |b, a| if bf[a].0 > bf[b].0 { a } else { b });
+        argmax_differs += (best_f != best_bf) as usize;
+        regrets.push(bf[best_bf].0 - bf[best_f].0);
+    }
+    let pct = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * p).round() as usize]
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let out = serde_json::json!({
+        "benchmark": "model_error",
+        "cells": cells,
+        "actions": m,
+        "samples_per_cell_action": samples,
+        "abs_q_error": {"mean": mean(&diffs), "median": pct(&mut diffs, 0.5), "p95": pct(&mut diffs, 0.95), "max": pct(&mut diffs, 1.0)},
+        "brute_force_standard_error": {"mean": mean(&ses), "median": pct(&mut ses, 0.5)},
+        "greedy_action_differs": argmax_differs as f64 / cells as f64,
+        "regret_of_factorised_greedy_action": {"mean": mean(&regrets), "max": pct(&mut regrets, 1.0)},
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn vi(size: usize, actions: usize, sweeps: usize, solve_size: usize, threads: usize, keeper: bool) -> Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let modes = [("jacobi", SweepMode::Jacobi), ("block_gauss_seidel", SweepMode::BlockGaussSeidel { block: 8192 })];
     eprintln!("building a synthetic {size}^3 grid with {actions} actions ...");

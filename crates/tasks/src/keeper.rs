@@ -42,6 +42,29 @@ pub enum KeeperClass {
     Regular,
 }
 
+/// How a [`KeeperTask::rollout`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RolloutEnd {
+    /// A final state was reached.
+    Final(FinalCase),
+    /// The state left the domain (a wall, the grid's box, or the ball touched).
+    OutOfDomain,
+    /// The step limit was reached first.
+    StepLimit,
+}
+
+/// A trajectory of π\* with the state known (the paper's Fig. 4).
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    /// Poses from the start to the last one, one per step.
+    pub poses: Vec<Pose>,
+    /// Action index taken at each pose but the last.
+    pub actions: Vec<u8>,
+    /// How it ended.
+    pub end: RolloutEnd,
+}
+
 /// Where the ball is, as the keeper task sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BallView {
@@ -371,6 +394,58 @@ impl KeeperTask {
                 vis.locate(&[x, y, t, r, phi.to_degrees()]).cell().map(|c| self.space.global(0, c))
             }
         }
+    }
+
+    /// The ball as the task sees it from `pose`, for a ball static at field position
+    /// (`bx`, `by`) mm, or invisible when there is none.
+    pub fn ball_from_field(&self, pose: &Pose, ball: Option<(f64, f64)>) -> BallView {
+        match ball {
+            None => BallView::Invisible,
+            Some((bx, by)) => {
+                let (phi, r) = pose.bearing_distance(bx, by);
+                self.ball_view(r, phi)
+            }
+        }
+    }
+
+    /// Follows π\* (`policy`, indexed by global cell) with the state known, from `start` with
+    /// the ball static at field position `ball` (or invisible), drawing the motion noise from
+    /// `rng`, until a final state, leaving the domain, or `max_steps`.
+    pub fn rollout<R: rand::Rng + ?Sized>(&self, policy: &[u8], start: Pose, ball: Option<(f64, f64)>, max_steps: usize, rng: &mut R) -> Rollout {
+        let mut poses = vec![start];
+        let mut actions = Vec::new();
+        let mut pose = start;
+        let end = loop {
+            let view = self.ball_from_field(&pose, ball);
+            match self.classify(&pose, view) {
+                KeeperClass::Final(case, _) => break RolloutEnd::Final(case),
+                KeeperClass::OutOfDomain => break RolloutEnd::OutOfDomain,
+                KeeperClass::Regular => {}
+            }
+            if actions.len() >= max_steps {
+                break RolloutEnd::StepLimit;
+            }
+            let Some(cell) = self.cell_of(&pose, view) else { break RolloutEnd::OutOfDomain };
+            let a = policy[cell];
+            match a {
+                FINAL_CODE => {
+                    // The cell's centre is final although this point is not: stop as the MDP does.
+                    let case = match self.kinds[cell] {
+                        1 => FinalCase::WaitInGoal,
+                        2 => FinalCase::ClosePost,
+                        _ => FinalCase::SecureBall,
+                    };
+                    break RolloutEnd::Final(case);
+                }
+                OUT_OF_DOMAIN_CODE => break RolloutEnd::OutOfDomain,
+                _ => {}
+            }
+            let m = self.world.noise.sample(&self.world.actions.get(a as usize).motion, rng);
+            pose = pose.compose(&m);
+            actions.push(a);
+            poses.push(pose);
+        };
+        Rollout { poses, actions, end }
     }
 
     /// Global index of the invisible cell of pose cell `p`.
