@@ -32,7 +32,6 @@ fn bench(c: &mut Criterion) {
             })
             .collect();
         f.set_particles(&cloud, &mut rng);
-        println!("{kind:?}: resets during the benchmark so far: {}", f.stats().resets);
         c.bench_function(&format!("frame_update_{kind:?}_N1000_2det"), |b| {
             let mut k = 0;
             b.iter(|| {
@@ -51,5 +50,10 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+criterion_group! {
+    name = benches;
+    // plots off: the workspace builds plotters without system fonts, which criterion's plots need
+    config = Criterion::default().without_plots();
+    targets = bench
+}
 criterion_main!(benches);

@@ -25,6 +25,34 @@ pub fn sin_cos(a: f64) -> (f64, f64) {
     }
 }
 
+/// `exp(x)` for `x ≤ 0` (relative error < 1e-9; 0 below −700; NaN stays NaN): `2^n · 2^f` with a
+/// degree-9 Taylor polynomial of `e^(f·ln 2)` for the remainder `f ∈ [-0.5, 0.5]`.
+#[inline]
+pub fn exp_neg(x: f64) -> f64 {
+    if x.is_nan() {
+        return x;
+    }
+    if x < -700.0 {
+        return 0.0;
+    }
+    if x > 0.0 {
+        return x.exp();
+    }
+    let t = x * std::f64::consts::LOG2_E;
+    // n = round(t) for t ≤ 0 (truncating a positive number floors it)
+    let n = -((0.5 - t) as i64);
+    let f = (t - n as f64) * std::f64::consts::LN_2; // |f| ≤ ln 2 / 2
+    let p = 1.0
+        + f * (1.0
+            + f * (0.5
+                + f * (1.0 / 6.0
+                    + f * (1.0 / 24.0
+                        + f * (1.0 / 120.0 + f * (1.0 / 720.0 + f * (1.0 / 5040.0 + f * (1.0 / 40_320.0 + f * (1.0 / 362_880.0)))))))));
+    // 2^n for n in [-1011, 0] by building the exponent bits
+    let bits = ((1023 + n) as u64) << 52;
+    p * f64::from_bits(bits)
+}
+
 /// Bits per table index of [`normals`].
 const TABLE_BITS: u32 = 12;
 const TABLE_LEN: usize = 1 << TABLE_BITS;
@@ -158,6 +186,22 @@ mod tests {
         assert!((super::atan2(1.0, 0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
         assert!((super::atan2(0.0, -1.0) - std::f64::consts::PI).abs() < 1e-15);
         assert!(super::atan2(f64::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn exp_neg_matches_std() {
+        let mut worst: f64 = 0.0;
+        let mut x = -700.0;
+        while x <= 0.0 {
+            let (a, b) = (super::exp_neg(x), x.exp());
+            worst = worst.max(((a - b) / b).abs());
+            x += 0.0123;
+        }
+        assert!(worst < 1e-9, "{worst}");
+        assert_eq!(super::exp_neg(-800.0), 0.0);
+        assert_eq!(super::exp_neg(0.0), 1.0);
+        assert!(super::exp_neg(f64::NAN).is_nan());
+        assert_eq!(super::exp_neg(f64::NEG_INFINITY), 0.0);
     }
 
     #[test]

@@ -248,7 +248,7 @@ impl Reweight<Pose, Detection> for LandmarkGaussian {
         let Some(lm) = self.sensor.landmark_of(o) else { return 1.0 };
         let (zb, zd, dp) = self.sensor.z(s, lm, o);
         // N(d_obs; d, (ρ d)²) ∝ exp(−z²/2)/d; the constant d_obs keeps the factor near 1
-        (-0.5 * (zb * zb + zd * zd)).exp() * (o.distance.max(1.0) / dp)
+        crate::fastmath::exp_neg(-0.5 * (zb * zb + zd * zd)) * (o.distance.max(1.0) / dp)
     }
     fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(&self, o: &Detection, support: &P, rng: &mut R) -> Option<Pose> {
         sample_free(&self.sensor, o, self.reset_gate, self.reset_tries, support, rng)

@@ -30,5 +30,10 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+criterion_group! {
+    name = benches;
+    // plots off: the workspace builds plotters without system fonts, which criterion's plots need
+    config = Criterion::default().without_plots();
+    targets = bench
+}
 criterion_main!(benches);
