@@ -45,6 +45,6 @@ pub use crate::core::{
 };
 pub use crate::pose::{
     Detection, FreeSpace, Jitter, LandmarkGate, LandmarkGaussian, LandmarkModel, LandmarkSensor, Odometry, PoseEstimate,
-    PoseFilter, PoseMotion, Target, pose_filter,
+    PoseFilter, PoseMotion, Target, pose_filter, scatter_square,
 };
 pub use rtqmdp_world::FilterKind;

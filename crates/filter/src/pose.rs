@@ -378,6 +378,30 @@ pub fn pose_filter<R: rand::Rng + ?Sized>(world: &World, kind: FilterKind, n: us
     )
 }
 
+/// Fills `out` with `n` poses drawn uniformly from the square of half-width `half_width` \[mm\]
+/// about `(center.x, center.y)`, all with heading `center.theta`, keeping only free poses (so
+/// `out` may hold fewer than `n`; with `half_width = 0` it holds `n` copies of a free centre or
+/// nothing). This is the belief of the paper's Fig. 6 protocol; pass it to
+/// [`ParticleFilter::set_particles`].
+pub fn scatter_square<R: rand::Rng + ?Sized>(
+    center: &Pose,
+    half_width: f64,
+    n: usize,
+    field: &Field,
+    rng: &mut R,
+    out: &mut Vec<Pose>,
+) {
+    out.clear();
+    let h = half_width.abs();
+    for _ in 0..n {
+        let (dx, dy) = if h > 0.0 { (rng.random_range(-h..=h), rng.random_range(-h..=h)) } else { (0.0, 0.0) };
+        let p = Pose { x: center.x + dx, y: center.y + dy, theta: center.theta };
+        if field.is_pose_free(&p) {
+            out.push(p);
+        }
+    }
+}
+
 /// Weighted mean pose (circular mean for θ), standard deviations and covariance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PoseEstimate {

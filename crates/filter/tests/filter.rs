@@ -147,3 +147,20 @@ fn steady_state_updates_do_not_allocate() {
         }
     }
 }
+
+#[test]
+fn fig6_square_belief() {
+    let world = World::default();
+    let mut rng = rng_from_seed(6, 0);
+    let mut out = Vec::new();
+    let truth = Pose::from_degrees(2000.0, -1000.0, 0.0);
+    scatter_square(&truth, 250.0, 1000, &world.field, &mut rng, &mut out);
+    assert!(out.len() < 1000 && out.len() > 300, "{}", out.len()); // the corner cut and x ≤ 2000 clip it
+    assert!(out.iter().all(|p| world.field.is_pose_free(p) && p.theta == truth.theta));
+    assert!(out.iter().all(|p| (p.x - truth.x).abs() <= 250.0 && (p.y - truth.y).abs() <= 250.0));
+    scatter_square(&Pose::from_degrees(2200.0, 0.0, 0.0), 0.0, 1000, &world.field, &mut rng, &mut out);
+    assert_eq!(out.len(), 1000);
+    let mut f = pose_filter(&world, FilterKind::Uniform, 1000, &mut rng);
+    assert_eq!(f.set_particles(&out, &mut rng), 1000);
+    assert!((f.estimate().mean.x - 2200.0).abs() < 1e-9);
+}
