@@ -631,6 +631,77 @@ impl Source<'_> {
     }
 }
 
+/// Pose rows backed up together: stage B runs over the rows of a group as one short vector
+/// per ball cell, so the gather of the ball transition is shared by `GROUP` rows.
+const GROUP: usize = 8;
+
+/// Per-thread scratch of [`KeeperTask::group_backup`].
+struct GroupScratch {
+    /// Stage-A sums of one row.
+    y: Vec<f32>,
+    /// Stage-A sums of the group, ball-major: `yt[t * GROUP + r]`.
+    yt: Vec<f32>,
+    /// Best Q so far, ball-major.
+    best: Vec<f32>,
+    /// Its action.
+    arg: Vec<u8>,
+}
+
+impl GroupScratch {
+    fn new(nb: usize) -> Self {
+        Self { y: vec![0.0; nb + 1], yt: vec![0.0; (nb + 1) * GROUP], best: vec![0.0; nb * GROUP], arg: vec![0; nb * GROUP] }
+    }
+}
+
+impl KeeperTask {
+    /// Backs up every ball cell of the pose rows `rows` (at most [`GROUP`]) for every action,
+    /// leaving max_a Q and its argmax in `scratch.best`/`scratch.arg` (ball-major). Each lane
+    /// adds its terms in the same order as [`KeeperTask::ball_stage`], so the result is
+    /// bit-identical to backing the rows up one by one. Rows that are not free get garbage.
+    fn group_backup(&self, rows: std::ops::Range<usize>, src: &Source<'_>, scratch: &mut GroupScratch) {
+        let nb = self.n_ball;
+        let m = self.world.actions.len();
+        let GroupScratch { y, yt, best, arg } = scratch;
+        best.fill(f32::NEG_INFINITY);
+        arg.fill(0);
+        let mut out_mass = [0.0f32; GROUP];
+        for a in 0..m {
+            yt.fill(0.0);
+            for (r, p) in rows.clone().enumerate() {
+                if !self.pose_free[p] {
+                    continue;
+                }
+                out_mass[r] = self.pose_stage(p, a, src, y);
+                for (t, &val) in y.iter().enumerate() {
+                    yt[t * GROUP + r] = val;
+                }
+            }
+            for b in 0..nb {
+                let (targets, probs) = self.ball.get(a, b);
+                let pt = self.ball.p_touch(a, b);
+                let mut q = [0.0f32; GROUP];
+                for r in 0..GROUP {
+                    q[r] = self.step + self.out_reward * (out_mass[r] + (1.0 - out_mass[r]) * pt);
+                }
+                for (&t, &w) in targets.iter().zip(probs) {
+                    let lane: &[f32; GROUP] = yt[t as usize * GROUP..(t as usize + 1) * GROUP].try_into().expect("GROUP lanes");
+                    for r in 0..GROUP {
+                        q[r] += w * lane[r];
+                    }
+                }
+                let bb: &mut [f32; GROUP] = (&mut best[b * GROUP..(b + 1) * GROUP]).try_into().expect("GROUP lanes");
+                let ba: &mut [u8; GROUP] = (&mut arg[b * GROUP..(b + 1) * GROUP]).try_into().expect("GROUP lanes");
+                for r in 0..GROUP {
+                    if q[r] > bb[r] {
+                        bb[r] = q[r];
+                        ba[r] = a as u8;
+                    }
+                }
+            }
+        }
+    }
+}
+
 impl Model for KeeperTask {
     fn space(&self) -> &StateSpace {
         &self.space
@@ -709,11 +780,10 @@ impl Backup for KeeperTask {
 
     fn sweep(&self, mode: SweepMode, v: &[f32], v_next: &mut [f32], policy: &mut [u8]) -> f32 {
         let nb = self.n_ball;
-        let m = self.world.actions.len();
         let base = self.n_pose * nb;
         let (in_place, rows_per_block) = match mode {
-            SweepMode::Jacobi => (false, 16),
-            SweepMode::BlockGaussSeidel { block } => (true, (block / nb).max(1)),
+            SweepMode::Jacobi => (false, 4 * GROUP),
+            SweepMode::BlockGaussSeidel { block } => (true, (block / nb).max(1).next_multiple_of(GROUP)),
         };
         // The invisible part first; in place, the visible part then reads its new values.
         let inv_change = self.sweep_invisible(in_place, v, v_next, policy);
@@ -724,54 +794,39 @@ impl Backup for KeeperTask {
             .zip(policy[..base].par_chunks_mut(rows_per_block * nb))
             .enumerate()
             .map_init(
-                || (vec![0.0f32; nb + 1], vec![0.0f32; nb], vec![0u8; nb]),
-                |(y, best, arg), (c, (vn, pn))| {
+                || GroupScratch::new(nb),
+                |scratch, (c, (vn, pn))| {
                     let first = c * rows_per_block;
                     let rows = first..first + vn.len() / nb;
                     vn.copy_from_slice(&v[rows.start * nb..rows.end * nb]);
                     let mut max_change = 0.0f32;
-                    // Descending pose order: values flow from the goal (high x) outwards, so
-                    // in place a row mostly reads rows already updated this sweep.
-                    for p in rows.clone().rev() {
-                        let o = (p - first) * nb;
-                        let kinds = &self.kinds[p * nb..(p + 1) * nb];
-                        if !self.pose_free[p] {
-                            vn[o..o + nb].fill(0.0);
-                            pn[o..o + nb].fill(OUT_OF_DOMAIN_CODE);
-                            continue;
-                        }
-                        best.fill(f32::NEG_INFINITY);
-                        for a in 0..m {
-                            let out_mass = {
-                                let src = Source {
-                                    old: &v[..base],
-                                    block: if in_place { &vn[..] } else { &[] },
-                                    block_rows: if in_place { rows.clone() } else { 0..0 },
-                                    inv: inv_src,
-                                };
-                                self.pose_stage(p, a, &src, y)
+                    // Groups in descending pose order: values flow from the goal (high x)
+                    // outwards, so in place a group mostly reads rows already updated.
+                    let n_groups = rows.len().div_ceil(GROUP);
+                    for g0 in (0..n_groups).rev().map(|g| rows.start + g * GROUP) {
+                        let g1 = (g0 + GROUP).min(rows.end);
+                        {
+                            let src = Source {
+                                old: &v[..base],
+                                block: if in_place { &vn[..] } else { &[] },
+                                block_rows: if in_place { rows.clone() } else { 0..0 },
+                                inv: inv_src,
                             };
+                            self.group_backup(g0..g1, &src, scratch);
+                        }
+                        for p in g0..g1 {
+                            let (r, o) = (p - g0, (p - first) * nb);
+                            let kinds = &self.kinds[p * nb..(p + 1) * nb];
                             for b in 0..nb {
-                                if kinds[b] != REGULAR {
-                                    continue;
-                                }
-                                let q = self.ball_stage(a, b, y, out_mass);
-                                if q > best[b] {
-                                    best[b] = q;
-                                    arg[b] = a as u8;
-                                }
+                                let (val, code) = match kinds[b] {
+                                    REGULAR => (scratch.best[b * GROUP + r], scratch.arg[b * GROUP + r]),
+                                    OUT => (0.0, OUT_OF_DOMAIN_CODE),
+                                    k => (self.final_values[k as usize], FINAL_CODE),
+                                };
+                                max_change = max_change.max((val - v[p * nb + b]).abs());
+                                vn[o + b] = val;
+                                pn[o + b] = code;
                             }
-                        }
-                        for b in 0..nb {
-                            let k = kinds[b];
-                            let (val, code) = match k {
-                                REGULAR => (best[b], arg[b]),
-                                OUT => (0.0, OUT_OF_DOMAIN_CODE),
-                                k => (self.final_values[k as usize], FINAL_CODE),
-                            };
-                            max_change = max_change.max((val - v[p * nb + b]).abs());
-                            vn[o + b] = val;
-                            pn[o + b] = code;
                         }
                     }
                     max_change
