@@ -3,6 +3,8 @@
 
 mod bench;
 mod export;
+mod localize;
+mod plot;
 mod progress;
 mod solve;
 mod tasks;
@@ -26,6 +28,11 @@ enum Command {
     /// Show task configurations.
     #[command(subcommand)]
     Config(ConfigCommand),
+    /// Run a seeded localisation scenario; writes localize.csv and particle snapshots.
+    Localize(localize::LocalizeArgs),
+    /// Figures.
+    #[command(subcommand)]
+    Plot(plot::PlotCommand),
     /// Benchmarks that print JSON.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -51,6 +58,8 @@ fn main() -> std::process::ExitCode {
         Command::Config(ConfigCommand::Show { task, config }) => tasks::show_config(task, config.as_deref()),
         Command::Bench(cmd) => bench::run(cmd),
         Command::ExportMdp(args) => export::run(args),
+        Command::Localize(args) => localize::run_cmd(args),
+        Command::Plot(cmd) => plot::run(cmd),
     };
     match result {
         Ok(code) => code,

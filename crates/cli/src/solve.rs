@@ -17,6 +17,10 @@ pub const POLICY_FILE: &str = "policy.rtqp";
 /// Name of the checkpoint file inside a solve output folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.rtqck";
 
+/// Default states per in-place block: large enough for Gauss–Seidel to help, small enough to
+/// keep two cores busy.
+pub const DEFAULT_BLOCK: usize = 1 << 18;
+
 /// How each sweep updates the values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ModeArg {
@@ -56,7 +60,7 @@ pub struct SolveArgs {
     #[arg(long, value_enum, default_value_t = ModeArg::GaussSeidel)]
     pub mode: ModeArg,
     /// States per in-place block (Gauss–Seidel mode).
-    #[arg(long, default_value_t = 8192)]
+    #[arg(long, default_value_t = DEFAULT_BLOCK)]
     pub block: usize,
     /// Save a checkpoint every this many sweeps.
     #[arg(long, default_value_t = 10)]
@@ -222,4 +226,40 @@ fn write_outputs<M: Model + ?Sized>(
         dir.display()
     );
     Ok(())
+}
+
+/// The task and its policy file in `dir`: reused when `dir` holds a policy for this
+/// configuration (and says so), solved into `dir` otherwise.
+pub fn ensure_policy(task: TaskName, dir: &Path, config: Option<&Path>) -> Result<(Task, rtqmdp_policy::PolicyFile)> {
+    let built = build(load_config(task, config)?, config)?;
+    let path = dir.join(POLICY_FILE);
+    if path.exists() {
+        match rtqmdp_policy::PolicyFile::open_for(&path, task.as_str(), built.config_hash()) {
+            Ok(f) => {
+                eprintln!("reusing {} (configuration hash {} matches)", path.display(), built.config_hash());
+                return Ok((built, f));
+            }
+            Err(e) => eprintln!("not reusing {}: {e}; solving again", path.display()),
+        }
+    }
+    let args = SolveArgs {
+        task,
+        out: dir.to_path_buf(),
+        config: config.map(Path::to_path_buf),
+        threads: 0,
+        tolerance: 0.01,
+        discount: None,
+        max_sweeps: 100_000,
+        time_limit: None,
+        mode: ModeArg::GaussSeidel,
+        block: DEFAULT_BLOCK,
+        checkpoint_every: 10,
+        resume: false,
+    };
+    let outcome = solve_to_dir(&args)?;
+    if outcome.solution.stop_reason == StopReason::Cancelled {
+        bail!("solve interrupted; nothing to use");
+    }
+    let f = rtqmdp_policy::PolicyFile::open_for(&path, task.as_str(), built.config_hash())?;
+    Ok((built, f))
 }

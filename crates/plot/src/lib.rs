@@ -63,6 +63,7 @@ enum Layer {
     Particles { poses: Vec<Pose>, label: String, color: RGBColor, headings: bool },
     Trajectory { poses: Vec<Pose>, label: String, color: RGBColor, arrow_every: usize },
     Pose { pose: Pose, label: String, color: RGBColor },
+    Point { x: f64, y: f64, label: String, color: RGBColor },
 }
 
 /// A plot of the field (mm, field frame; +x to the right) with layers drawn in the order added.
@@ -150,6 +151,18 @@ impl FieldPlot {
     pub fn add_pose(&mut self, pose: Pose, label: &str) -> &mut Self {
         let color = self.color();
         self.layers.push(Layer::Pose { pose, label: label.into(), color });
+        self
+    }
+
+    /// Adds a marker at field point (`x`, `y`) \[mm\] (a ball, say) in the colour of the layer
+    /// added just before it (so a ball matches its trajectory); an empty label adds no legend
+    /// entry.
+    pub fn add_point(&mut self, x: f64, y: f64, label: &str) -> &mut Self {
+        let color = match self.layers.last() {
+            Some(Layer::Particles { color, .. } | Layer::Trajectory { color, .. } | Layer::Pose { color, .. } | Layer::Point { color, .. }) => *color,
+            None => self.color(),
+        };
+        self.layers.push(Layer::Point { x, y, label: label.into(), color });
         self
     }
 
@@ -302,6 +315,15 @@ impl FieldPlot {
                         .map_err(e)?
                         .label(label.clone())
                         .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+                }
+                Layer::Point { x, y, label, color } => {
+                    let c = *color;
+                    let series = chart
+                        .draw_series([Circle::new((*x, *y), 7, c.filled()), Circle::new((*x, *y), 7, BLACK.stroke_width(1))])
+                        .map_err(e)?;
+                    if !label.is_empty() {
+                        series.label(label.clone()).legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+                    }
                 }
             }
         }

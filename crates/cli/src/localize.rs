@@ -1,0 +1,74 @@
+//! `rtqmdp localize`: a seeded localisation scenario written as CSV and particle snapshots.
+
+use anyhow::{Context, Result};
+use rtqmdp_sim::localize::{LocalizeScenario, run, write_outputs};
+use rtqmdp_world::FilterKind;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `rtqmdp localize`.
+#[derive(Debug, clap::Args)]
+pub struct LocalizeArgs {
+    /// Seed of every random stream of the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder: localize.csv and PNG/SVG snapshots of the particle cloud.
+    #[arg(long, default_value = "results/localize")]
+    pub out: PathBuf,
+    /// A TOML scenario (start pose, script of actions, filter, particles, duration, head,
+    /// ball, kidnap, snapshot times); the default is an unknown start, head panning, standing
+    /// still for 10 s.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Filter kind, overriding the scenario's.
+    #[arg(long, value_enum)]
+    pub filter: Option<FilterArg>,
+    /// Particle count, overriding the scenario's.
+    #[arg(long)]
+    pub particles: Option<usize>,
+}
+
+/// The filter kinds.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum FilterArg {
+    /// Uniform Monte Carlo localisation.
+    Uniform,
+    /// Standard MCL.
+    Standard,
+}
+
+/// `rtqmdp localize`.
+pub fn run_cmd(args: LocalizeArgs) -> Result<ExitCode> {
+    let mut scenario: LocalizeScenario = match &args.scenario {
+        Some(f) => {
+            let text = std::fs::read_to_string(f).with_context(|| format!("reading scenario file {}", f.display()))?;
+            toml::from_str(&text).with_context(|| format!("scenario file {}", f.display()))?
+        }
+        None => LocalizeScenario::default(),
+    };
+    scenario.seed = args.seed;
+    if let Some(k) = args.filter {
+        scenario.filter = match k {
+            FilterArg::Uniform => FilterKind::Uniform,
+            FilterArg::Standard => FilterKind::Standard,
+        };
+    }
+    if let Some(n) = args.particles {
+        anyhow::ensure!(n > 0, "--particles: expected at least 1, got 0");
+        scenario.particles = Some(n);
+    }
+    let world = rtqmdp_world::World::default();
+    let result = run(&scenario, &world)?;
+    let files = write_outputs(&result, &world, &args.out)?;
+    if let Some(last) = result.rows.last() {
+        eprintln!(
+            "after {:.1} s: position error {:.0} mm, {} collisions, {} filter resets",
+            last.t_s,
+            last.position_error(),
+            last.collisions,
+            result.resets
+        );
+    }
+    eprintln!("wrote {} files to {}", files.len(), args.out.display());
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,86 @@
+//! `rtqmdp plot rollouts`: the paper's Fig. 4, π* trajectories with the state known.
+
+use crate::solve::ensure_policy;
+use crate::tasks::{Task, TaskName};
+use anyhow::{Context, Result};
+use rtqmdp_plot::FieldPlot;
+use rtqmdp_policy::write_atomically;
+use rtqmdp_tasks::keeper::RolloutEnd;
+use rtqmdp_world::{Pose, rng_from_seed};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Plots.
+#[derive(Debug, clap::Subcommand)]
+pub enum PlotCommand {
+    /// Fig. 4: π* trajectories with the state known, from several start poses and balls.
+    Rollouts(RolloutArgs),
+}
+
+/// Arguments of `rtqmdp plot rollouts`.
+#[derive(Debug, clap::Args)]
+pub struct RolloutArgs {
+    /// A `solve keeper` output folder; solved there first when missing or stale.
+    #[arg(long, default_value = "results/keeper")]
+    pub policy: PathBuf,
+    /// The keeper configuration (defaults if absent).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder for fig4.png, fig4.svg and rollouts.csv.
+    #[arg(long, default_value = "results/fig4")]
+    pub out: PathBuf,
+    /// Seed of the motion noise.
+    #[arg(long, default_value_t = 4)]
+    pub seed: u64,
+    /// Step limit per rollout.
+    #[arg(long, default_value_t = 200)]
+    pub max_steps: usize,
+}
+
+/// Start poses (x mm, y mm, θ deg) and static balls (field x, y mm; `None`: no ball in sight).
+pub const FIG4_STARTS: [((f64, f64, f64), Option<(f64, f64)>); 6] = [
+    ((1300.0, 0.0, 180.0), None),
+    ((1200.0, 900.0, 0.0), Some((1700.0, -700.0))),
+    ((1900.0, -900.0, 90.0), Some((1300.0, 400.0))),
+    ((1500.0, -1000.0, 45.0), Some((1150.0, -250.0))),
+    ((1900.0, 800.0, -90.0), Some((1250.0, 750.0))),
+    ((1600.0, 300.0, -150.0), Some((2050.0, -600.0))),
+];
+
+/// `rtqmdp plot rollouts`.
+pub fn run(cmd: PlotCommand) -> Result<ExitCode> {
+    let PlotCommand::Rollouts(args) = cmd;
+    let (task, file) = ensure_policy(TaskName::Keeper, &args.policy, args.config.as_deref())?;
+    let Task::Keeper(keeper) = &task else { unreachable!("asked for the keeper") };
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let mut plot = FieldPlot::new(keeper.world(), "Fig. 4: keeper trajectories of the optimal policy with the state known");
+    plot.zoom((850.0, 2550.0), (-1500.0, 1500.0)).width(900).arrow_length(90.0);
+    let mut csv = String::from("rollout,step,x,y,theta,action,end\n");
+    let mut rng = rng_from_seed(args.seed, 0);
+    for (i, &((x, y, t), ball)) in FIG4_STARTS.iter().enumerate() {
+        let r = keeper.rollout(file.policy(), Pose::from_degrees(x, y, t), ball, args.max_steps, &mut rng);
+        let end = match r.end {
+            RolloutEnd::Final(case) => serde_json::to_value(case)?.as_str().unwrap_or("final").to_string(),
+            RolloutEnd::OutOfDomain => "out_of_domain".into(),
+            RolloutEnd::StepLimit => "step_limit".into(),
+        };
+        for (k, p) in r.poses.iter().enumerate() {
+            let action = r.actions.get(k).map(|&a| keeper.world().actions.get(a as usize).name.clone()).unwrap_or_default();
+            csv.push_str(&format!("{i},{k},{:.1},{:.1},{:.2},{action},{end}\n", p.x, p.y, p.theta_deg()));
+        }
+        let label = match ball {
+            Some(_) => format!("{}: {} steps, {end}", i + 1, r.actions.len()),
+            None => format!("{} (no ball): {} steps, {end}", i + 1, r.actions.len()),
+        };
+        plot.add_trajectory_with_arrows(&r.poses, &label, 3);
+        if let Some((bx, by)) = ball {
+            plot.add_point(bx, by, "");
+        }
+        eprintln!("rollout {}: {label}", i + 1);
+    }
+    plot.save_png(args.out.join("fig4.png"))?;
+    plot.save_svg(args.out.join("fig4.svg"))?;
+    write_atomically(&args.out.join("rollouts.csv"), |w| w.write_all(csv.as_bytes()))?;
+    eprintln!("wrote fig4.png, fig4.svg and rollouts.csv to {}", args.out.display());
+    Ok(ExitCode::SUCCESS)
+}
