@@ -133,3 +133,56 @@ fn numpy_export_shapes_nan_and_grid_json() {
     assert_eq!(g.actions[0].info.displacement, Some(vec![100.0, 0.0, 0.0]));
     assert_eq!(g.policy_codes.out_of_domain, 255);
 }
+
+/// A maze whose explicit export, solved by textbook value iteration, gives the solver's V*.
+#[test]
+fn explicit_export_solved_by_textbook_vi_matches_the_solver() {
+    use rtqmdp_mdp::{CellKind, ExplicitBackup, Model, Successor, ValueIteration};
+    struct Slip(StateSpace);
+    impl Model for Slip {
+        fn space(&self) -> &StateSpace {
+            &self.0
+        }
+        fn n_actions(&self) -> usize {
+            2
+        }
+        fn discount(&self) -> f64 {
+            0.95
+        }
+        fn cell_kind(&self, s: usize) -> CellKind {
+            match s {
+                0 => CellKind::OutOfDomain,
+                11 => CellKind::Final(-2.0),
+                _ => CellKind::Regular,
+            }
+        }
+        fn out_of_domain_value(&self) -> f32 {
+            -30.0
+        }
+        fn successors(&self, s: usize, a: usize, visit: &mut dyn FnMut(Successor, f32, f32)) {
+            let next = if a == 0 { s + 1 } else { s - 1 };
+            visit(Successor::State(next), 0.7, -1.0);
+            visit(Successor::State(s), 0.2, -0.5);
+            visit(if s == 10 { Successor::OutOfDomain } else { Successor::State(next) }, 0.1, -1.0);
+        }
+    }
+    let m = Slip(StateSpace::single(GridSpace::new("s", vec![Axis::new("s", 0.0, 12.0, 1.0, false).unwrap()]).unwrap()));
+    let ours = ValueIteration::default().tolerance(1e-7).solve(&ExplicitBackup::new(&m).unwrap()).unwrap();
+    let export = rtqmdp_policy::mdp_export::build_explicit(&m);
+    assert_eq!(export.n_rows, 13);
+    for csr in &export.p {
+        for r in 0..13 {
+            let (lo, hi) = (csr.indptr[r] as usize, csr.indptr[r + 1] as usize);
+            let total: f64 = csr.data[lo..hi].iter().sum();
+            assert!((total - 1.0).abs() < 1e-6, "row {r} sums to {total}");
+        }
+    }
+    let textbook = export.textbook_value_iteration(1e-10, 100_000);
+    for s in 1..11 {
+        assert!((textbook[s] - ours.values[s] as f64).abs() < 1e-4, "s={s}: {} vs {}", textbook[s], ours.values[s]);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.npz");
+    export.write_npz(&m, &serde_json::json!({"note": "test"}), &path).unwrap();
+    assert!(std::fs::metadata(&path).unwrap().len() > 1000);
+}

@@ -44,7 +44,7 @@ fn ax(lo: f64, hi: f64, width: f64) -> AxisConfig {
 
 /// How P^a_{ss'} and R^a_{ss'} are estimated: Monte Carlo samples per cell.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct TransitionConfig {
     /// Samples per (heading cell, action) for the pose stencil, spread uniformly over the cell.
     pub pose_samples: usize,
@@ -74,7 +74,7 @@ impl TransitionConfig {
 
 /// Table 1(a): the keeper's grid. θ is periodic.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct KeeperGridConfig {
     /// Robot x in the field frame \[mm\].
     pub x: AxisConfig,
@@ -102,7 +102,7 @@ impl Default for KeeperGridConfig {
 
 /// Table 1(b): rewards (costs are negative).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct KeeperRewards {
     /// (1) every action.
     pub step: f64,
@@ -135,7 +135,7 @@ impl Default for KeeperRewards {
 /// Final state (i), wait in the goal: ball invisible, |x − x| < half_x, |y| < half_y,
 /// |θ| > min_abs_theta.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct WaitInGoal {
     /// Final value.
     pub value: f64,
@@ -152,7 +152,7 @@ pub struct WaitInGoal {
 /// Final state (ii), close the goal post: x_min < x < x_max, |θ| > min_abs_theta and
 /// { |φ| < max_abs_phi or (φ < 0 and y > y_offset) or (φ > 0 and y < −y_offset) }.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct ClosePost {
     /// Final value.
     pub value: f64,
@@ -171,7 +171,7 @@ pub struct ClosePost {
 /// Final state (iii), secure the ball: |φ| < max_abs_phi, r < max_r and
 /// { |θ| > min_abs_theta or |φ_G| > min_abs_goal_bearing }.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct SecureBall {
     /// Final value.
     pub value: f64,
@@ -187,7 +187,7 @@ pub struct SecureBall {
 
 /// Table 1(c): the three kinds of final state.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct KeeperFinals {
     /// (i) wait in the goal.
     pub wait_in_goal: WaitInGoal,
@@ -195,6 +195,24 @@ pub struct KeeperFinals {
     pub close_post: ClosePost,
     /// (iii) secure the ball.
     pub secure_ball: SecureBall,
+}
+
+impl Default for WaitInGoal {
+    fn default() -> Self {
+        KeeperFinals::default().wait_in_goal
+    }
+}
+
+impl Default for ClosePost {
+    fn default() -> Self {
+        KeeperFinals::default().close_post
+    }
+}
+
+impl Default for SecureBall {
+    fn default() -> Self {
+        KeeperFinals::default().secure_ball
+    }
 }
 
 impl Default for KeeperFinals {
@@ -216,7 +234,7 @@ impl Default for KeeperFinals {
 
 /// The whole keeper task (paper §4, Table 1, in the world of `keeper-world.md`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct KeeperConfig {
     /// Discount γ in (0, 1]; the paper uses 1.
     #[serde(default = "one")]
@@ -257,7 +275,7 @@ impl Default for KeeperConfig {
 
 /// The return-to-goal task grid (paper §3.4): the whole field, pose only.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct ReturnGridConfig {
     /// Robot x \[mm\].
     pub x: AxisConfig,
@@ -275,7 +293,7 @@ impl Default for ReturnGridConfig {
 
 /// The return-to-goal task: reach x > `final_x_above` (inside the goal mouth) from anywhere.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct ReturnConfig {
     /// Discount γ in (0, 1].
     #[serde(default = "one")]

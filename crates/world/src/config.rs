@@ -52,7 +52,7 @@ pub enum WorldError {
 
 /// Field geometry \[mm\] (section `[field]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct FieldConfig {
     /// Wall at `x = ±half_length` \[mm\] (2100).
     pub half_length: f64,
@@ -109,7 +109,7 @@ pub struct ActionConfig {
 
 /// Motion noise (section `[motion_noise]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct MotionNoiseConfig {
     /// σ of the multiplicative error per axis (0.1).
     pub scale_sigma: f64,
@@ -127,7 +127,7 @@ impl Default for MotionNoiseConfig {
 
 /// Camera and head (section `[camera]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {
     /// Nominal frame rate \[Hz\] (25).
     pub frame_rate_hz: f64,
@@ -174,7 +174,7 @@ impl Default for CameraConfig {
 
 /// Ball (section `[ball]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct BallConfig {
     /// Ball radius \[mm\] (42).
     pub radius: f64,
@@ -229,7 +229,7 @@ impl JitterConfig {
 
 /// Particle-filter defaults (section `[filter]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct FilterConfig {
     /// `uniform` (default) or `standard`.
     pub kind: FilterKind,
@@ -269,7 +269,7 @@ impl Default for FilterConfig {
 /// degrees, times in seconds. `Default` is `keeper-world.md`. Turn it into a [`World`] with
 /// [`WorldConfig::check`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct WorldConfig {
     /// Field geometry.
     pub field: FieldConfig,

@@ -1,0 +1,93 @@
+//! End-to-end tests of the `rtqmdp` binary on the small return-to-goal task.
+use std::path::Path;
+use std::process::Command;
+
+fn rtqmdp(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_rtqmdp")).args(args).output().expect("the binary runs")
+}
+
+/// A return-to-goal configuration with few stencil samples, written to `dir`.
+fn small_config(dir: &Path) -> String {
+    let out = rtqmdp(&["config", "show", "return"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap().replace("pose_samples = 20000", "pose_samples = 2000");
+    assert!(text.contains("pose_samples = 2000"), "the printed config has the sample count");
+    let path = dir.join("return.toml");
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn solve_writes_the_policy_the_numpy_export_and_solve_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let out_dir = dir.path().join("out");
+    let out = rtqmdp(&["solve", "return", "--config", &cfg, "--out", out_dir.to_str().unwrap(), "--threads", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["policy.rtqp", "value_pose.npy", "policy_pose.npy", "grid.json", "solve.json"] {
+        assert!(out_dir.join(f).exists(), "{f} missing");
+    }
+    assert!(!out_dir.join("checkpoint.rtqck").exists(), "a converged solve leaves no checkpoint");
+    let info: serde_json::Value = serde_json::from_slice(&std::fs::read(out_dir.join("solve.json")).unwrap()).unwrap();
+    for k in ["states", "actions", "sweeps", "max_change", "stop_reason", "seconds", "threads"] {
+        assert!(info.get(k).is_some(), "solve.json lacks {k}");
+    }
+    assert_eq!(info["states"], 21_870);
+    assert_eq!(info["stop_reason"], "converged");
+    assert!(info["max_change"].as_f64().unwrap() < 0.01);
+    let hash = info["config_hash"].as_str().unwrap();
+    let file = rtqmdp_policy::PolicyFile::open_for(&out_dir.join("policy.rtqp"), "return", hash).unwrap();
+    assert_eq!(file.values().len(), 21_870);
+}
+
+#[test]
+fn an_interrupted_solve_resumes_to_the_same_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let full = dir.path().join("full");
+    let part = dir.path().join("part");
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["solve", "return", "--config", &cfg, "--out", out.to_str().unwrap(), "--mode", "jacobi", "--checkpoint-every", "3"];
+        args.extend_from_slice(extra);
+        let o = rtqmdp(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    run(&full, &[]);
+    run(&part, &["--max-sweeps", "7"]);
+    assert!(part.join("checkpoint.rtqck").exists(), "a solve stopped early keeps its checkpoint");
+    let log = run(&part, &["--resume"]);
+    assert!(log.contains("resuming from"), "{log}");
+    let a = std::fs::read(full.join("value_pose.npy")).unwrap();
+    let b = std::fs::read(part.join("value_pose.npy")).unwrap();
+    assert!(a == b, "resumed values differ from an uninterrupted solve");
+}
+
+#[test]
+fn bad_configurations_exit_non_zero_naming_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[grid.x]\nlo = -2100\nhi = 2400\nwidth = 0\n").unwrap();
+    let out = rtqmdp(&["solve", "return", "--config", bad.to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml") && err.contains("grid.x.width"), "{err}");
+    std::fs::write(&bad, "dicsount = 0.5\n").unwrap();
+    let out = rtqmdp(&["config", "show", "keeper", "--config", bad.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml") && err.contains("dicsount"), "{err}");
+    let out = rtqmdp(&["solve", "return", "--out", dir.path().join("o").to_str().unwrap(), "--tolerance", "0"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--tolerance"));
+}
+
+#[test]
+fn the_keeper_export_is_refused_with_its_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = rtqmdp(&["export-mdp", "keeper", "--out", dir.path().join("k.npz").to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("GiB") && err.contains("non-zeros"), "{err}");
+    assert!(!dir.path().join("k.npz").exists());
+}
