@@ -291,6 +291,20 @@ impl KeeperTask {
         &self.ball
     }
 
+    /// Whether pose cell `p` (index into [`pose_grid`](Self::pose_grid)) is free at its centre.
+    /// The discrete model treats entering a pose cell that is not free as leaving the domain.
+    #[inline]
+    pub fn pose_cell_free(&self, p: usize) -> bool {
+        self.pose_free[p]
+    }
+
+    /// Reward (3) for entering pose cell `p` with the ball out of sight (`rewards.ball_unseen_off_goal`
+    /// or 0), judged at the cell centre as the discrete model does.
+    #[inline]
+    pub fn unseen_reward(&self, p: usize) -> f32 {
+        self.r3[p]
+    }
+
     /// Sizes of the transition tables: mean entries per pose stencil and per ball transition.
     pub fn table_stats(&self) -> serde_json::Value {
         let m = self.world.actions.len();

@@ -1,0 +1,63 @@
+//! Decision making under uncertainty of state estimation: policies over particle beliefs.
+//!
+//! The online half of the real-time Q_MDP method (paper §3; POMDPs.jl's `action(policy, b)`):
+//! given the particles of a pose filter (and, for the keeper, a ball estimate), choose a
+//! walking action or standing still from a solved MDP's V\* and π\*.
+//!
+//! * [`ParticleTask`] — what a task must offer: classify a particle ([`ParticleClass`]: out of
+//!   the domain, final, regular with its cell) and draw a continuous successor with its reward
+//!   and cell ([`Landing`]). Implemented for [`KeeperTask`](rtqmdp_tasks::KeeperTask) and
+//!   [`ReturnTask`](rtqmdp_tasks::ReturnTask).
+//! * [`Solved`] — a task with its V\* and π\* (from a memory-mapped policy file: [`open_policy`]).
+//! * [`BeliefPolicy`] — the interface: `decide(&mut self, &Belief) -> Decision` (choice, value
+//!   of every option considered, votes g, elapsed time), no allocation per call.
+//! * [`RealTimeQmdp`] — eqs. 4 and 5: voting, then Q from one successor per particle and
+//!   candidate; [`Candidates`] top-c or every voted option; an anytime mode with a deadline
+//!   ([`RealTimeQmdp::decide_within`]).
+//! * [`ExactQmdp`] — eq. 1 on the particle histogram with the discrete P and R.
+//! * [`MeanPosePolicy`] — the §3.4 baselines impl 1 and impl 2 ([`StopRule`]).
+//! * [`bench`] — the `rtqmdp bench decide` measurement, belief generators for experiments, and
+//!   [`bench::anytime_changes`].
+//!
+//! # Final states at decision time
+//!
+//! As `keeper-world.md` fixes: a final particle contributes its final value to standing still
+//! and `R + γV*(s')` to each walking action; any other particle contributes `step + γV*(s)`
+//! to standing still; a final particle votes for standing still; an out-of-domain particle
+//! contributes the out-of-domain reward (−250) to every option and votes for nothing.
+//!
+//! # Choices where the spec is silent
+//!
+//! * **Particle classes** come from the continuous state first (the task's own final and
+//!   domain tests), then from its cell: a regular particle in a cell the discrete model treats
+//!   as final (π\* = 254) or out of the domain (a pose cell whose centre is not free) takes the
+//!   cell's kind, as the keeper's rollouts do.
+//! * **Successor values** follow the discrete model's reward convention, evaluated on the
+//!   successor's *cell*: a pose cell that is not free at its centre is out of the domain;
+//!   reward (3) is judged at the cell centre; `R + γV*(cell)` (γ = 1 by default).
+//! * **Common random numbers**: a particle's six motion-noise draws are shared by all
+//!   candidates (each candidate still gets one successor drawn from its own p^a).
+//! * **Standing still** is a candidate when voted (a final particle votes for it); configurable
+//!   ([`StandStillRule`]). Exact Q_MDP always evaluates all m actions and standing still.
+//! * **Ties** go to standing still, then to the lowest action index. With no candidate at all
+//!   (every particle out of the domain) the decision is to stand still.
+//! * **Weights** need not be normalised; non-finite or negative weights count as 0.
+
+pub mod baseline;
+pub mod belief;
+pub mod bench;
+pub mod decision;
+mod error;
+pub mod exact;
+pub mod realtime;
+pub mod solved;
+pub mod task;
+
+pub use baseline::{MeanPosePolicy, StopRule};
+pub use belief::{BallEstimate, Belief};
+pub use decision::{BeliefPolicy, Choice, Decision, OptionValue, OwnedDecision};
+pub use error::DecideError;
+pub use exact::ExactQmdp;
+pub use realtime::{Candidates, RealTimeQmdp, RtConfig, StandStillRule};
+pub use solved::{POLICY_FILE, Solved, open_policy};
+pub use task::{KeeperPrep, Landing, ParticleClass, ParticleTask, ReturnPrep, keeper_ball_view, realise_motion};
