@@ -5,6 +5,7 @@ mod bench;
 mod export;
 mod localize;
 mod plot;
+mod reproduce;
 mod progress;
 mod solve;
 mod tasks;
@@ -21,6 +22,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Reproduce the paper: policies, §3.4 trials (both filters), Fig. 6, Fig. 4, decision
+    /// timing, and report.md.
+    Reproduce(reproduce::ReproduceArgs),
     /// Solve a task by value iteration and write the policy, the NumPy export and solve.json.
     Solve(solve::SolveArgs),
     /// Write the discrete MDP the solver solves as scipy-readable CSR matrices in an .npz.
@@ -55,6 +59,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Solve(args) => solve::run(args),
+        Command::Reproduce(args) => reproduce::run(args),
         Command::Config(ConfigCommand::Show { task, config }) => tasks::show_config(task, config.as_deref()),
         Command::Bench(cmd) => bench::run(cmd),
         Command::ExportMdp(args) => export::run(args),

@@ -52,13 +52,24 @@ pub fn run(cmd: PlotCommand) -> Result<ExitCode> {
     let PlotCommand::Rollouts(args) = cmd;
     let (task, file) = ensure_policy(TaskName::Keeper, &args.policy, args.config.as_deref())?;
     let Task::Keeper(keeper) = &task else { unreachable!("asked for the keeper") };
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let summary = draw_fig4(keeper, file.policy(), &args.out, args.seed, args.max_steps)?;
+    for line in &summary {
+        eprintln!("{line}");
+    }
+    eprintln!("wrote fig4.png, fig4.svg and rollouts.csv to {}", args.out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Draws Fig. 4 into `out` (fig4.png, fig4.svg, rollouts.csv) and returns one line per rollout.
+pub fn draw_fig4(keeper: &rtqmdp_tasks::KeeperTask, policy: &[u8], out: &std::path::Path, seed: u64, max_steps: usize) -> Result<Vec<String>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut plot = FieldPlot::new(keeper.world(), "Fig. 4: keeper trajectories of the optimal policy with the state known");
     plot.zoom((850.0, 2550.0), (-1500.0, 1500.0)).width(900).arrow_length(90.0);
     let mut csv = String::from("rollout,step,x,y,theta,action,end\n");
-    let mut rng = rng_from_seed(args.seed, 0);
+    let mut rng = rng_from_seed(seed, 0);
+    let mut lines = Vec::new();
     for (i, &((x, y, t), ball)) in FIG4_STARTS.iter().enumerate() {
-        let r = keeper.rollout(file.policy(), Pose::from_degrees(x, y, t), ball, args.max_steps, &mut rng);
+        let r = keeper.rollout(policy, Pose::from_degrees(x, y, t), ball, max_steps, &mut rng);
         let end = match r.end {
             RolloutEnd::Final(case) => serde_json::to_value(case)?.as_str().unwrap_or("final").to_string(),
             RolloutEnd::OutOfDomain => "out_of_domain".into(),
@@ -76,11 +87,10 @@ pub fn run(cmd: PlotCommand) -> Result<ExitCode> {
         if let Some((bx, by)) = ball {
             plot.add_point(bx, by, "");
         }
-        eprintln!("rollout {}: {label}", i + 1);
+        lines.push(format!("rollout {label}"));
     }
-    plot.save_png(args.out.join("fig4.png"))?;
-    plot.save_svg(args.out.join("fig4.svg"))?;
-    write_atomically(&args.out.join("rollouts.csv"), |w| w.write_all(csv.as_bytes()))?;
-    eprintln!("wrote fig4.png, fig4.svg and rollouts.csv to {}", args.out.display());
-    Ok(ExitCode::SUCCESS)
+    plot.save_png(out.join("fig4.png"))?;
+    plot.save_svg(out.join("fig4.svg"))?;
+    write_atomically(&out.join("rollouts.csv"), |w| w.write_all(csv.as_bytes()))?;
+    Ok(lines)
 }

@@ -1,0 +1,355 @@
+//! `rtqmdp reproduce --out DIR`: the paper's experiments with one command, stitched into
+//! `DIR/report.md`.
+
+use crate::plot::draw_fig4;
+use crate::solve::{ensure_policy, peak_rss_mib};
+use crate::tasks::{Task, TaskName};
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use rtqmdp_decide::Solved;
+use rtqmdp_decide::bench::{BenchOptions, BenchReport, bench_decide};
+use rtqmdp_experiments::fig6::{self, Fig6Run};
+use rtqmdp_experiments::return_trials::{self, Method, PAPER_STARTS, TrialConfig, TrialResult, filter_name};
+use rtqmdp_experiments::stats::summarize;
+use rtqmdp_plot::FieldPlot;
+use rtqmdp_policy::write_atomically;
+use rtqmdp_world::FilterKind;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Arguments of `rtqmdp reproduce`.
+#[derive(Debug, clap::Args)]
+pub struct ReproduceArgs {
+    /// Output folder (policies are reused from it when their configuration matches).
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+    /// A smoke test in a minute or less: a coarse keeper grid, 2 start poses, 1 seed, short runs.
+    #[arg(long)]
+    pub quick: bool,
+    /// Seed of every trial.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Seeds per start pose for §3.4 (default 20; quick 1).
+    #[arg(long)]
+    pub repetitions: Option<usize>,
+    /// Worker threads for the trials (0: one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+/// The settings a run uses, written into the report.
+struct Plan {
+    starts: Vec<(f64, f64, f64)>,
+    repetitions: usize,
+    trial: TrialConfig,
+    fig6_scale: f64,
+    bench: BenchOptions,
+}
+
+const QUICK_KEEPER: &str = "# rtqmdp reproduce --quick: a coarse ball grid so the keeper solves in a second.\n\
+[grid.r]\nlo = 120.0\nhi = 2020.0\nwidth = 380.0\n\n[grid.phi]\nlo = -92.0\nhi = 92.0\nwidth = 46.0\n\n\
+[transitions]\npose_samples = 4000\nball_samples = 1000\nseed = 2003\n";
+const QUICK_RETURN: &str = "# rtqmdp reproduce --quick\n[transitions]\npose_samples = 4000\nball_samples = 1000\nseed = 2003\n";
+
+fn bar(len: u64, what: &str) -> ProgressBar {
+    let b = ProgressBar::new(len);
+    b.set_style(ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} ({elapsed_precise}, eta {eta})").expect("valid template").progress_chars("=> "));
+    b.set_prefix(what.to_string());
+    b
+}
+
+fn write_text(path: &Path, text: &str) -> Result<()> {
+    write_atomically(path, |w| w.write_all(text.as_bytes()))?;
+    Ok(())
+}
+
+/// `rtqmdp reproduce`.
+pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
+    let t0 = Instant::now();
+    let out = &args.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
+    let plan = if args.quick {
+        Plan {
+            starts: vec![PAPER_STARTS[0], PAPER_STARTS[5]],
+            repetitions: args.repetitions.unwrap_or(1),
+            trial: TrialConfig { particles: 300, max_steps: 120 },
+            fig6_scale: 0.25,
+            bench: BenchOptions { beliefs: 20, repeats: 2, exact_beliefs: 5, agreement_beliefs: 50, seed: args.seed, ..BenchOptions::default() },
+        }
+    } else {
+        Plan {
+            starts: PAPER_STARTS.to_vec(),
+            repetitions: args.repetitions.unwrap_or(20),
+            trial: TrialConfig::default(),
+            fig6_scale: 1.0,
+            bench: BenchOptions { seed: args.seed, ..BenchOptions::default() },
+        }
+    };
+
+    // 1. Policies.
+    eprintln!("[1/5] policies");
+    let (kcfg, rcfg) = if args.quick {
+        let dir = out.join("configs");
+        std::fs::create_dir_all(&dir)?;
+        write_text(&dir.join("keeper-quick.toml"), QUICK_KEEPER)?;
+        write_text(&dir.join("return-quick.toml"), QUICK_RETURN)?;
+        (Some(dir.join("keeper-quick.toml")), Some(dir.join("return-quick.toml")))
+    } else {
+        (None, None)
+    };
+    let (ktask, kfile) = ensure_policy(TaskName::Keeper, &out.join("keeper"), kcfg.as_deref())?;
+    let (rtask, rfile) = ensure_policy(TaskName::Return, &out.join("return"), rcfg.as_deref())?;
+    let (Task::Keeper(keeper), Task::Return(ret)) = (&ktask, &rtask) else { unreachable!("asked for the keeper and return tasks") };
+    let ksolved = Solved::from_file(keeper.as_ref(), &kfile)?;
+    let rsolved = Solved::from_file(ret.as_ref(), &rfile)?;
+    let t_policies = t0.elapsed().as_secs_f64();
+
+    // 2. Return to the goal (§3.4) with both filters.
+    let specs = return_trials::plan(&Method::ALL, &[FilterKind::Uniform, FilterKind::Standard], &plan.starts, plan.repetitions, args.seed);
+    eprintln!("[2/5] return to the goal: {} trials", specs.len());
+    let pb = bar(specs.len() as u64, "trials");
+    let results = pool.install(|| return_trials::run_all(rsolved, ret.world(), &specs, &plan.trial, &|| pb.inc(1)))?;
+    pb.finish();
+    write_text(&out.join("trials.csv"), &return_trials::to_csv(&results))?;
+    let t_trials = t0.elapsed().as_secs_f64();
+
+    // 3. Fig. 6.
+    let mut panels = fig6::paper_panels(args.seed);
+    for p in &mut panels {
+        p.max_steps = ((p.max_steps as f64 * plan.fig6_scale).ceil() as usize).max(1);
+    }
+    eprintln!("[3/5] Fig. 6: {} runs", panels.len());
+    let runs = pool.install(|| fig6::run_all(ksolved, keeper.world(), &panels, plan.trial.particles))?;
+    write_text(&out.join("fig6.csv"), &fig6::to_csv(&runs))?;
+    draw_fig6(keeper.world(), &runs, out)?;
+
+    // 4. Fig. 4.
+    eprintln!("[4/5] Fig. 4");
+    let fig4 = draw_fig4(keeper, kfile.policy(), out, args.seed, 200)?;
+
+    // 5. Decision timing (one thread, the real code path).
+    eprintln!("[5/5] decision timing");
+    let timing = bench_decide(ksolved, &plan.bench)?;
+    write_text(&out.join("decide.json"), &serde_json::to_string_pretty(&timing)?)?;
+
+    let elapsed = t0.elapsed().as_secs_f64();
+    let report = report(&args, &plan, &results, &runs, &fig4, &timing, out, [t_policies, t_trials, elapsed])?;
+    write_text(&out.join("report.md"), &report)?;
+    eprintln!("wrote {} in {elapsed:.0} s", out.join("report.md").display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn draw_fig6(world: &rtqmdp_world::World, runs: &[Fig6Run], out: &Path) -> Result<()> {
+    let mut a = FieldPlot::new(world, "Fig. 6(a): into the goal from (2000, -1000, 0) for several belief widths");
+    a.zoom((1300.0, 2500.0), (-1400.0, 700.0)).width(800).arrow_length(70.0);
+    for r in runs.iter().filter(|r| r.spec.panel == 'a') {
+        let steps = r.steps_to_goal.map_or("not in".to_string(), |s| format!("{s} steps"));
+        a.add_trajectory_with_arrows(&r.poses, &format!("Δ = {} mm: {steps}", r.spec.delta), 4);
+    }
+    a.save_png(out.join("fig6a.png"))?;
+    a.save_svg(out.join("fig6a.svg"))?;
+    for r in runs.iter().filter(|r| r.spec.panel != 'a') {
+        let title = format!("Fig. 6({}): {} steps from (2200, 0, 0), Δ = {} mm", r.spec.panel, r.poses.len() - 1, r.spec.delta);
+        let mut p = FieldPlot::new(world, &title);
+        p.zoom((1300.0, 2500.0), (-900.0, 900.0)).width(700).arrow_length(60.0);
+        p.add_trajectory_with_arrows(&r.poses, "true pose", 6);
+        p.save_png(out.join(format!("fig6{}.png", r.spec.panel)))?;
+        p.save_svg(out.join(format!("fig6{}.svg", r.spec.panel)))?;
+    }
+    Ok(())
+}
+
+fn fmt(x: Option<f64>) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("{v:.1}"),
+        _ => "–".into(),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn report(
+    args: &ReproduceArgs,
+    plan: &Plan,
+    results: &[TrialResult],
+    runs: &[Fig6Run],
+    fig4: &[String],
+    timing: &BenchReport,
+    out: &Path,
+    times: [f64; 3],
+) -> Result<String> {
+    let mut r = String::new();
+    let solve_info = |dir: &str| -> String {
+        std::fs::read(out.join(dir).join("solve.json"))
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .map(|v| format!("{} states, {} sweeps, stop: {}, {:.1} s", v["states"], v["sweeps"], v["stop_reason"].as_str().unwrap_or("?"), v["seconds"].as_f64().unwrap_or(f64::NAN)))
+            .unwrap_or_else(|| "(solve.json missing)".into())
+    };
+    writeln!(r, "# Reproduction of *Real-Time Decision Making under Uncertainty of State Estimation*\n")?;
+    writeln!(
+        r,
+        "Command: `rtqmdp reproduce --out {}{} --seed {}`; {:.0} s in all on {} threads (policies {:.0} s, return-to-goal trials {:.0} s), peak memory {} MiB. \
+         Every run is seeded: the same command gives the same files.{}\n",
+        out.display(),
+        if args.quick { " --quick" } else { "" },
+        args.seed,
+        times[2],
+        rayon::current_num_threads(),
+        times[0],
+        times[1] - times[0],
+        fmt(peak_rss_mib()),
+        if args.quick { " **This is the --quick smoke test: a coarse keeper grid, 2 start poses, 1 seed, 300 particles and short runs; its numbers are not the paper's experiment.**" } else { "" }
+    )?;
+    writeln!(r, "Policies: keeper — {}; return to the goal — {}.\n", solve_info("keeper"), solve_info("return"))?;
+
+    // §3.4
+    writeln!(r, "## §3.4 Return to the goal: real-time Q_MDP against ignoring the uncertainty\n")?;
+    writeln!(
+        r,
+        "{} start poses × {} seeds × 3 methods × 2 filters, {} particles, belief uniform over the field at the start, cap {:.0} s ({} actions). \
+         Time is simulated time until the true pose is inside the goal (x > 2100 mm). Data: `trials.csv`.\n",
+        plan.starts.len(),
+        plan.repetitions,
+        plan.trial.particles,
+        plan.trial.max_steps as f64 * 0.5,
+        plan.trial.max_steps
+    )?;
+    writeln!(r, "| method | filter | trials | failures (not in after the cap) | mean time, all [s] | mean time, reached [s] | 95 % CI (reached) | median (reached) [s] | collisions per trial | paper |")?;
+    writeln!(r, "|---|---|---|---|---|---|---|---|---|---|")?;
+    let paper = |m: Method| match m {
+        Method::Rtqmdp => "44 s",
+        Method::Impl2 => "56 s",
+        Method::Impl1 => "76 s without the failures; some still out after 180 s",
+    };
+    let mut means = std::collections::BTreeMap::new();
+    for filter in [FilterKind::Uniform, FilterKind::Standard] {
+        for m in Method::ALL {
+            let rows: Vec<&TrialResult> = results.iter().filter(|t| t.spec.method == m && t.spec.filter == filter).collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let all: Vec<f64> = rows.iter().map(|t| t.time_s).collect();
+            let reached: Vec<f64> = rows.iter().filter(|t| t.reached).map(|t| t.time_s).collect();
+            let s_all = summarize(&all);
+            let s = summarize(&reached);
+            let coll = rows.iter().map(|t| t.collisions as f64).sum::<f64>() / rows.len() as f64;
+            means.insert((filter_name(filter), m.as_str()), (s_all.map(|x| x.mean), rows.len() - reached.len(), rows.len()));
+            writeln!(
+                r,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} |",
+                m.as_str(),
+                filter_name(filter),
+                rows.len(),
+                rows.len() - reached.len(),
+                fmt(s_all.map(|x| x.mean)),
+                fmt(s.map(|x| x.mean)),
+                s.filter(|x| x.n > 1).map_or("–".into(), |x| format!("{}–{}", fmt(Some(x.ci95_lo)), fmt(Some(x.ci95_hi)))),
+                fmt(s.map(|x| x.median)),
+                coll,
+                if filter == FilterKind::Uniform { paper(m) } else { "–" }
+            )?;
+        }
+    }
+    let get = |f: &str, m: &str| means.get(&(f, m)).and_then(|x| x.0);
+    writeln!(r)?;
+    if let (Some(q), Some(i1), Some(i2)) = (get("uniform", "rtqmdp"), get("uniform", "impl1"), get("uniform", "impl2")) {
+        writeln!(
+            r,
+            "With uniform MCL (the paper's filter), counting a failure at the cap: real-time Q_MDP {q:.1} s, impl 2 {i2:.1} s, impl 1 {i1:.1} s — \
+             impl 1 / Q_MDP = {:.2} and impl 2 / Q_MDP = {:.2} (the paper: about 2 and 1.3). \
+             The paper ran 2 trials per start on a real ERS-210; these are {} per start in the simulated world of this project \
+             (its motion noise, camera and landmark model are choices of `keeper-world.md`, not measurements of the robot), so the absolute times \
+             are not expected to match; the ordering and the ratios are the comparison that carries over.\n",
+            i1 / q,
+            i2 / q,
+            plan.repetitions
+        )?;
+    }
+    if let (Some(qu), Some(qs)) = (get("uniform", "rtqmdp"), get("standard", "rtqmdp")) {
+        let (i1u, i1s) = (get("uniform", "impl1").unwrap_or(f64::NAN), get("standard", "impl1").unwrap_or(f64::NAN));
+        writeln!(
+            r,
+            "**The open question (§6): a distribution-representing filter.** With standard MCL instead of uniform MCL, real-time Q_MDP takes {qs:.1} s \
+             (uniform: {qu:.1} s, change {:+.1} s) and impl 1 {i1s:.1} s (uniform: {i1u:.1} s, change {:+.1} s). \
+             {}\n",
+            qs - qu,
+            i1s - i1u,
+            if (qs - qu) < (i1s - i1u) {
+                "Here the switch helps Q_MDP more (or hurts it less) than it helps the state-identifying baseline."
+            } else {
+                "Here the switch does not help Q_MDP more than it helps the state-identifying baseline."
+            }
+        )?;
+    }
+
+    // Fig. 6
+    writeln!(r, "## §3.5 Behaviour against the degree of uncertainty (Fig. 6)\n")?;
+    writeln!(
+        r,
+        "Keeper policy, ball invisible; every step the belief is {} particles uniform in a square of half-width Δ about the true position with the true heading. Data: `fig6.csv`.\n",
+        plan.trial.particles
+    )?;
+    writeln!(r, "![Fig. 6(a)](fig6a.png)\n")?;
+    writeln!(r, "| panel | Δ [mm] | steps | steps to x > 2100 | collisions | closest approach to a wall after the start [mm] | share of poses in the goal | farthest from the goal centre [mm] |")?;
+    writeln!(r, "|---|---|---|---|---|---|---|---|")?;
+    for run in runs {
+        writeln!(
+            r,
+            "| {} | {} | {} | {} | {} | {:.0} | {:.2} | {:.0} |",
+            run.spec.panel,
+            run.spec.delta,
+            run.poses.len() - 1,
+            run.steps_to_goal.map_or("not reached".into(), |s| s.to_string()),
+            run.collisions,
+            run.min_wall_clearance,
+            run.share_in_goal,
+            run.max_distance_from_goal
+        )?;
+    }
+    writeln!(r)?;
+    let a: Vec<&Fig6Run> = runs.iter().filter(|x| x.spec.panel == 'a').collect();
+    if let (Some(first), Some(last)) = (a.first(), a.last()) {
+        writeln!(
+            r,
+            "The paper: the larger Δ, the wider the robot keeps away from the walls on its way into the goal, and at Δ = 250 mm the path becomes irregular. \
+             Here the closest approach to a wall is {:.0} mm at Δ = {} and {:.0} mm at Δ = {}; the robot needs {} and {} steps.\n",
+            first.min_wall_clearance,
+            first.spec.delta,
+            last.min_wall_clearance,
+            last.spec.delta,
+            first.steps_to_goal.map_or("more than the cap".into(), |s| s.to_string()),
+            last.steps_to_goal.map_or("more than the cap".into(), |s| s.to_string())
+        )?;
+    }
+    writeln!(r, "![Fig. 6(b)](fig6b.png) ![Fig. 6(c)](fig6c.png) ![Fig. 6(d)](fig6d.png)\n")?;
+    writeln!(
+        r,
+        "The paper: started in the goal, at Δ = 250 mm the robot leaves it and waits facing it. The table gives, per panel, the share of poses inside the goal and the farthest excursion.\n"
+    )?;
+
+    // Fig. 4
+    writeln!(r, "## Fig. 4: π* with the state known\n")?;
+    writeln!(r, "![Fig. 4](fig4.png)\n")?;
+    for l in fig4 {
+        writeln!(r, "- {l}")?;
+    }
+    writeln!(r, "\nData: `rollouts.csv`.\n")?;
+
+    // Timing
+    writeln!(r, "## §3.3 Decision time\n")?;
+    writeln!(r, "Keeper policy, {} particles, one thread of this machine (the paper: at most 63 ms on a 192 MHz MIPS). Data: `decide.json`.\n", timing.particles)?;
+    writeln!(r, "| belief | real-time Q_MDP p50 / p99 / max [µs] | exact Q_MDP p50 / p99 / max [µs] | candidates (mean) |")?;
+    writeln!(r, "|---|---|---|---|")?;
+    for s in &timing.scenarios {
+        writeln!(
+            r,
+            "| {} | {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} | {:.1} |",
+            s.name, s.rtqmdp_us.p50, s.rtqmdp_us.p99, s.rtqmdp_us.max, s.exact_us.p50, s.exact_us.p99, s.exact_us.max, s.candidates_mean
+        )?;
+    }
+    writeln!(r, "\nReal-time and exact Q_MDP pick the same option for {:.1} % of {} random beliefs.", 100.0 * timing.agreement, timing.agreement_beliefs)?;
+    Ok(r)
+}

@@ -1,0 +1,20 @@
+/// Errors of the experiments.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// The simulator refused a start pose or scenario.
+    #[error("simulator: {0}")]
+    Sim(#[from] rtqmdp_sim::SimError),
+    /// A decision maker could not be built or failed.
+    #[error("decision maker: {0}")]
+    Decide(#[from] rtqmdp_decide::DecideError),
+    /// A parameter of the experiment is invalid.
+    #[error("{field}: expected {expected}, got {got}")]
+    Invalid {
+        /// The parameter.
+        field: &'static str,
+        /// What was expected.
+        expected: &'static str,
+        /// What was found.
+        got: String,
+    },
+}

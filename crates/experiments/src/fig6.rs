@@ -1,0 +1,129 @@
+//! §3.5, Fig. 6: the keeper's behaviour with the ball invisible against the degree of
+//! uncertainty Δ. Every step the belief is replaced by N particles uniform in the square of
+//! half-width Δ about the true position, with the true heading, free poses only.
+
+use crate::ExperimentError;
+use rayon::prelude::*;
+use rtqmdp_decide::{BallEstimate, Belief, BeliefPolicy, RealTimeQmdp, RtConfig, Solved};
+use rtqmdp_filter::scatter_square;
+use rtqmdp_sim::Simulator;
+use rtqmdp_tasks::KeeperTask;
+use rtqmdp_world::{Pose, World, rng_from_seed};
+use serde::Serialize;
+
+/// One run of the Fig. 6 protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Fig6Spec {
+    /// Panel: `'a'` (from (2000, −1000, 0) into the goal) or `'b'`, `'c'`, `'d'` (180 steps from
+    /// (2200, 0, 0)).
+    pub panel: char,
+    /// Half-width Δ of the belief square \[mm\].
+    pub delta: f64,
+    /// Start (x mm, y mm, θ deg).
+    pub start: (f64, f64, f64),
+    /// Step limit.
+    pub max_steps: usize,
+    /// Stop once x > `stop_x_above` (panel a); `None` runs all steps.
+    pub stop_x_above: Option<f64>,
+    /// Seed.
+    pub seed: u64,
+}
+
+/// The paper's panels: (a) for Δ ∈ {0, 50, 100, 200, 250}, (b)–(d) for Δ = 50, 200, 250.
+pub fn paper_panels(seed: u64) -> Vec<Fig6Spec> {
+    let mut v: Vec<Fig6Spec> = [0.0, 50.0, 100.0, 200.0, 250.0]
+        .iter()
+        .map(|&delta| Fig6Spec { panel: 'a', delta, start: (2000.0, -1000.0, 0.0), max_steps: 360, stop_x_above: Some(2100.0), seed })
+        .collect();
+    for (panel, delta) in [('b', 50.0), ('c', 200.0), ('d', 250.0)] {
+        v.push(Fig6Spec { panel, delta, start: (2200.0, 0.0, 0.0), max_steps: 180, stop_x_above: None, seed });
+    }
+    v
+}
+
+/// The true poses of a run and what they show.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fig6Run {
+    /// What was run.
+    pub spec: Fig6Spec,
+    /// Every true pose, the start first.
+    #[serde(skip)]
+    pub poses: Vec<Pose>,
+    /// Steps until x > `stop_x_above`, if it happened.
+    pub steps_to_goal: Option<usize>,
+    /// Wall collisions.
+    pub collisions: u64,
+    /// Smallest distance between the robot disc and a wall along the path after the start
+    /// (the panel-(a) start touches a wall) \[mm\].
+    pub min_wall_clearance: f64,
+    /// Share of the poses inside the goal (x > 2100).
+    pub share_in_goal: f64,
+    /// Largest distance from the goal centre (2200, 0) \[mm\].
+    pub max_distance_from_goal: f64,
+}
+
+/// Runs one spec with real-time Q_MDP on the keeper policy (ball invisible), N particles.
+pub fn run(solved: Solved<'_, KeeperTask>, world: &World, spec: &Fig6Spec, particles: usize) -> Result<Fig6Run, ExperimentError> {
+    if !(spec.delta.is_finite() && spec.delta >= 0.0) {
+        return Err(ExperimentError::Invalid { field: "delta", expected: "a finite half-width >= 0", got: spec.delta.to_string() });
+    }
+    let (x, y, t) = spec.start;
+    let mut sim = Simulator::new(world, Pose::from_degrees(x, y, t), spec.seed)?;
+    let mut rng = rng_from_seed(spec.seed, 5);
+    let mut policy = RealTimeQmdp::new(solved, RtConfig { seed: spec.seed, ..RtConfig::default() })?;
+    let mut cloud = Vec::with_capacity(particles);
+    let mut weights = Vec::with_capacity(particles);
+    let mut poses = vec![sim.pose()];
+    let mut steps_to_goal = None;
+    for step in 0..spec.max_steps {
+        if let Some(xs) = spec.stop_x_above {
+            if sim.pose().x > xs {
+                steps_to_goal = Some(step);
+                break;
+            }
+        }
+        scatter_square(&sim.pose(), spec.delta, particles, &world.field, &mut rng, &mut cloud);
+        if cloud.is_empty() {
+            cloud.push(sim.pose());
+        }
+        weights.clear();
+        weights.resize(cloud.len(), 1.0 / cloud.len() as f64);
+        let action = policy.act(&Belief::new(&cloud, &weights, BallEstimate::NotSeen));
+        sim.step(action, |_| {});
+        poses.push(sim.pose());
+    }
+    if steps_to_goal.is_none() {
+        if let Some(xs) = spec.stop_x_above {
+            if sim.pose().x > xs {
+                steps_to_goal = Some(spec.max_steps);
+            }
+        }
+    }
+    let r = world.field.robot_radius();
+    let (gx, _) = world.field.own_goal_mouth();
+    Ok(Fig6Run {
+        spec: *spec,
+        steps_to_goal,
+        collisions: sim.collisions(),
+        min_wall_clearance: poses.iter().skip(1).map(|p| world.field.clearance(p.x, p.y) - r).fold(f64::INFINITY, f64::min),
+        share_in_goal: poses.iter().filter(|p| p.x > gx).count() as f64 / poses.len() as f64,
+        max_distance_from_goal: poses.iter().map(|p| (p.x - (gx + 100.0)).hypot(p.y)).fold(0.0, f64::max),
+        poses,
+    })
+}
+
+/// Runs `specs` in parallel, results in order.
+pub fn run_all(solved: Solved<'_, KeeperTask>, world: &World, specs: &[Fig6Spec], particles: usize) -> Result<Vec<Fig6Run>, ExperimentError> {
+    specs.par_iter().map(|s| run(solved, world, s, particles)).collect()
+}
+
+/// `fig6.csv`: `panel,delta,step,x,y,theta` for every true pose (mm, degrees).
+pub fn to_csv(runs: &[Fig6Run]) -> String {
+    let mut s = String::from("panel,delta,step,x,y,theta\n");
+    for r in runs {
+        for (k, p) in r.poses.iter().enumerate() {
+            s.push_str(&format!("{},{},{k},{:.1},{:.1},{:.2}\n", r.spec.panel, r.spec.delta, p.x, p.y, p.theta_deg()));
+        }
+    }
+    s
+}

@@ -1,0 +1,11 @@
+//! The paper's experiments as library functions: the return-to-goal trials of §3.4 (with the
+//! open question of §6: uniform against standard MCL) and the behaviour against the degree
+//! of uncertainty of §3.5 (Fig. 6). Every trial is seeded; trials run in parallel and their
+//! results come back in a fixed order, so a run does not depend on the thread count.
+
+mod error;
+pub mod fig6;
+pub mod return_trials;
+pub mod stats;
+
+pub use error::ExperimentError;

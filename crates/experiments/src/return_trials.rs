@@ -1,0 +1,186 @@
+//! §3.4: return to the goal from the paper's ten start poses with the belief uniform over the
+//! field, for real-time Q_MDP and the two mean-pose baselines, under uniform or standard MCL.
+
+use crate::ExperimentError;
+use rayon::prelude::*;
+use rtqmdp_decide::{BallEstimate, Belief, BeliefPolicy, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved};
+use rtqmdp_filter::pose_filter;
+use rtqmdp_sim::Simulator;
+use rtqmdp_tasks::ReturnTask;
+use rtqmdp_world::{FilterKind, Pose, World, rng_from_seed, splitmix64};
+use serde::Serialize;
+
+/// The paper's start poses (x mm, y mm, θ deg).
+pub const PAPER_STARTS: [(f64, f64, f64); 10] = [
+    (1000.0, 0.0, 45.0),
+    (1000.0, 0.0, 135.0),
+    (1000.0, 500.0, 45.0),
+    (1000.0, 500.0, -45.0),
+    (1000.0, 500.0, 135.0),
+    (1000.0, 500.0, -135.0),
+    (1000.0, 1000.0, 45.0),
+    (1000.0, 1000.0, -45.0),
+    (1000.0, 1000.0, 135.0),
+    (1000.0, 1000.0, -135.0),
+];
+
+/// The decision makers compared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Real-time Q_MDP (eqs. 4 and 5), voting keeps every action with votes.
+    Rtqmdp,
+    /// Weighted mean pose → π\*.
+    Impl1,
+    /// The same, standing still while the belief is too wide (1000 mm, 90°).
+    Impl2,
+}
+
+impl Method {
+    /// All three, in the paper's order.
+    pub const ALL: [Method; 3] = [Method::Rtqmdp, Method::Impl1, Method::Impl2];
+
+    /// The name in `trials.csv`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Rtqmdp => "rtqmdp",
+            Method::Impl1 => "impl1",
+            Method::Impl2 => "impl2",
+        }
+    }
+}
+
+/// The name of a filter kind in `trials.csv`.
+pub fn filter_name(k: FilterKind) -> &'static str {
+    match k {
+        FilterKind::Uniform => "uniform",
+        FilterKind::Standard => "standard",
+    }
+}
+
+/// One trial to run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrialSpec {
+    /// Decision maker.
+    pub method: Method,
+    /// Filter.
+    pub filter: FilterKind,
+    /// Index into the start list.
+    pub start_index: usize,
+    /// True start pose (x mm, y mm, θ deg).
+    pub start: (f64, f64, f64),
+    /// Seed of the simulator, the filter and the decisions; shared by the methods and filters
+    /// of one (start, repetition), so they face the same noise streams.
+    pub seed: u64,
+}
+
+/// Parameters shared by all trials.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrialConfig {
+    /// Particles N.
+    pub particles: usize,
+    /// Step limit (0.5 s each; 360 = the paper's 180 s).
+    pub max_steps: usize,
+}
+
+impl Default for TrialConfig {
+    fn default() -> Self {
+        Self { particles: 1000, max_steps: 360 }
+    }
+}
+
+/// What a trial did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrialResult {
+    /// What was run.
+    pub spec: TrialSpec,
+    /// Simulated time until the true pose entered the goal, or the cap \[s\].
+    pub time_s: f64,
+    /// Whether the goal was reached within the cap.
+    pub reached: bool,
+    /// Wall collisions.
+    pub collisions: u64,
+    /// Actions taken (standing still counts).
+    pub steps: usize,
+}
+
+/// Every (method, filter, start, repetition) with `repetitions` seeds per start derived from
+/// `base_seed`.
+pub fn plan(methods: &[Method], filters: &[FilterKind], starts: &[(f64, f64, f64)], repetitions: usize, base_seed: u64) -> Vec<TrialSpec> {
+    let mut out = Vec::new();
+    for &filter in filters {
+        for &method in methods {
+            for (start_index, &start) in starts.iter().enumerate() {
+                for k in 0..repetitions {
+                    let seed = splitmix64(base_seed ^ splitmix64(((start_index as u64) << 32) | k as u64));
+                    out.push(TrialSpec { method, filter, start_index, start, seed });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Runs one trial: the robot starts at `spec.start`, the filter uniform over the field; each
+/// step the decision maker picks from the filter's particles, the simulator executes the
+/// action with 12 camera frames, the filter follows frame by frame; the trial ends when the
+/// true pose is final for the task (inside the goal) or after `max_steps`.
+pub fn run_trial(solved: Solved<'_, ReturnTask>, world: &World, spec: &TrialSpec, cfg: &TrialConfig) -> Result<TrialResult, ExperimentError> {
+    if cfg.particles == 0 {
+        return Err(ExperimentError::Invalid { field: "particles", expected: "at least 1", got: "0".into() });
+    }
+    let (x, y, t) = spec.start;
+    let mut sim = Simulator::new(world, Pose::from_degrees(x, y, t), spec.seed)?;
+    let mut frng = rng_from_seed(spec.seed, 2);
+    let mut filter = pose_filter(world, spec.filter, cfg.particles, &mut frng);
+    let mut policy: Box<dyn BeliefPolicy + '_> = match spec.method {
+        Method::Rtqmdp => Box::new(RealTimeQmdp::new(solved, RtConfig { seed: spec.seed, ..RtConfig::default() })?),
+        Method::Impl1 => Box::new(MeanPosePolicy::impl1(solved)),
+        Method::Impl2 => Box::new(MeanPosePolicy::impl2(solved)),
+    };
+    let task = solved.task();
+    let mut steps = 0;
+    while steps < cfg.max_steps && !task.is_final(&sim.pose()) {
+        let action = policy.act(&Belief::from_filter(&filter, BallEstimate::NotSeen));
+        sim.step(action, |frame| filter.update(Some(&frame.odometry), frame.detections, &mut frng));
+        steps += 1;
+    }
+    let reached = task.is_final(&sim.pose());
+    Ok(TrialResult { spec: *spec, time_s: sim.time(), reached, collisions: sim.collisions(), steps })
+}
+
+/// Runs `specs` in parallel (results in the order of `specs`), calling `done` after each.
+pub fn run_all(
+    solved: Solved<'_, ReturnTask>,
+    world: &World,
+    specs: &[TrialSpec],
+    cfg: &TrialConfig,
+    done: &(dyn Fn() + Sync),
+) -> Result<Vec<TrialResult>, ExperimentError> {
+    specs
+        .par_iter()
+        .map(|s| {
+            let r = run_trial(solved, world, s, cfg);
+            done();
+            r
+        })
+        .collect()
+}
+
+/// `trials.csv`: `method,filter,start_x,start_y,start_theta,seed,time_s,reached,collisions`.
+pub fn to_csv(results: &[TrialResult]) -> String {
+    let mut s = String::from("method,filter,start_x,start_y,start_theta,seed,time_s,reached,collisions\n");
+    for r in results {
+        let (x, y, t) = r.spec.start;
+        s.push_str(&format!(
+            "{},{},{x},{y},{t},{},{:.1},{},{}\n",
+            r.spec.method.as_str(),
+            filter_name(r.spec.filter),
+            r.spec.seed,
+            r.time_s,
+            r.reached,
+            r.collisions
+        ));
+    }
+    s
+}

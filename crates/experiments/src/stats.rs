@@ -1,0 +1,59 @@
+//! Summary statistics of trial times.
+
+use serde::Serialize;
+
+/// Mean, median and a 95 % confidence interval of the mean of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Summary {
+    /// Sample size.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Median.
+    pub median: f64,
+    /// Lower end of the 95 % confidence interval of the mean (Student t).
+    pub ci95_lo: f64,
+    /// Upper end.
+    pub ci95_hi: f64,
+    /// Sample standard deviation.
+    pub std: f64,
+}
+
+/// Two-sided 97.5 % quantile of Student's t with `df` degrees of freedom (table to 30, then
+/// the normal value with a 1/df correction).
+fn t975(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
+        2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+    ];
+    if df == 0 {
+        f64::NAN
+    } else if df <= 30 {
+        T[df - 1]
+    } else {
+        1.960 + 2.4 / df as f64
+    }
+}
+
+/// Summarises `xs`; `None` for an empty sample.
+///
+/// # Examples
+///
+/// ```
+/// let s = rtqmdp_experiments::stats::summarize(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+/// assert_eq!((s.mean, s.median), (2.5, 2.5));
+/// assert!(s.ci95_lo < 2.5 && s.ci95_hi > 2.5);
+/// ```
+pub fn summarize(xs: &[f64]) -> Option<Summary> {
+    let n = xs.len();
+    if n == 0 {
+        return None;
+    }
+    let mean = xs.iter().sum::<f64>() / n as f64;
+    let mut sorted = xs.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let median = if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) };
+    let std = if n > 1 { (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
+    let half = if n > 1 { t975(n - 1) * std / (n as f64).sqrt() } else { f64::NAN };
+    Some(Summary { n, mean, median, ci95_lo: mean - half, ci95_hi: mean + half, std })
+}
