@@ -53,8 +53,14 @@ const QUICK_KEEPER: &str = "# rtqmdp reproduce --quick: a coarse ball grid so th
 [transitions]\npose_samples = 4000\nball_samples = 1000\nseed = 2003\n";
 const QUICK_RETURN: &str = "# rtqmdp reproduce --quick\n[transitions]\npose_samples = 4000\nball_samples = 1000\nseed = 2003\n";
 
+/// A progress bar; when standard error is not a terminal (the bar hides itself), a plain
+/// line every tenth of the work instead.
 fn bar(len: u64, what: &str) -> ProgressBar {
+    use std::io::IsTerminal;
     let b = ProgressBar::new(len);
+    if !std::io::stderr().is_terminal() {
+        b.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
     b.set_style(ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} ({elapsed_precise}, eta {eta})").expect("valid template").progress_chars("=> "));
     b.set_prefix(what.to_string());
     b
@@ -75,7 +81,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
         Plan {
             starts: vec![PAPER_STARTS[0], PAPER_STARTS[5]],
             repetitions: args.repetitions.unwrap_or(1),
-            trial: TrialConfig { particles: 300, max_steps: 120 },
+            trial: TrialConfig { particles: 300, max_steps: 120, ..TrialConfig::default() },
             fig6_scale: 0.25,
             bench: BenchOptions { beliefs: 20, repeats: 2, exact_beliefs: 5, agreement_beliefs: 50, seed: args.seed, ..BenchOptions::default() },
         }
@@ -111,9 +117,23 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     let specs = return_trials::plan(&Method::ALL, &[FilterKind::Uniform, FilterKind::Standard], &plan.starts, plan.repetitions, args.seed);
     eprintln!("[2/5] return to the goal: {} trials", specs.len());
     let pb = bar(specs.len() as u64, "trials");
-    let results = pool.install(|| return_trials::run_all(rsolved, ret.world(), &specs, &plan.trial, &|| pb.inc(1)))?;
+    let n = specs.len() as u64;
+    let tick = || {
+        pb.inc(1);
+        let k = pb.position();
+        if pb.is_hidden() && (k * 10 / n) != ((k - 1) * 10 / n) {
+            eprintln!("  trials {k}/{n} ({:.0} s)", pb.elapsed().as_secs_f64());
+        }
+    };
+    let results = pool.install(|| return_trials::run_all(rsolved, ret.world(), &specs, &plan.trial, &tick))?;
     pb.finish();
     write_text(&out.join("trials.csv"), &return_trials::to_csv(&results))?;
+    // The same for real-time Q_MDP allowed to stand still (the keeper's final-state rule).
+    let stand_specs = return_trials::plan(&[Method::Rtqmdp], &[FilterKind::Uniform, FilterKind::Standard], &plan.starts, plan.repetitions, args.seed);
+    eprintln!("      and {} trials of real-time Q_MDP allowed to stand still", stand_specs.len());
+    let stand_cfg = TrialConfig { rtqmdp_stand_still: rtqmdp_decide::StandStillRule::Voted, ..plan.trial };
+    let stand = pool.install(|| return_trials::run_all(rsolved, ret.world(), &stand_specs, &stand_cfg, &|| {}))?;
+    write_text(&out.join("trials_standstill.csv"), &return_trials::to_csv(&stand))?;
     let t_trials = t0.elapsed().as_secs_f64();
 
     // 3. Fig. 6.
@@ -136,7 +156,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     write_text(&out.join("decide.json"), &serde_json::to_string_pretty(&timing)?)?;
 
     let elapsed = t0.elapsed().as_secs_f64();
-    let report = report(&args, &plan, &results, &runs, &fig4, &timing, out, [t_policies, t_trials, elapsed])?;
+    let report = report(&args, &plan, &results, &stand, &runs, &fig4, &timing, out, [t_policies, t_trials, elapsed])?;
     write_text(&out.join("report.md"), &report)?;
     eprintln!("wrote {} in {elapsed:.0} s", out.join("report.md").display());
     Ok(ExitCode::SUCCESS)
@@ -162,6 +182,49 @@ fn draw_fig6(world: &rtqmdp_world::World, runs: &[Fig6Run], out: &Path) -> Resul
     Ok(())
 }
 
+type Means = std::collections::BTreeMap<(&'static str, &'static str), (Option<f64>, usize, usize)>;
+
+/// Writes the per-(method, filter) table of `results` and returns the mean times.
+fn trial_table(r: &mut String, results: &[TrialResult], with_paper: bool) -> Result<Means> {
+    writeln!(r, "| method | filter | trials | failures (not in after the cap) | mean time, all [s] | mean time, reached [s] | 95 % CI (reached) | median (reached) [s] | collisions per trial | paper |")?;
+    writeln!(r, "|---|---|---|---|---|---|---|---|---|---|")?;
+    let paper = |m: Method| match m {
+        Method::Rtqmdp => "44 s",
+        Method::Impl2 => "56 s",
+        Method::Impl1 => "76 s without the failures; some still out after 180 s",
+    };
+    let mut means = Means::new();
+    for filter in [FilterKind::Uniform, FilterKind::Standard] {
+        for m in Method::ALL {
+            let rows: Vec<&TrialResult> = results.iter().filter(|t| t.spec.method == m && t.spec.filter == filter).collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let all: Vec<f64> = rows.iter().map(|t| t.time_s).collect();
+            let reached: Vec<f64> = rows.iter().filter(|t| t.reached).map(|t| t.time_s).collect();
+            let s_all = summarize(&all);
+            let s = summarize(&reached);
+            let coll = rows.iter().map(|t| t.collisions as f64).sum::<f64>() / rows.len() as f64;
+            means.insert((filter_name(filter), m.as_str()), (s_all.map(|x| x.mean), rows.len() - reached.len(), rows.len()));
+            writeln!(
+                r,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} |",
+                m.as_str(),
+                filter_name(filter),
+                rows.len(),
+                rows.len() - reached.len(),
+                fmt(s_all.map(|x| x.mean)),
+                fmt(s.map(|x| x.mean)),
+                s.filter(|x| x.n > 1).map_or("–".into(), |x| format!("{}–{}", fmt(Some(x.ci95_lo)), fmt(Some(x.ci95_hi)))),
+                fmt(s.map(|x| x.median)),
+                coll,
+                if with_paper && filter == FilterKind::Uniform { paper(m) } else { "–" }
+            )?;
+        }
+    }
+    Ok(means)
+}
+
 fn fmt(x: Option<f64>) -> String {
     match x {
         Some(v) if v.is_finite() => format!("{v:.1}"),
@@ -174,6 +237,7 @@ fn report(
     args: &ReproduceArgs,
     plan: &Plan,
     results: &[TrialResult],
+    stand: &[TrialResult],
     runs: &[Fig6Run],
     fig4: &[String],
     timing: &BenchReport,
@@ -217,44 +281,9 @@ fn report(
         plan.trial.max_steps as f64 * 0.5,
         plan.trial.max_steps
     )?;
-    writeln!(r, "| method | filter | trials | failures (not in after the cap) | mean time, all [s] | mean time, reached [s] | 95 % CI (reached) | median (reached) [s] | collisions per trial | paper |")?;
-    writeln!(r, "|---|---|---|---|---|---|---|---|---|---|")?;
-    let paper = |m: Method| match m {
-        Method::Rtqmdp => "44 s",
-        Method::Impl2 => "56 s",
-        Method::Impl1 => "76 s without the failures; some still out after 180 s",
-    };
-    let mut means = std::collections::BTreeMap::new();
-    for filter in [FilterKind::Uniform, FilterKind::Standard] {
-        for m in Method::ALL {
-            let rows: Vec<&TrialResult> = results.iter().filter(|t| t.spec.method == m && t.spec.filter == filter).collect();
-            if rows.is_empty() {
-                continue;
-            }
-            let all: Vec<f64> = rows.iter().map(|t| t.time_s).collect();
-            let reached: Vec<f64> = rows.iter().filter(|t| t.reached).map(|t| t.time_s).collect();
-            let s_all = summarize(&all);
-            let s = summarize(&reached);
-            let coll = rows.iter().map(|t| t.collisions as f64).sum::<f64>() / rows.len() as f64;
-            means.insert((filter_name(filter), m.as_str()), (s_all.map(|x| x.mean), rows.len() - reached.len(), rows.len()));
-            writeln!(
-                r,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} |",
-                m.as_str(),
-                filter_name(filter),
-                rows.len(),
-                rows.len() - reached.len(),
-                fmt(s_all.map(|x| x.mean)),
-                fmt(s.map(|x| x.mean)),
-                s.filter(|x| x.n > 1).map_or("–".into(), |x| format!("{}–{}", fmt(Some(x.ci95_lo)), fmt(Some(x.ci95_hi)))),
-                fmt(s.map(|x| x.median)),
-                coll,
-                if filter == FilterKind::Uniform { paper(m) } else { "–" }
-            )?;
-        }
-    }
-    let get = |f: &str, m: &str| means.get(&(f, m)).and_then(|x| x.0);
+    let means = trial_table(&mut r, results, true)?;
     writeln!(r)?;
+    let get = |f: &str, m: &str| means.get(&(f, m)).and_then(|x| x.0);
     if let (Some(q), Some(i1), Some(i2)) = (get("uniform", "rtqmdp"), get("uniform", "impl1"), get("uniform", "impl2")) {
         writeln!(
             r,
@@ -284,6 +313,31 @@ fn report(
             }
         )?;
     }
+
+    writeln!(
+        r,
+        "Real-time Q_MDP here chooses among the 40 walking actions only, as the paper's robot did. Allowed to stand still as well \
+         (the keeper's rule for final states: particles already inside the goal vote for standing still and contribute the final value to it), it does this \
+         (`trials_standstill.csv`):\n"
+    )?;
+    let stand_means = trial_table(&mut r, stand, false)?;
+    let sget = |f: &str| stand_means.get(&(f, "rtqmdp")).and_then(|x| x.0);
+    let sfail: usize = stand_means.values().map(|x| x.1).sum();
+    if let (Some(su), Some(ss)) = (sget("uniform"), sget("standard")) {
+        writeln!(
+            r,
+            "\nWith standing still allowed, the mean time is {su:.1} s under uniform MCL and {ss:.1} s under standard MCL, with {sfail} failures.{}\n",
+            if sfail > 0 {
+                " Where it fails, the robot stops in front of the goal mouth: the particles already inside make standing still worth about −2 while any \
+                 step risks a wall for the particles near the posts, and a robot that stands still learns nothing more — uniform MCL keeps its cloud about \
+                 70 mm wide (duplicates are jittered), so the wait never ends. This is Q_MDP's known blindness to the value of information, made visible \
+                 by a filter that never becomes certain."
+            } else {
+                ""
+            }
+        )?;
+    }
+    writeln!(r)?;
 
     // Fig. 6
     writeln!(r, "## §3.5 Behaviour against the degree of uncertainty (Fig. 6)\n")?;

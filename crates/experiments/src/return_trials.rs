@@ -3,7 +3,7 @@
 
 use crate::ExperimentError;
 use rayon::prelude::*;
-use rtqmdp_decide::{BallEstimate, Belief, BeliefPolicy, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved};
+use rtqmdp_decide::{BallEstimate, Belief, BeliefPolicy, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved, StandStillRule};
 use rtqmdp_filter::pose_filter;
 use rtqmdp_sim::Simulator;
 use rtqmdp_tasks::ReturnTask;
@@ -81,11 +81,17 @@ pub struct TrialConfig {
     pub particles: usize,
     /// Step limit (0.5 s each; 360 = the paper's 180 s).
     pub max_steps: usize,
+    /// Whether real-time Q_MDP may stand still. The paper's robot has only its 40 walking
+    /// actions, so the default is [`StandStillRule::Never`]; with
+    /// [`StandStillRule::Voted`] (the keeper's rule for final states) particles already inside
+    /// the goal make standing still in front of it attractive, and a belief that uniform MCL
+    /// keeps about 70 mm wide never becomes sharp enough to walk in.
+    pub rtqmdp_stand_still: StandStillRule,
 }
 
 impl Default for TrialConfig {
     fn default() -> Self {
-        Self { particles: 1000, max_steps: 360 }
+        Self { particles: 1000, max_steps: 360, rtqmdp_stand_still: StandStillRule::Never }
     }
 }
 
@@ -134,7 +140,9 @@ pub fn run_trial(solved: Solved<'_, ReturnTask>, world: &World, spec: &TrialSpec
     let mut frng = rng_from_seed(spec.seed, 2);
     let mut filter = pose_filter(world, spec.filter, cfg.particles, &mut frng);
     let mut policy: Box<dyn BeliefPolicy + '_> = match spec.method {
-        Method::Rtqmdp => Box::new(RealTimeQmdp::new(solved, RtConfig { seed: spec.seed, ..RtConfig::default() })?),
+        Method::Rtqmdp => {
+            Box::new(RealTimeQmdp::new(solved, RtConfig { seed: spec.seed, stand_still: cfg.rtqmdp_stand_still, ..RtConfig::default() })?)
+        }
         Method::Impl1 => Box::new(MeanPosePolicy::impl1(solved)),
         Method::Impl2 => Box::new(MeanPosePolicy::impl2(solved)),
     };
