@@ -97,7 +97,7 @@ impl<'p, T: ParticleTask> MeanPosePolicy<'p, T> {
         self.estimate = Some(e);
         let task = self.solved.task();
         let m = Model::n_actions(task);
-        let (class, _) = task.prepare(&e.mean, &belief.ball);
+        let class = task.classify_particle(&e.mean, &belief.ball);
         let (choice, value) = match class {
             ParticleClass::OutOfDomain => (Choice::StandStill, task.out_of_domain_reward()),
             ParticleClass::Final { value, .. } => (Choice::StandStill, value),

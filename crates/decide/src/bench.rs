@@ -115,7 +115,7 @@ impl Percentiles {
 /// One scenario of the benchmark.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ScenarioReport {
-    /// `"concentrated"` or `"wide"`.
+    /// `"concentrated"`, `"wide"` or `"uniform"`.
     pub name: String,
     /// Real-time Q_MDP per decision \[µs\].
     pub rtqmdp_us: Percentiles,
@@ -223,15 +223,15 @@ pub fn random_keeper_center<R: rand::Rng + ?Sized>(field: &Field, rng: &mut R) -
 }
 
 /// The scenario beliefs: `"concentrated"` (normal, σ = 50 mm and 5°, about random centres),
-/// `"wide"` (uniform over the keeper's half x ∈ [1000, 2100), |y| < 1250, θ uniform), or
+/// `"uniform"` (uniform over the keeper's half x ∈ [1000, 2100), |y| < 1250, θ uniform), or
 /// `"random"` (normal about random centres with σ_xy ∈ [10, 600) mm, σ_θ ∈ [1°, 60°)). Every
-/// belief has a [`random_ball`].
+/// belief has a [`random_ball`]. (`"wide"` needs the policy: [`wide_keeper_beliefs`].)
 pub fn scenario_beliefs(kind: &str, field: &Field, n: usize, count: usize, seed: u64) -> Result<BeliefSet, DecideError> {
     let stream = match kind {
         "concentrated" => 1u64 << 32,
-        "wide" => 2 << 32,
+        "uniform" => 2 << 32,
         "random" => 3 << 32,
-        other => return Err(bad_config("scenario", "concentrated, wide or random", other)),
+        other => return Err(bad_config("scenario", "concentrated, uniform or random", other)),
     };
     let mut particles = Vec::with_capacity(count);
     let mut balls = Vec::with_capacity(count);
@@ -243,7 +243,7 @@ pub fn scenario_beliefs(kind: &str, field: &Field, n: usize, count: usize, seed:
                 let c = random_keeper_center(field, &mut rng);
                 gaussian_belief(&c, 50.0, 5f64.to_radians(), n, field, &mut rng, &mut out);
             }
-            "wide" => uniform_belief((1000.0, 2100.0), (-1250.0, 1250.0), n, field, &mut rng, &mut out),
+            "uniform" => uniform_belief((1000.0, 2100.0), (-1250.0, 1250.0), n, field, &mut rng, &mut out),
             _ => {
                 let c = random_keeper_center(field, &mut rng);
                 let sxy = rng.random_range(10.0..600.0);
@@ -255,6 +255,78 @@ pub fn scenario_beliefs(kind: &str, field: &Field, n: usize, count: usize, seed:
         balls.push(random_ball(&mut rng));
     }
     Ok(BeliefSet { particles, balls, weights: vec![1.0 / n as f64; n] })
+}
+
+/// Beliefs spread so that at least 30 of the keeper's 40 actions get votes, when π\* allows
+/// it: π\* of the keeper takes most of its 40 actions only in a few cells (a uniform spread over
+/// the field reaches about 20), so each belief is built from the policy. A ball cell whose
+/// pose cells use the most distinct actions is picked (one with at least 30 when there is
+/// one, cycling through them), the ball estimate is a random robot-frame point in it, and the
+/// particles cycle through those actions, each uniform in a random regular pose cell where π\*
+/// takes that action (so the particles lie all over the keeper's half of the field).
+pub fn wide_keeper_beliefs(solved: Solved<'_, KeeperTask>, n: usize, count: usize, seed: u64) -> BeliefSet {
+    let task = solved.task();
+    let policy = solved.policy();
+    let m = rtqmdp_mdp::Model::n_actions(task);
+    let nb = task.n_ball();
+    let grid = task.pose_grid();
+    let n_pose = grid.len();
+    let vis = rtqmdp_mdp::Model::space(task).subspace(0).axes();
+    let (ar, ap) = (&vis[3], &vis[4]);
+    let regular = |c: usize| rtqmdp_mdp::Model::cell_kind(task, c) == rtqmdp_mdp::CellKind::Regular;
+    // Distinct actions per ball cell.
+    let distinct: Vec<usize> = (0..nb)
+        .map(|b| {
+            let mut seen = vec![false; m];
+            for p in 0..n_pose {
+                let c = p * nb + b;
+                if regular(c) && (policy[c] as usize) < m {
+                    seen[policy[c] as usize] = true;
+                }
+            }
+            seen.iter().filter(|&&x| x).count()
+        })
+        .collect();
+    let best = distinct.iter().copied().max().unwrap_or(0);
+    let threshold = best.min(30);
+    let balls: Vec<usize> = (0..nb).filter(|&b| distinct[b] >= threshold).collect();
+    let mut particles = Vec::with_capacity(count);
+    let mut ball_list = Vec::with_capacity(count);
+    let mut lists: Vec<Vec<usize>> = vec![Vec::new(); m];
+    for k in 0..count {
+        let mut rng = rng_from_seed(seed, (4u64 << 32) + k as u64);
+        let b = balls[k % balls.len()];
+        for l in &mut lists {
+            l.clear();
+        }
+        for p in 0..n_pose {
+            let c = p * nb + b;
+            if regular(c) && (policy[c] as usize) < m {
+                lists[policy[c] as usize].push(p);
+            }
+        }
+        let actions: Vec<usize> = (0..m).filter(|&a| !lists[a].is_empty()).collect();
+        let (ir, ip) = (b / ap.count, b % ap.count);
+        let r = ar.lower(ir) + rng.random_range(0.0..ar.width);
+        let phi = (ap.lower(ip) + rng.random_range(0.0..ap.width)).to_radians();
+        let mut out = Vec::with_capacity(n);
+        let mut idx = [0usize; 3];
+        let ax = grid.axes();
+        for i in 0..n {
+            let l = &lists[actions[i % actions.len()]];
+            let p = l[rng.random_range(0..l.len())];
+            grid.unflat(p, &mut idx);
+            let pose = Pose::from_degrees(
+                ax[0].lower(idx[0]) + rng.random_range(0.0..ax[0].width),
+                ax[1].lower(idx[1]) + rng.random_range(0.0..ax[1].width),
+                ax[2].lower(idx[2]) + rng.random_range(0.0..ax[2].width),
+            );
+            out.push(pose);
+        }
+        particles.push(out);
+        ball_list.push(BallEstimate::RobotFrame { r, phi });
+    }
+    BeliefSet { particles, balls: ball_list, weights: vec![1.0 / n as f64; n] }
 }
 
 fn per_decision_seed(seed: u64, belief: usize, repeat: usize) -> u64 {
@@ -325,8 +397,8 @@ where
 }
 
 /// The `rtqmdp bench decide` benchmark on the keeper policy: per-decision times of real-time
-/// and exact Q_MDP on concentrated and wide beliefs (single thread), the anytime decision
-/// change, and the agreement on random beliefs.
+/// and exact Q_MDP on concentrated, wide and uniform beliefs (single thread), the anytime
+/// decision change, and the agreement on random beliefs.
 pub fn bench_decide(solved: Solved<'_, KeeperTask>, opts: &BenchOptions) -> Result<BenchReport, DecideError> {
     if opts.particles == 0 || opts.beliefs == 0 || opts.repeats == 0 {
         return Err(bad_config("bench", "particles, beliefs and repeats of at least 1", format!("{opts:?}")));
@@ -335,8 +407,11 @@ pub fn bench_decide(solved: Solved<'_, KeeperTask>, opts: &BenchOptions) -> Resu
     let n = opts.particles;
     let m = rtqmdp_mdp::Model::n_actions(solved.task());
     let mut scenarios = Vec::new();
-    for name in ["concentrated", "wide"] {
-        let set = scenario_beliefs(name, field, n, opts.beliefs, opts.seed)?;
+    for name in ["concentrated", "wide", "uniform"] {
+        let set = match name {
+            "wide" => wide_keeper_beliefs(solved, n, opts.beliefs, opts.seed),
+            _ => scenario_beliefs(name, field, n, opts.beliefs, opts.seed)?,
+        };
         let mut rt = RealTimeQmdp::new(solved, RtConfig { deadline: None, ..opts.config })?;
         let mut ex = ExactQmdp::new(solved);
         // Warm-up: touch the policy pages and grow the buffers.
@@ -403,7 +478,8 @@ pub fn bench_decide(solved: Solved<'_, KeeperTask>, opts: &BenchOptions) -> Resu
         setup: serde_json::json!({
             "actions": m,
             "concentrated": "N(centre, 50 mm, 5 deg) about random free centres x in [1100, 2050), |y| < 1100",
-            "wide": "uniform over free poses x in [1000, 2100), |y| < 1250, theta uniform",
+            "wide": "built from the policy so that >= 30 actions get votes: particles cycle through the actions of a ball cell with the most distinct actions, each uniform in a random pose cell where pi* takes it; ball seen in that cell",
+            "uniform": "uniform over free poses x in [1000, 2100), |y| < 1250, theta uniform",
             "random": "N(centre, s_xy in [10, 600) mm, s_theta in [1, 60) deg) about random centres",
             "ball": "half not seen, half robot-frame r in [200, 1900) mm, phi in [-85, 85) deg",
             "timing": "single thread, wall clock per decide() call, after 20 warm-up calls",

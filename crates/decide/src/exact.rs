@@ -80,6 +80,7 @@ impl<'p, T: ParticleTask> ExactQmdp<'p, T> {
         self.hist.clear();
         self.votes.fill(0.0);
         self.q.fill(0.0);
+        let ctx = task.context(&belief.ball);
         let (mut total, mut out_mass, mut stand) = (0.0, 0.0, 0.0);
         for (pose, &w) in belief.particles.iter().zip(belief.weights) {
             let w = clean_weight(w);
@@ -87,7 +88,7 @@ impl<'p, T: ParticleTask> ExactQmdp<'p, T> {
                 continue;
             }
             total += w;
-            match task.prepare(pose, &belief.ball).0 {
+            match task.prepare(pose, &ctx).0 {
                 ParticleClass::OutOfDomain => out_mass += w,
                 ParticleClass::Final { value, cell } => {
                     self.votes[m] += w;

@@ -37,8 +37,10 @@
 //!   reward (3) is judged at the cell centre; `R + γV*(cell)` (γ = 1 by default).
 //! * **Common random numbers**: a particle's six motion-noise draws are shared by all
 //!   candidates (each candidate still gets one successor drawn from its own p^a).
-//! * **Standing still** is a candidate when voted (a final particle votes for it); configurable
-//!   ([`StandStillRule`]). Exact Q_MDP always evaluates all m actions and standing still.
+//! * **Standing still** is always a candidate by default (its value costs N additions, no
+//!   sampling); [`StandStillRule::Voted`] keeps it only when voted for (a final particle votes
+//!   for it), as a literal reading of the paper. Exact Q_MDP always evaluates all m actions and
+//!   standing still.
 //! * **Ties** go to standing still, then to the lowest action index. With no candidate at all
 //!   (every particle out of the domain) the decision is to stand still.
 //! * **Weights** need not be normalised; non-finite or negative weights count as 0.
@@ -48,6 +50,7 @@ pub mod belief;
 pub mod bench;
 pub mod decision;
 mod error;
+mod fastmath;
 pub mod exact;
 pub mod realtime;
 pub mod solved;
@@ -60,4 +63,7 @@ pub use error::DecideError;
 pub use exact::ExactQmdp;
 pub use realtime::{Candidates, RealTimeQmdp, RtConfig, StandStillRule};
 pub use solved::{POLICY_FILE, Solved, open_policy};
-pub use task::{KeeperPrep, Landing, ParticleClass, ParticleTask, ReturnPrep, keeper_ball_view, realise_motion};
+pub use task::{
+    FastAxis, FastPoseGrid, KeeperBall, KeeperCtx, KeeperPrep, Landing, ParticleClass, ParticleTask, ReturnCtx, ReturnPrep, keeper_ball_view,
+    realise_motion,
+};

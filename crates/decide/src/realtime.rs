@@ -5,7 +5,7 @@ use crate::decision::{BeliefPolicy, Choice, Decision, OptionValue, best_option};
 use crate::error::{DecideError, bad_config};
 use crate::solved::Solved;
 use crate::task::{ParticleClass, ParticleTask, realise_motion};
-use rand::{Rng, RngExt};
+use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
 use rtqmdp_mdp::{FINAL_CODE, Model};
 use rtqmdp_world::{Motion, MotionNoise, rng_from_seed};
@@ -24,7 +24,10 @@ pub enum Candidates {
     All,
 }
 
-/// Whether standing still is a candidate.
+/// Whether standing still is a candidate. Its value needs no sampling (N additions), so the
+/// default is [`StandStillRule::Always`]: with a wide belief standing still often beats every
+/// walking action (the paper's Fig. 6 robot waits), even when no particle is final and so
+/// none votes for it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StandStillRule {
@@ -53,7 +56,7 @@ pub struct RtConfig {
 
 impl Default for RtConfig {
     fn default() -> Self {
-        Self { candidates: Candidates::NonZero, stand_still: StandStillRule::Voted, seed: 0, deadline: None }
+        Self { candidates: Candidates::NonZero, stand_still: StandStillRule::Always, seed: 0, deadline: None }
     }
 }
 
@@ -74,6 +77,20 @@ struct Acc {
     swq2: f64,
 }
 
+/// One particle after the voting stage.
+#[derive(Debug, Clone, Copy)]
+struct Slot<P> {
+    prep: P,
+    /// Weight (0 for unusable weights).
+    w: f64,
+    /// Value of standing still (the out-of-domain reward for an out-of-domain particle).
+    stand: f64,
+    /// Walking is sampled (false: out of the domain, or weight 0).
+    walk: bool,
+    /// The particle's six motion-noise draws.
+    z: [f64; 6],
+}
+
 /// Real-time Q_MDP over particles.
 ///
 /// 1. **Voting** (eq. 4): g(a) = Σ w δ(π\*(s(i)) = a) over the particles' cells; a final
@@ -85,12 +102,13 @@ struct Acc {
 ///    final particle and `step + γ V*(s)` otherwise; an out-of-domain particle contributes the
 ///    out-of-domain reward to every option.
 ///
-/// The six normal draws of a particle's motion noise come from its own stream
-/// (`rng_from_seed(key, i)`, key from the decision's seed) and are shared by the candidates
-/// (common random numbers): each (particle, candidate) still gets one successor drawn from
-/// p^a, the candidates' differences have less noise, and a particle's successors do not
-/// depend on the order particles are evaluated in (so an anytime run that reaches every
-/// particle gives the full result).
+/// Decision k of a policy draws from one stream, `rng_from_seed(seed, k)`: six standard
+/// normals per particle, in particle order, during the voting stage. A particle's draws are
+/// shared by the candidates (common random numbers): each (particle, candidate) still gets one
+/// successor drawn from p^a, the candidates' differences have less noise, and a particle's
+/// successors do not depend on the order the Q stage visits particles in (so an anytime run
+/// that reaches every particle gives the full result, and one cut short evaluates exactly the
+/// successors the full run would have for those particles).
 pub struct RealTimeQmdp<'p, T: ParticleTask> {
     solved: Solved<'p, T>,
     config: RtConfig,
@@ -100,9 +118,7 @@ pub struct RealTimeQmdp<'p, T: ParticleTask> {
     noise: MotionNoise,
     step: f64,
     out: f64,
-    class: Vec<ParticleClass>,
-    prep: Vec<T::Prep>,
-    weight: Vec<f64>,
+    slots: Vec<Slot<T::Prep>>,
     votes: Vec<f64>,
     rank: Vec<usize>,
     cand: Vec<usize>,
@@ -127,9 +143,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             noise: world.noise,
             step: task.step_reward(),
             out: task.out_of_domain_reward(),
-            class: Vec::new(),
-            prep: Vec::new(),
-            weight: Vec::new(),
+            slots: Vec::new(),
             votes: vec![0.0; m + 1],
             rank: Vec::with_capacity(m + 1),
             cand: Vec::with_capacity(m + 1),
@@ -168,9 +182,10 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         self.run(belief, d, Instant::now())
     }
 
-    /// Anytime mode: decides within `budget` of wall time from now (voting is always
-    /// complete; the Q stage evaluates particles in a random order, all candidates per
-    /// particle, and stops at the deadline, at least one particle evaluated).
+    /// Anytime mode: decides within `budget` of wall time from now. Voting is always complete;
+    /// the Q stage evaluates particles in a random order, all candidates per particle, checks
+    /// the clock every 8 particles and stops at the deadline (at least one particle
+    /// evaluated). The value and standard error are those of the evaluated particles.
     pub fn decide_within(&mut self, belief: &Belief<'_>, budget: Duration) -> Result<Decision<'_>, DecideError> {
         self.run(belief, Some(budget), Instant::now())
     }
@@ -181,21 +196,24 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         let m = self.m;
         let task = self.solved.task();
         let policy = self.solved.policy();
-        let key = rng_from_seed(self.config.seed, self.calls).next_u64();
+        let gamma = self.solved.discount();
+        let mut rng = rng_from_seed(self.config.seed, self.calls);
         self.calls += 1;
 
-        // Stage 1: classify and vote.
-        self.class.clear();
-        self.prep.clear();
-        self.weight.clear();
+        // Stage 1: classify, vote, value standing still, draw the noise.
+        let ctx = task.context(&belief.ball);
+        self.slots.clear();
         self.votes.fill(0.0);
         let mut total = 0.0;
         for (pose, &w) in belief.particles.iter().zip(belief.weights) {
             let w = clean_weight(w);
-            let (class, prep) = task.prepare(pose, &belief.ball);
-            match class {
-                ParticleClass::OutOfDomain => {}
-                ParticleClass::Final { .. } => self.votes[m] += w,
+            let (class, prep) = task.prepare(pose, &ctx);
+            let stand = match class {
+                ParticleClass::OutOfDomain => self.out,
+                ParticleClass::Final { value, .. } => {
+                    self.votes[m] += w;
+                    value
+                }
                 ParticleClass::Regular { cell } => {
                     let code = policy[cell];
                     if (code as usize) < m {
@@ -203,12 +221,13 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                     } else if code == FINAL_CODE {
                         self.votes[m] += w;
                     }
+                    self.step + gamma * self.solved.value(cell)
                 }
-            }
+            };
+            let walk = w > 0.0 && class != ParticleClass::OutOfDomain;
+            let z = if walk { std::array::from_fn(|_| StandardNormal.sample(&mut rng)) } else { [0.0; 6] };
             total += w;
-            self.class.push(class);
-            self.prep.push(prep);
-            self.weight.push(w);
+            self.slots.push(Slot { prep, w, stand, walk, z });
         }
         if !(total > 0.0 && total.is_finite()) {
             return Err(crate::error::bad_belief("no positive finite weight"));
@@ -218,56 +237,57 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         }
         self.select_candidates();
 
-        // Stage 2: Q from particles.
+        // Stage 2: Q from particles. Standing still (if a candidate) is the last entry of
+        // `cand`; walking candidates come first.
+        let n_walk = self.cand.iter().filter(|&&o| o < m).count();
+        let stand_cand = n_walk < self.cand.len();
         self.acc.clear();
         self.acc.resize(self.cand.len(), Acc::default());
-        let walking = self.cand.iter().any(|&o| o < m);
-        let (mut sw, mut sw2, mut evaluated) = (0.0f64, 0.0f64, 0usize);
+        let (mut sw, mut sw2, mut out_w, mut evaluated) = (0.0f64, 0.0f64, 0.0f64, 0usize);
         let anytime = deadline.is_some();
         if anytime {
             self.order.clear();
             self.order.extend(0..n as u32);
-            let mut rng = rng_from_seed(key, u64::MAX);
             for i in (1..n).rev() {
                 let j = rng.random_range(0..=i);
                 self.order.swap(i, j);
             }
         }
         let budget = deadline.unwrap_or(Duration::MAX);
+        let (walk_cand, walk_acc) = (&self.cand[..n_walk], &mut self.acc[..]);
         for k in 0..n {
             if anytime && evaluated > 0 && k % 8 == 0 && t0.elapsed() >= budget {
                 break;
             }
             let i = if anytime { self.order[k] as usize } else { k };
-            let w = self.weight[i];
+            let slot = &self.slots[i];
+            let w = slot.w;
             if w == 0.0 {
                 continue;
             }
             evaluated += 1;
             sw += w;
             sw2 += w * w;
-            let class = self.class[i];
-            let z: [f64; 6] = if walking && class != ParticleClass::OutOfDomain {
-                let mut rng = rng_from_seed(key, i as u64);
-                std::array::from_fn(|_| StandardNormal.sample(&mut rng))
-            } else {
-                [0.0; 6]
-            };
-            for (acc, &o) in self.acc.iter_mut().zip(&self.cand) {
-                let q = match class {
-                    ParticleClass::OutOfDomain => self.out,
-                    ParticleClass::Final { value, .. } if o == m => value,
-                    ParticleClass::Regular { cell } if o == m => self.step + self.solved.discount() * self.solved.value(cell),
-                    _ => {
-                        let motion = realise_motion(&self.noise, &self.nominal[o], &z);
-                        self.solved.value_of(&task.successor(&self.prep[i], &motion))
-                    }
-                };
+            if stand_cand {
+                let a = &mut walk_acc[n_walk];
+                a.swq += w * slot.stand;
+                a.swq2 += w * slot.stand * slot.stand;
+            }
+            if !slot.walk {
+                out_w += w;
+                continue;
+            }
+            for (acc, &o) in walk_acc[..n_walk].iter_mut().zip(walk_cand) {
+                let motion = realise_motion(&self.noise, &self.nominal[o], &slot.z);
+                let q = self.solved.value_of(&task.successor(&slot.prep, &ctx, &motion));
                 acc.swq += w * q;
                 acc.swq2 += w * q * q;
             }
         }
-        // Evaluated only zero-weight particles? Then every particle had weight 0 — excluded above.
+        for acc in &mut self.acc[..n_walk] {
+            acc.swq += out_w * self.out;
+            acc.swq2 += out_w * self.out * self.out;
+        }
         self.options.clear();
         let n_eff = if sw2 > 0.0 { sw * sw / sw2 } else { 0.0 };
         for (acc, &o) in self.acc.iter().zip(&self.cand) {
@@ -297,7 +317,8 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         })
     }
 
-    /// Fills `self.cand` from the votes and the rules.
+    /// Fills `self.cand` from the votes and the rules: walking actions in index order, then
+    /// standing still if it is a candidate.
     fn select_candidates(&mut self) {
         let m = self.m;
         self.cand.clear();
@@ -305,7 +326,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         let considered = |o: usize| o < m || stand != StandStillRule::Never;
         match self.config.candidates {
             Candidates::NonZero => self.cand.extend((0..=m).filter(|&o| self.votes[o] > 0.0 && considered(o))),
-            Candidates::All => self.cand.extend((0..=m).filter(|&o| o < m || stand != StandStillRule::Never)),
+            Candidates::All => self.cand.extend((0..=m).filter(|&o| considered(o))),
             Candidates::Top(c) => {
                 self.rank.clear();
                 self.rank.extend((0..=m).filter(|&o| considered(o)));
@@ -315,7 +336,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                 self.cand.sort_unstable();
             }
         }
-        if stand == StandStillRule::Always && !self.cand.contains(&m) {
+        if stand == StandStillRule::Always && self.cand.last() != Some(&m) {
             self.cand.push(m);
         }
     }

@@ -5,6 +5,7 @@ use crate::belief::BallEstimate;
 use rtqmdp_mdp::{CellKind, Model};
 use rtqmdp_tasks::keeper::{BallView, KeeperClass};
 use rtqmdp_tasks::{KeeperTask, ReturnTask};
+use rtqmdp_grid::Axis;
 use rtqmdp_world::{Motion, MotionNoise, Pose, World, wrap_angle};
 
 /// What one particle is at decision time (`keeper-world.md`, "Final states at decision time").
@@ -88,21 +89,33 @@ pub trait ParticleTask: Model {
     /// What an out-of-domain particle contributes to every option (−250).
     fn out_of_domain_reward(&self) -> f64;
 
-    /// Classifies a particle at `pose` with the ball estimate `ball` and prepares it for
-    /// successor sampling.
-    fn prepare(&self, pose: &Pose, ball: &BallEstimate) -> (ParticleClass, Self::Prep);
+    /// What a decision prepares once: the belief's ball estimate (its trigonometry, say) and
+    /// the grid constants of the successor loop.
+    type Ctx: Copy + Send + Sync + std::fmt::Debug;
+
+    /// The context of a decision on a belief with ball estimate `ball`.
+    fn context(&self, ball: &BallEstimate) -> Self::Ctx;
+
+    /// Classifies a particle at `pose` and prepares it for successor sampling.
+    fn prepare(&self, pose: &Pose, ctx: &Self::Ctx) -> (ParticleClass, Self::Prep);
+
+    /// Classifies a particle at `pose` with the ball estimate `ball` (convenience).
+    fn classify_particle(&self, pose: &Pose, ball: &BallEstimate) -> ParticleClass {
+        self.prepare(pose, &self.context(ball)).0
+    }
 
     /// The successor of a prepared particle under the realised displacement `motion` (from
-    /// [`realise_motion`]), valued at its cell as the discrete model does.
-    fn successor(&self, prep: &Self::Prep, motion: &Motion) -> Landing;
+    /// [`realise_motion`]), with the reward and cell of the discrete model.
+    fn successor(&self, prep: &Self::Prep, ctx: &Self::Ctx, motion: &Motion) -> Landing;
 
     /// Draws one successor of the particle at `pose` under action `a` from the continuous
     /// motion model (convenience; the decision makers use `prepare` and `successor`).
     fn sample_successor<R: rand::Rng + ?Sized>(&self, pose: &Pose, ball: &BallEstimate, a: usize, rng: &mut R) -> (ParticleClass, Landing) {
-        let (class, prep) = self.prepare(pose, ball);
+        let ctx = self.context(ball);
+        let (class, prep) = self.prepare(pose, &ctx);
         let w = ParticleTask::world(self);
         let m = w.noise.sample(&w.actions.get(a).motion, rng);
-        (class, self.successor(&prep, &m))
+        (class, self.successor(&prep, &ctx, &m))
     }
 }
 
@@ -126,6 +139,35 @@ impl KeeperPrep {
     }
 }
 
+/// The keeper's ball estimate prepared for one decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum KeeperBall {
+    /// Out of sight for every particle.
+    Invisible,
+    /// Touched (closer than the grid's r) for every particle.
+    Touched,
+    /// Visible in the robot frame, the same for every particle.
+    Visible {
+        /// Distance \[mm\].
+        r: f64,
+        /// Bearing \[rad\].
+        phi: f64,
+        /// Ball cell (r, φ index), `None` at a rounding edge of the grid.
+        cell: Option<usize>,
+        /// r cos φ.
+        bx: f64,
+        /// r sin φ.
+        by: f64,
+    },
+    /// A field position each particle sees from its own pose.
+    Field {
+        /// x \[mm\].
+        x: f64,
+        /// y \[mm\].
+        y: f64,
+    },
+}
+
 /// The keeper's view of the ball from one particle.
 #[inline]
 pub fn keeper_ball_view(task: &KeeperTask, pose: &Pose, ball: &BallEstimate) -> BallView {
@@ -136,8 +178,103 @@ pub fn keeper_ball_view(task: &KeeperTask, pose: &Pose, ball: &BallEstimate) -> 
     }
 }
 
+/// [`Axis::locate`] with a fast path for a periodic axis: a value already inside `[lo, hi)`
+/// needs no `rem_euclid`; the result is the same.
+#[inline(always)]
+fn locate_exact(ax: &Axis, v: f64) -> Option<usize> {
+    let t = (v - ax.lo) / ax.width;
+    if t >= 0.0 && t < ax.count as f64 { Some(t as usize) } else if ax.periodic { ax.locate(v) } else { None }
+}
+
+/// An axis for the successor loop: multiplies by the reciprocal width instead of dividing, so
+/// a point within a rounding error of a cell boundary may land in the neighbouring cell.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FastAxis {
+    lo: f64,
+    inv_width: f64,
+    count_f: f64,
+    count: usize,
+    span: f64,
+    periodic: bool,
+}
+
+impl FastAxis {
+    fn new(a: &Axis) -> Self {
+        Self { lo: a.lo, inv_width: 1.0 / a.width, count_f: a.count as f64, count: a.count, span: a.hi - a.lo, periodic: a.periodic }
+    }
+
+    #[inline(always)]
+    fn locate(&self, v: f64) -> Option<usize> {
+        let t = (v - self.lo) * self.inv_width;
+        if t >= 0.0 && t < self.count_f {
+            Some(t as usize)
+        } else if self.periodic && v.is_finite() {
+            let t = (v - self.lo).rem_euclid(self.span) * self.inv_width;
+            Some((t as usize).min(self.count - 1))
+        } else {
+            None
+        }
+    }
+}
+
+/// Pose cell of (x, y, θ) on a pose grid, as `GridSpace::locate` finds it.
+#[inline(always)]
+fn pose_cell_exact(grid: &rtqmdp_grid::GridSpace, x: f64, y: f64, theta: f64) -> Option<usize> {
+    let (ax, st) = (grid.axes(), grid.strides());
+    Some(locate_exact(&ax[0], x)? * st[0] + locate_exact(&ax[1], y)? * st[1] + locate_exact(&ax[2], theta.to_degrees())? * st[2])
+}
+
+/// Grid constants of a pose grid for the successor loop.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FastPoseGrid {
+    x: FastAxis,
+    y: FastAxis,
+    theta: FastAxis,
+    sx: usize,
+    sy: usize,
+}
+
+impl FastPoseGrid {
+    fn new(grid: &rtqmdp_grid::GridSpace) -> Self {
+        let (ax, st) = (grid.axes(), grid.strides());
+        debug_assert_eq!(st[2], 1);
+        Self { x: FastAxis::new(&ax[0]), y: FastAxis::new(&ax[1]), theta: FastAxis::new(&ax[2]), sx: st[0], sy: st[1] }
+    }
+
+    #[inline(always)]
+    fn cell(&self, x: f64, y: f64, theta: f64) -> Option<usize> {
+        Some(self.x.locate(x)? * self.sx + self.y.locate(y)? * self.sy + self.theta.locate(theta.to_degrees())?)
+    }
+}
+
+/// Ball cell (index within the r × φ grid) of a visible ball, φ in radians.
+#[inline]
+fn keeper_ball_cell(task: &KeeperTask, r: f64, phi: f64) -> Option<usize> {
+    let vis = Model::space(task).subspace(0).axes();
+    let (ar, ap) = (&vis[3], &vis[4]);
+    Some(locate_exact(ar, r)? * ap.count + locate_exact(ap, phi.to_degrees())?)
+}
+
+/// What a keeper decision prepares once: the ball and the grid and reward constants.
+#[derive(Debug, Clone, Copy)]
+pub struct KeeperCtx {
+    /// The ball estimate.
+    pub ball: KeeperBall,
+    pose: FastPoseGrid,
+    r: FastAxis,
+    phi: FastAxis,
+    r_lo2: f64,
+    n_ball: usize,
+    n_phi: usize,
+    inv_base: usize,
+    step: f64,
+    out: f64,
+    ball_lost: f64,
+}
+
 impl ParticleTask for KeeperTask {
     type Prep = KeeperPrep;
+    type Ctx = KeeperCtx;
     const NAME: &'static str = "keeper";
 
     fn config_hash(&self) -> &str {
@@ -153,26 +290,64 @@ impl ParticleTask for KeeperTask {
         self.config().rewards.out_of_domain
     }
 
-    #[inline]
-    fn prepare(&self, pose: &Pose, ball: &BallEstimate) -> (ParticleClass, KeeperPrep) {
-        let view = keeper_ball_view(self, pose, ball);
-        let (sin_t, cos_t) = pose.theta.sin_cos();
-        let prep = KeeperPrep {
-            x: pose.x,
-            y: pose.y,
-            theta: pose.theta,
-            cos_t,
-            sin_t,
-            ball: match view {
-                BallView::Visible { r, phi } => Some((r * phi.cos(), r * phi.sin())),
-                _ => None,
+    fn context(&self, ball: &BallEstimate) -> KeeperCtx {
+        let ball = match *ball {
+            BallEstimate::NotSeen => KeeperBall::Invisible,
+            BallEstimate::Field { x, y } => KeeperBall::Field { x, y },
+            BallEstimate::RobotFrame { r, phi } => match self.ball_view(r, phi) {
+                BallView::Invisible => KeeperBall::Invisible,
+                BallView::Touched => KeeperBall::Touched,
+                BallView::Visible { r, phi } => {
+                    let (s, c) = phi.sin_cos();
+                    KeeperBall::Visible { r, phi, cell: keeper_ball_cell(self, r, phi), bx: r * c, by: r * s }
+                }
             },
         };
+        let vis = Model::space(self).subspace(0).axes();
+        let rw = &self.config().rewards;
+        KeeperCtx {
+            ball,
+            pose: FastPoseGrid::new(self.pose_grid()),
+            r: FastAxis::new(&vis[3]),
+            phi: FastAxis::new(&vis[4]),
+            r_lo2: vis[3].lo * vis[3].lo,
+            n_ball: self.n_ball(),
+            n_phi: vis[4].count,
+            inv_base: self.pose_grid().len() * self.n_ball(),
+            step: rw.step,
+            out: rw.out_of_domain,
+            ball_lost: rw.ball_lost,
+        }
+    }
+
+    #[inline]
+    fn prepare(&self, pose: &Pose, ctx: &KeeperCtx) -> (ParticleClass, KeeperPrep) {
+        let (view, xy, bcell) = match ctx.ball {
+            KeeperBall::Invisible => (BallView::Invisible, None, None),
+            KeeperBall::Touched => (BallView::Touched, None, None),
+            KeeperBall::Visible { r, phi, cell, bx, by } => (BallView::Visible { r, phi }, Some((bx, by)), cell),
+            KeeperBall::Field { x, y } => match self.ball_from_field(pose, Some((x, y))) {
+                BallView::Visible { r, phi } => {
+                    let (s, c) = phi.sin_cos();
+                    (BallView::Visible { r, phi }, Some((r * c, r * s)), keeper_ball_cell(self, r, phi))
+                }
+                other => (other, None, None),
+            },
+        };
+        let (sin_t, cos_t) = crate::fastmath::sin_cos(pose.theta);
+        let prep = KeeperPrep { x: pose.x, y: pose.y, theta: pose.theta, cos_t, sin_t, ball: xy };
         let continuous = self.classify(pose, view);
         if continuous == KeeperClass::OutOfDomain {
             return (ParticleClass::OutOfDomain, prep);
         }
-        let Some(cell) = self.cell_of(pose, view) else { return (ParticleClass::OutOfDomain, prep) };
+        let Some(p) = pose_cell_exact(self.pose_grid(), pose.x, pose.y, pose.theta) else {
+            return (ParticleClass::OutOfDomain, prep);
+        };
+        let cell = match (view, bcell) {
+            (BallView::Visible { .. }, Some(b)) => p * ctx.n_ball + b,
+            (BallView::Invisible, _) => ctx.inv_base + p,
+            _ => return (ParticleClass::OutOfDomain, prep),
+        };
         let class = match (continuous, Model::cell_kind(self, cell)) {
             (KeeperClass::Final(_, value), _) => ParticleClass::Final { value, cell },
             (_, CellKind::Final(value)) => ParticleClass::Final { value: value as f64, cell },
@@ -183,40 +358,30 @@ impl ParticleTask for KeeperTask {
     }
 
     #[inline]
-    fn successor(&self, p: &KeeperPrep, m: &Motion) -> Landing {
-        let rw = &self.config().rewards;
-        let out = Landing { reward: rw.step + rw.out_of_domain, cell: None };
+    fn successor(&self, p: &KeeperPrep, c: &KeeperCtx, m: &Motion) -> Landing {
+        let out = Landing { reward: c.step + c.out, cell: None };
         let x = p.x + m.dx * p.cos_t - m.dy * p.sin_t;
         let y = p.y + m.dx * p.sin_t + m.dy * p.cos_t;
         let theta = wrap_angle(p.theta + m.dtheta);
-        let grid = self.pose_grid();
-        let (ax, st) = (grid.axes(), grid.strides());
-        let (Some(ix), Some(iy), Some(it)) = (ax[0].locate(x), ax[1].locate(y), ax[2].locate(theta.to_degrees())) else {
-            return out;
-        };
-        let pc = ix * st[0] + iy * st[1] + it * st[2];
+        let Some(pc) = c.pose.cell(x, y, theta) else { return out };
         if !self.pose_cell_free(pc) {
             return out;
         }
-        let nb = self.n_ball();
-        let inv = grid.len() * nb + pc;
+        let inv = c.inv_base + pc;
         let unseen = self.unseen_reward(pc) as f64;
         let Some((bx, by)) = p.ball else {
-            return Landing { reward: rw.step + unseen, cell: Some(inv) };
+            return Landing { reward: c.step + unseen, cell: Some(inv) };
         };
-        // As `ball_after_motion`: R(−dθ)·((r cos φ, r sin φ) − (dx, dy)).
+        // `ball_after_motion` rotates (r cos φ − dx, r sin φ − dy) by −dθ: the distance does
+        // not change under the rotation and the bearing drops by dθ.
         let (px, py) = (bx - m.dx, by - m.dy);
-        let (s, c) = m.dtheta.sin_cos();
-        let (qx, qy) = (c * px + s * py, -s * px + c * py);
-        let r = qx.hypot(qy);
-        let vis = Model::space(self).subspace(0).axes();
-        let (ar, ap) = (&vis[3], &vis[4]);
-        if r < ar.lo {
+        let r2 = px * px + py * py;
+        if r2 < c.r_lo2 {
             return out;
         }
-        match (ar.locate(r), ap.locate(qy.atan2(qx).to_degrees())) {
-            (Some(ir), Some(ip)) => Landing { reward: rw.step, cell: Some(pc * nb + ir * ap.count + ip) },
-            _ => Landing { reward: rw.step + rw.ball_lost + unseen, cell: Some(inv) },
+        match (c.r.locate(r2.sqrt()), c.phi.locate((crate::fastmath::atan2(py, px) - m.dtheta).to_degrees())) {
+            (Some(ir), Some(ip)) => Landing { reward: c.step, cell: Some(pc * c.n_ball + ir * c.n_phi + ip) },
+            _ => Landing { reward: c.step + c.ball_lost + unseen, cell: Some(inv) },
         }
     }
 }
@@ -231,8 +396,17 @@ pub struct ReturnPrep {
     sin_t: f64,
 }
 
+/// What a return-task decision prepares once: grid and reward constants.
+#[derive(Debug, Clone, Copy)]
+pub struct ReturnCtx {
+    pose: FastPoseGrid,
+    step: f64,
+    out: f64,
+}
+
 impl ParticleTask for ReturnTask {
     type Prep = ReturnPrep;
+    type Ctx = ReturnCtx;
     const NAME: &'static str = "return";
 
     fn config_hash(&self) -> &str {
@@ -248,14 +422,20 @@ impl ParticleTask for ReturnTask {
         self.config().out_of_domain
     }
 
+    fn context(&self, _ball: &BallEstimate) -> ReturnCtx {
+        ReturnCtx { pose: FastPoseGrid::new(self.grid()), step: self.config().step, out: self.config().out_of_domain }
+    }
+
     #[inline]
-    fn prepare(&self, pose: &Pose, _ball: &BallEstimate) -> (ParticleClass, ReturnPrep) {
-        let (sin_t, cos_t) = pose.theta.sin_cos();
+    fn prepare(&self, pose: &Pose, _ctx: &ReturnCtx) -> (ParticleClass, ReturnPrep) {
+        let (sin_t, cos_t) = crate::fastmath::sin_cos(pose.theta);
         let prep = ReturnPrep { x: pose.x, y: pose.y, theta: pose.theta, cos_t, sin_t };
         if !ReturnTask::world(self).field.is_pose_free(pose) {
             return (ParticleClass::OutOfDomain, prep);
         }
-        let Some(cell) = self.cell_of(pose) else { return (ParticleClass::OutOfDomain, prep) };
+        let Some(cell) = pose_cell_exact(self.grid(), pose.x, pose.y, pose.theta) else {
+            return (ParticleClass::OutOfDomain, prep);
+        };
         let class = match Model::cell_kind(self, cell) {
             _ if self.is_final(pose) => ParticleClass::Final { value: self.config().final_value, cell },
             CellKind::Final(value) => ParticleClass::Final { value: value as f64, cell },
@@ -266,18 +446,12 @@ impl ParticleTask for ReturnTask {
     }
 
     #[inline]
-    fn successor(&self, p: &ReturnPrep, m: &Motion) -> Landing {
-        let c = self.config();
-        let out = Landing { reward: c.step + c.out_of_domain, cell: None };
+    fn successor(&self, p: &ReturnPrep, c: &ReturnCtx, m: &Motion) -> Landing {
+        let out = Landing { reward: c.step + c.out, cell: None };
         let x = p.x + m.dx * p.cos_t - m.dy * p.sin_t;
         let y = p.y + m.dx * p.sin_t + m.dy * p.cos_t;
         let theta = wrap_angle(p.theta + m.dtheta);
-        let grid = self.grid();
-        let (ax, st) = (grid.axes(), grid.strides());
-        let (Some(ix), Some(iy), Some(it)) = (ax[0].locate(x), ax[1].locate(y), ax[2].locate(theta.to_degrees())) else {
-            return out;
-        };
-        let cell = ix * st[0] + iy * st[1] + it * st[2];
+        let Some(cell) = c.pose.cell(x, y, theta) else { return out };
         if Model::cell_kind(self, cell) == CellKind::OutOfDomain {
             return out;
         }

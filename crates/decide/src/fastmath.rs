@@ -1,0 +1,97 @@
+//! Fast `atan2` and `sin_cos` for the per-successor loop (copied from `rtqmdp-filter`, whose
+//! copy is private): `atan2` within a few ulps of `f64::atan2`, `sin_cos` within 3e-9.
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+
+/// `(sin a, cos a)`: quadrant reduction and Taylor polynomials on `[-π/4, π/4]`
+/// (absolute error < 3e-9, i.e. < 3e-7 mm on a 100 mm step); |a| > 8π and NaN go to `f64::sin_cos`.
+#[inline]
+pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
+    if a.is_nan() || a.abs() > 8.0 * PI {
+        return a.sin_cos();
+    }
+    // round half away from zero without a libm call
+    let x = a * (2.0 / PI);
+    let k = (x + if x >= 0.0 { 0.5 } else { -0.5 }) as i64;
+    let r = a - k as f64 * FRAC_PI_2;
+    let r2 = r * r;
+    let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
+    let c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
+    match k.rem_euclid(4) {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// `atan(z)` for `z ∈ [0, 1]`: Cephes' rational approximation (relative error ~1e-16) with
+/// one range reduction at 0.66.
+#[inline]
+fn atan01(z: f64) -> f64 {
+    const P: [f64; 5] = [
+        -8.750_608_600_031_904e-1,
+        -1.615_753_718_733_365e1,
+        -7.500_855_792_314_705e1,
+        -1.228_866_684_490_136e2,
+        -6.485_021_904_942_025e1,
+    ];
+    const Q: [f64; 5] = [
+        2.485_846_490_142_306e1,
+        1.650_270_098_316_988e2,
+        4.328_810_604_912_903e2,
+        4.853_903_996_359_137e2,
+        1.945_506_571_482_614e2,
+    ];
+    let (base, w) = if z > 0.66 { (FRAC_PI_4, (z - 1.0) / (z + 1.0)) } else { (0.0, z) };
+    let ww = w * w;
+    let p = (((P[0] * ww + P[1]) * ww + P[2]) * ww + P[3]) * ww + P[4];
+    let q = ((((ww + Q[0]) * ww + Q[1]) * ww + Q[2]) * ww + Q[3]) * ww + Q[4];
+    base + (w + w * ww * p / q)
+}
+
+/// `atan2(y, x)` in `[-π, π]`, within a few ulps of `f64::atan2`; NaN in, NaN out.
+#[inline]
+pub(crate) fn atan2(y: f64, x: f64) -> f64 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay > ax;
+    let (num, den) = if swap { (ax, ay) } else { (ay, ax) };
+    let z = if den == 0.0 { 0.0 } else { num / den };
+    let mut a = atan01(z);
+    if swap {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 || (x == 0.0 && x.is_sign_negative()) {
+        a = PI - a;
+    }
+    if y < 0.0 || (y == 0.0 && y.is_sign_negative()) { -a } else { a }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn atan2_matches_std() {
+        let mut worst: f64 = 0.0;
+        for i in 0..4000 {
+            for r in [1e-3, 0.7, 123.0, 5e4] {
+                let t = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * (i as f64 + 0.37) / 4000.0;
+                let (y, x) = (r * t.sin(), r * t.cos());
+                worst = worst.max((super::atan2(y, x) - y.atan2(x)).abs());
+            }
+        }
+        assert!(worst < 1e-14, "{worst}");
+        assert!(super::atan2(f64::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn sin_cos_matches_std() {
+        let mut worst: f64 = 0.0;
+        let mut a = -7.0;
+        while a < 7.0 {
+            let (s, c) = super::sin_cos(a);
+            worst = worst.max((s - a.sin()).abs()).max((c - a.cos()).abs());
+            a += 0.000_731;
+        }
+        assert!(worst < 3e-9, "{worst}");
+    }
+}
