@@ -34,6 +34,13 @@ pub struct ReproduceArgs {
     /// Seeds per start pose for §3.4 (default 20; quick 1).
     #[arg(long)]
     pub repetitions: Option<usize>,
+    /// The keeper configuration (defaults if absent; ignored with --quick).
+    #[arg(long)]
+    pub keeper_config: Option<PathBuf>,
+    /// The return-to-goal configuration, whose world (filter, camera, noise) the §3.4 trials
+    /// also use (defaults if absent; ignored with --quick).
+    #[arg(long)]
+    pub return_config: Option<PathBuf>,
     /// Worker threads for the trials (0: one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -104,7 +111,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
         write_text(&dir.join("return-quick.toml"), QUICK_RETURN)?;
         (Some(dir.join("keeper-quick.toml")), Some(dir.join("return-quick.toml")))
     } else {
-        (None, None)
+        (args.keeper_config.clone(), args.return_config.clone())
     };
     let (ktask, kfile) = ensure_policy(TaskName::Keeper, &out.join("keeper"), kcfg.as_deref())?;
     let (rtask, rfile) = ensure_policy(TaskName::Return, &out.join("return"), rcfg.as_deref())?;
@@ -134,6 +141,17 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     let stand_cfg = TrialConfig { rtqmdp_stand_still: rtqmdp_decide::StandStillRule::Voted, ..plan.trial };
     let stand = pool.install(|| return_trials::run_all(rsolved, ret.world(), &stand_specs, &stand_cfg, &|| {}))?;
     write_text(&out.join("trials_standstill.csv"), &return_trials::to_csv(&stand))?;
+    // And with uniform MCL's floor on uncertainty halved (duplicates jittered by 40 mm / 4°).
+    let mut tight_cfg = ret.world().config().clone();
+    let default_jitter = tight_cfg.filter.uniform_jitter.clone();
+    tight_cfg.filter.uniform_jitter.xy = default_jitter.xy / 2.0;
+    tight_cfg.filter.uniform_jitter.theta = default_jitter.theta / 2.0;
+    let tight_world = tight_cfg.check()?;
+    let tight_specs = return_trials::plan(&Method::ALL, &[FilterKind::Uniform], &plan.starts, plan.repetitions, args.seed);
+    eprintln!("      and {} trials with uniform MCL's jitter halved", tight_specs.len());
+    let tight = pool.install(|| return_trials::run_all(rsolved, &tight_world, &tight_specs, &plan.trial, &|| {}))?;
+    write_text(&out.join("trials_uniform_half_jitter.csv"), &return_trials::to_csv(&tight))?;
+    let jitter = [default_jitter.xy, default_jitter.theta];
     let t_trials = t0.elapsed().as_secs_f64();
 
     // 3. Fig. 6.
@@ -156,7 +174,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     write_text(&out.join("decide.json"), &serde_json::to_string_pretty(&timing)?)?;
 
     let elapsed = t0.elapsed().as_secs_f64();
-    let report = report(&args, &plan, &results, &stand, &runs, &fig4, &timing, out, [t_policies, t_trials, elapsed])?;
+    let report = report(&args, &plan, &results, &stand, (&tight, jitter), &runs, &fig4, &timing, out, [t_policies, t_trials, elapsed])?;
     write_text(&out.join("report.md"), &report)?;
     eprintln!("wrote {} in {elapsed:.0} s", out.join("report.md").display());
     Ok(ExitCode::SUCCESS)
@@ -238,6 +256,7 @@ fn report(
     plan: &Plan,
     results: &[TrialResult],
     stand: &[TrialResult],
+    (tight, jitter): (&[TrialResult], [f64; 2]),
     runs: &[Fig6Run],
     fig4: &[String],
     timing: &BenchReport,
@@ -338,6 +357,43 @@ fn report(
         )?;
     }
     writeln!(r)?;
+
+    writeln!(
+        r,
+        "**Sensitivity to the filter's floor on uncertainty.** Uniform MCL here jitters resampled duplicates by {} mm / {}° (tuned so that global \
+         localisation from an unknown pose succeeds in ≥ 90 % of trials). With half that jitter ({} mm / {}°; `trials_uniform_half_jitter.csv`):\n",
+        jitter[0],
+        jitter[1],
+        jitter[0] / 2.0,
+        jitter[1] / 2.0
+    )?;
+    let tight_means = trial_table(&mut r, tight, false)?;
+    let coll = |rs: &[TrialResult], m: Method| {
+        let v: Vec<&TrialResult> = rs.iter().filter(|t| t.spec.method == m && t.spec.filter == FilterKind::Uniform).collect();
+        v.iter().map(|t| t.collisions as f64).sum::<f64>() / v.len().max(1) as f64
+    };
+    let tget = |m: &str| tight_means.get(&("uniform", m)).and_then(|x| x.0);
+    let fails = |rs: &[TrialResult]| rs.iter().filter(|t| t.spec.method == Method::Rtqmdp && t.spec.filter == FilterKind::Uniform && !t.reached).count();
+    if let (Some(q), Some(i1), Some(i2)) = (tget("rtqmdp"), tget("impl1"), tget("impl2")) {
+        writeln!(
+            r,
+            "\nWith the tighter filter: real-time Q_MDP {q:.1} s, impl 1 {i1:.1} s, impl 2 {i2:.1} s; wall collisions per trial {:.2} (Q_MDP) against {:.2} \
+             (impl 1) and {:.2} (impl 2). Real-time Q_MDP fails {} of {} trials with the default jitter and {} with half of it.{}\n",
+            coll(tight, Method::Rtqmdp),
+            coll(tight, Method::Impl1),
+            coll(tight, Method::Impl2),
+            fails(results),
+            results.iter().filter(|t| t.spec.method == Method::Rtqmdp && t.spec.filter == FilterKind::Uniform).count(),
+            fails(tight),
+            if fails(results) > fails(tight) + 2 {
+                " So the outcome depends on how wide the filter keeps its cloud near the goal: Q_MDP has no notion of the value of information, and where \
+                 the cloud stays wider than the goal mouth allows, it hovers in front of the goal instead of walking in (see `trace_trial` in \
+                 crates/experiments/examples to follow one trial)."
+            } else {
+                ""
+            }
+        )?;
+    }
 
     // Fig. 6
     writeln!(r, "## §3.5 Behaviour against the degree of uncertainty (Fig. 6)\n")?;
