@@ -16,7 +16,7 @@
 //!   ([`RealTimeQmdp::decide_within`]).
 //! * [`ExactQmdp`] — eq. 1 on the particle histogram with the discrete P and R.
 //! * [`MeanPosePolicy`] — the §3.4 baselines impl 1 and impl 2 ([`StopRule`]).
-//! * [`bench`] — the `rtqmdp bench decide` measurement, belief generators for experiments, and
+//! * [`bench`](mod@bench) — the `rtqmdp bench decide` measurement, belief generators for experiments, and
 //!   [`bench::anytime_changes`].
 //!
 //! # Final states at decision time
@@ -44,6 +44,15 @@
 //! * **Ties** go to standing still, then to the lowest action index. With no candidate at all
 //!   (every particle out of the domain) the decision is to stand still.
 //! * **Weights** need not be normalised; non-finite or negative weights count as 0.
+//! * **Speed over the last ulp** in the successor loop: reciprocal cell widths, a rational
+//!   `atan2` (a few ulps) and the ball's bearing as `atan2 − dθ` (the rotation of
+//!   `ball_after_motion` folded in), a polynomial `sin_cos` (3e-9) for the particle heading. A
+//!   successor within a rounding error of a cell boundary may land in the neighbour; a test
+//!   finds no difference from the tasks' own functions on 30,000 random successors. The
+//!   particle's *own* cell is located exactly as `cell_of` does.
+//! * **Noise draws**: one stream per decision, `rng_from_seed(seed, k)` for decision k, six
+//!   standard normals per usable particle in particle order, drawn while voting (so they do not
+//!   depend on the candidates or on the anytime order).
 
 pub mod baseline;
 pub mod belief;

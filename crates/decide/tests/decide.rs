@@ -197,7 +197,7 @@ fn every_particle_in_one_cell_gives_pi_star_of_that_cell() {
     let n_pose = k.pose_grid().len();
     let mut rt = RealTimeQmdp::new(keeper_solved(), RtConfig::default()).unwrap();
     let vis = Model::space(k).subspace(0).axes().to_vec();
-    let b0 = 1 * vis[4].count + 2; // r in [220, 320), phi in [0, 46)
+    let b0 = vis[4].count + 2; // r index 1: [220, 320); φ index 2: [0°, 46°)
     let ball = BallEstimate::RobotFrame { r: vis[3].centre(1), phi: vis[4].centre(2).to_radians() };
     for (cells, ball) in [
         (clear_cells(&kex, k, &ks.policy, (0..n_pose).step_by(61).map(|p| n_pose * nb + p), 0.3, 15), BallEstimate::NotSeen),
@@ -357,7 +357,7 @@ fn the_stop_rule_triggers_exactly_beyond_its_thresholds() {
     assert!((s.policy[mean_cell] as usize) < m);
     let mut i1 = MeanPosePolicy::impl1(ret_solved());
     let mut i2 = MeanPosePolicy::impl2(ret_solved());
-    for (d, stands) in [(1000.0, false), (1000.000_001, true)] {
+    for (d, stands) in [(1000.0, false), (1_000.000_001, true)] {
         for (px, py) in [((d, 0.0), (-d, 0.0)), ((0.0, d), (0.0, -d))] {
             let p = [Pose::new(px.0, px.1, 0.0), Pose::new(py.0, py.1, 0.0)];
             let b = Belief::new(&p, &[0.5, 0.5], BallEstimate::NotSeen);
