@@ -1,5 +1,6 @@
 //! Profiling loop: `profile_decide DIR SCENARIO DECISIONS` runs real-time Q_MDP on the
-//! scenario's beliefs and prints the mean time per decision.
+//! scenario's beliefs (`concentrated`, `uniform`, `random`) and prints the mean time per
+//! decision, cycling through the beliefs (cold caches) and repeating each (warm).
 use rtqmdp_decide::bench::scenario_beliefs;
 use rtqmdp_decide::*;
 use rtqmdp_tasks::{KeeperConfig, KeeperTask};
@@ -14,11 +15,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let solved = Solved::from_file(&task, &file)?;
     let set = scenario_beliefs(&kind, &task.world().field, 1000, 200, 1)?;
     let mut rt = RealTimeQmdp::new(solved, RtConfig::default())?;
-    let t = std::time::Instant::now();
-    let mut c = 0usize;
-    for k in 0..count {
-        c += rt.decide(&set.get(k % set.len()))?.options.len();
+    for (label, same) in [("cycling through 200 beliefs", false), ("the same belief 10 times in a row", true)] {
+        let t = std::time::Instant::now();
+        let mut c = 0usize;
+        for k in 0..count {
+            let b = if same { (k / 10) % set.len() } else { k % set.len() };
+            c += rt.decide(&set.get(b))?.options.len();
+        }
+        println!("{kind}, {label}: {:.1} us per decision, {:.2} options", t.elapsed().as_secs_f64() * 1e6 / count as f64, c as f64 / count as f64);
     }
-    println!("{kind}: {:.1} us per decision, {:.2} options", t.elapsed().as_secs_f64() * 1e6 / count as f64, c as f64 / count as f64);
     Ok(())
 }

@@ -4,7 +4,7 @@ use crate::belief::{Belief, clean_weight};
 use crate::decision::{BeliefPolicy, Choice, Decision, OptionValue, best_option};
 use crate::error::{DecideError, bad_config};
 use crate::solved::Solved;
-use crate::task::{ParticleClass, ParticleTask, realise_motion};
+use crate::task::{Landing, ParticleClass, ParticleTask, realise_motion};
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
 use rtqmdp_mdp::{FINAL_CODE, Model};
@@ -277,11 +277,18 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                 out_w += w;
                 continue;
             }
-            for (acc, &o) in walk_acc[..n_walk].iter_mut().zip(walk_cand) {
-                let motion = realise_motion(&self.noise, &self.nominal[o], &slot.z);
-                let q = self.solved.value_of(&task.successor(&slot.prep, &ctx, &motion));
-                acc.swq += w * q;
-                acc.swq2 += w * q * q;
+            // Successors of up to 8 candidates first, then their values: the value loads are
+            // independent and overlap.
+            for (accs, cands) in walk_acc[..n_walk].chunks_mut(8).zip(walk_cand.chunks(8)) {
+                let mut land = [Landing { reward: 0.0, cell: None }; 8];
+                for (l, &o) in land.iter_mut().zip(cands) {
+                    *l = task.successor(&slot.prep, &ctx, &realise_motion(&self.noise, &self.nominal[o], &slot.z));
+                }
+                for (acc, l) in accs.iter_mut().zip(&land) {
+                    let q = self.solved.value_of(l);
+                    acc.swq += w * q;
+                    acc.swq2 += w * q * q;
+                }
             }
         }
         for acc in &mut self.acc[..n_walk] {
