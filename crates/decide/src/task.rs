@@ -1,6 +1,7 @@
 //! Tasks as seen by a particle decision maker: classify a particle, find its cell, and draw a
 //! continuous successor with its reward and the cell it lands in.
 
+use rtqmdp_tasks::snap::free_pose_cell;
 use crate::belief::BallEstimate;
 use rtqmdp_mdp::{CellKind, Model};
 use rtqmdp_tasks::keeper::{BallView, KeeperClass};
@@ -343,6 +344,11 @@ impl ParticleTask for KeeperTask {
         let Some(p) = pose_cell_exact(self.pose_grid(), pose.x, pose.y, pose.theta) else {
             return (ParticleClass::OutOfDomain, prep);
         };
+        // A free pose in a cell whose centre is not free (touching a wall) uses the nearest
+        // free cell (rtqmdp_tasks::snap).
+        let Some(p) = free_pose_cell(self.pose_grid(), &|q| self.pose_cell_free(q), p, pose.x, pose.y) else {
+            return (ParticleClass::OutOfDomain, prep);
+        };
         let cell = match (view, bcell) {
             (BallView::Visible { .. }, Some(b)) => p * ctx.n_ball + b,
             (BallView::Invisible, _) => ctx.inv_base + p,
@@ -434,6 +440,10 @@ impl ParticleTask for ReturnTask {
             return (ParticleClass::OutOfDomain, prep);
         }
         let Some(cell) = pose_cell_exact(self.grid(), pose.x, pose.y, pose.theta) else {
+            return (ParticleClass::OutOfDomain, prep);
+        };
+        let free = |q: usize| Model::cell_kind(self, q) != CellKind::OutOfDomain;
+        let Some(cell) = free_pose_cell(self.grid(), &free, cell, pose.x, pose.y) else {
             return (ParticleClass::OutOfDomain, prep);
         };
         let class = match Model::cell_kind(self, cell) {

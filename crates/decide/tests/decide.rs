@@ -492,7 +492,15 @@ fn keeper_particles_are_classified_as_the_task_does() {
             _ => BallEstimate::Field { x: rng.random_range(1000.0..2400.0), y: rng.random_range(-800.0..800.0) },
         };
         let view = keeper_ball_view(k, &pose, &ball);
-        let want = match (k.classify(&pose, view), k.cell_of(&pose, view)) {
+        // A free pose whose cell centre is not free takes the nearest free cell.
+        let nb = k.n_ball();
+        let inv_base = k.pose_grid().len() * nb;
+        let snap = |c: usize| {
+            let (p, rebuild): (usize, Box<dyn Fn(usize) -> usize>) =
+                if c >= inv_base { (c - inv_base, Box::new(move |q| inv_base + q)) } else { (c / nb, Box::new(move |q| q * nb + c % nb)) };
+            rtqmdp_tasks::snap::free_pose_cell(k.pose_grid(), &|q| k.pose_cell_free(q), p, pose.x, pose.y).map(rebuild)
+        };
+        let want = match (k.classify(&pose, view), k.cell_of(&pose, view).and_then(snap)) {
             (KeeperClass::OutOfDomain, _) | (_, None) => ParticleClass::OutOfDomain,
             (KeeperClass::Final(_, v), Some(c)) => ParticleClass::Final { value: v, cell: c },
             (KeeperClass::Regular, Some(c)) => match Model::cell_kind(k, c) {
@@ -629,4 +637,23 @@ fn a_simulated_run_driven_by_real_time_qmdp_heads_for_the_goal() {
     assert_eq!(walked, 10);
     let end = run.last().truth;
     assert!(end.x > 1200.0, "after 10 actions the robot is at x = {}", end.x);
+}
+
+#[test]
+fn a_robot_touching_the_wall_is_in_the_domain() {
+    // (2000, -1000) is free (the disc touches the wall x = 2100) but lies in the cell centred at
+    // x = 2050, which is not free: the particle takes the free neighbour centred at x = 1950.
+    let (k, _) = keeper();
+    let pose = Pose::from_degrees(2000.0, -1000.0, 0.0);
+    assert!(k.world().field.is_pose_free(&pose));
+    match k.classify_particle(&pose, &BallEstimate::NotSeen) {
+        ParticleClass::Regular { cell } => {
+            let mut c = [0.0; 3];
+            k.pose_grid().centre(cell - k.pose_grid().len() * k.n_ball(), &mut c);
+            assert_eq!((c[0], c[1]), (1950.0, -1000.0));
+        }
+        other => panic!("{other:?}"),
+    }
+    // Just beyond the wall it is out.
+    assert_eq!(k.classify_particle(&Pose::from_degrees(2000.5, -1000.0, 0.0), &BallEstimate::NotSeen), ParticleClass::OutOfDomain);
 }

@@ -6,11 +6,14 @@
 //!   successors, for exports and checks) and a fast factorised [`Backup`](rtqmdp_mdp::Backup).
 //! * [`return_goal::ReturnTask`] — the pose-only return-to-goal task of §3.4 (21,870 cells).
 //! * [`config`] — their typed TOML configurations with the paper's defaults.
+//! * [`snap`] — the free pose cell nearest a free continuous pose whose own cell is not
+//!   free (a robot touching a wall).
 //! * [`transitions`] — the Monte Carlo cell averages of the motion model (pose stencils, ball
 //!   transitions) both tasks share.
 
 pub mod config;
 mod error;
+pub mod snap;
 pub mod keeper;
 pub mod return_goal;
 pub mod transitions;
