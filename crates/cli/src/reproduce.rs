@@ -181,7 +181,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
 }
 
 fn draw_fig6(world: &rtqmdp_world::World, runs: &[Fig6Run], out: &Path) -> Result<()> {
-    let mut a = FieldPlot::new(world, "Fig. 6(a): into the goal from (2000, -1000, 0) for several belief widths");
+    let mut a = FieldPlot::new(world, "Fig. 6(a): into the goal from (1950, -1000, 0) for several belief widths");
     a.zoom((1300.0, 2500.0), (-1400.0, 700.0)).width(800).arrow_length(70.0);
     for r in runs.iter().filter(|r| r.spec.panel == 'a') {
         let steps = r.steps_to_goal.map_or("not in".to_string(), |s| format!("{s} steps"));

@@ -16,11 +16,10 @@ use std::time::Instant;
 /// Particles are classified as in [`RealTimeQmdp`](crate::RealTimeQmdp): an out-of-domain
 /// particle contributes the out-of-domain reward to every option; a final particle its final
 /// value to standing still and its cell's `Σ P [R + γV*]` to walking; any other particle
-/// `step + γ V*(s)` to standing still.
+/// `R(s, s) + γ V*(s)` (the step and any cost of staying in s) to standing still.
 pub struct ExactQmdp<'p, T: ParticleTask> {
     solved: Solved<'p, T>,
     m: usize,
-    step: f64,
     out: f64,
     out_value: f64,
     hist: Vec<(usize, f64)>,
@@ -38,7 +37,6 @@ impl<'p, T: ParticleTask> ExactQmdp<'p, T> {
         Self {
             solved,
             m,
-            step: task.step_reward(),
             out: task.out_of_domain_reward(),
             out_value: Model::out_of_domain_value(task) as f64,
             hist: Vec::new(),
@@ -102,7 +100,7 @@ impl<'p, T: ParticleTask> ExactQmdp<'p, T> {
                     } else if code == FINAL_CODE {
                         self.votes[m] += w;
                     }
-                    stand += w * (self.step + self.solved.discount() * self.solved.value(cell));
+                    stand += w * (self.solved.task().stand_still_reward(cell) + self.solved.discount() * self.solved.value(cell));
                     self.hist.push((cell, w));
                 }
             }

@@ -99,7 +99,7 @@ struct Slot<P> {
 /// 2. **Q from particles** (eq. 5): for each candidate and particle, one successor is drawn
 ///    from the continuous motion model applied to the particle's own continuous state and
 ///    valued `R + γ V*(cell of the successor)`. Standing still is worth the final value for a
-///    final particle and `step + γ V*(s)` otherwise; an out-of-domain particle contributes the
+///    final particle and `R(s, s) + γ V*(s)` otherwise (the step and any cost of staying in s); an out-of-domain particle contributes the
 ///    out-of-domain reward to every option.
 ///
 /// Decision k of a policy draws from one stream, `rng_from_seed(seed, k)`: six standard
@@ -116,7 +116,6 @@ pub struct RealTimeQmdp<'p, T: ParticleTask> {
     m: usize,
     nominal: Vec<Motion>,
     noise: MotionNoise,
-    step: f64,
     out: f64,
     slots: Vec<Slot<T::Prep>>,
     votes: Vec<f64>,
@@ -141,7 +140,6 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             m,
             nominal: world.actions.iter().map(|a| a.motion).collect(),
             noise: world.noise,
-            step: task.step_reward(),
             out: task.out_of_domain_reward(),
             slots: Vec::new(),
             votes: vec![0.0; m + 1],
@@ -221,7 +219,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                     } else if code == FINAL_CODE {
                         self.votes[m] += w;
                     }
-                    self.step + gamma * self.solved.value(cell)
+                    task.stand_still_reward(cell) + gamma * self.solved.value(cell)
                 }
             };
             let walk = w > 0.0 && class != ParticleClass::OutOfDomain;

@@ -84,8 +84,15 @@ pub trait ParticleTask: Model {
     /// The checked world (actions, motion noise, field).
     fn world(&self) -> &World;
 
-    /// Reward of one time step (1): what standing still costs a regular particle.
+    /// Reward of one time step (1).
     fn step_reward(&self) -> f64;
+
+    /// Reward of standing still in regular cell `cell`: the reward of the self-transition
+    /// s → s, i.e. the step (1) plus any cost the task charges for being in s' = s (the
+    /// keeper's reward (3) for an invisible ball off the goal bearing). By default the step.
+    fn stand_still_reward(&self, _cell: usize) -> f64 {
+        self.step_reward()
+    }
 
     /// What an out-of-domain particle contributes to every option (−250).
     fn out_of_domain_reward(&self) -> f64;
@@ -286,6 +293,11 @@ impl ParticleTask for KeeperTask {
     }
     fn step_reward(&self) -> f64 {
         self.config().rewards.step
+    }
+    fn stand_still_reward(&self, cell: usize) -> f64 {
+        let inv_base = self.pose_grid().len() * self.n_ball();
+        let unseen = if cell >= inv_base { self.unseen_reward(cell - inv_base) as f64 } else { 0.0 };
+        self.config().rewards.step + unseen
     }
     fn out_of_domain_reward(&self) -> f64 {
         self.config().rewards.out_of_domain

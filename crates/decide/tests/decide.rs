@@ -657,3 +657,22 @@ fn a_robot_touching_the_wall_is_in_the_domain() {
     // Just beyond the wall it is out.
     assert_eq!(k.classify_particle(&Pose::from_degrees(2000.5, -1000.0, 0.0), &BallEstimate::NotSeen), ParticleClass::OutOfDomain);
 }
+
+#[test]
+fn standing_still_pays_the_cost_of_staying_where_reward_3_applies() {
+    // Ball out of sight, facing away from the own goal with x < 2100: staying costs (1) and
+    // (3), as every transition into that state does.
+    let (k, sol) = keeper();
+    let pose = Pose::from_degrees(1550.0, 0.0, 170.0);
+    let ParticleClass::Regular { cell } = k.classify_particle(&pose, &BallEstimate::NotSeen) else { panic!("regular") };
+    assert_eq!(rtqmdp_decide::ParticleTask::stand_still_reward(k, cell), -6.0);
+    let facing = Pose::from_degrees(1550.0, 0.0, 10.0);
+    let ParticleClass::Regular { cell: c2 } = k.classify_particle(&facing, &BallEstimate::NotSeen) else { panic!("regular") };
+    assert_eq!(rtqmdp_decide::ParticleTask::stand_still_reward(k, c2), -1.0);
+    let mut rt = RealTimeQmdp::new(keeper_solved(), RtConfig { stand_still: StandStillRule::Always, ..RtConfig::default() }).unwrap();
+    let particles = vec![pose; 10];
+    let weights = vec![0.1; 10];
+    let d = rt.decide(&Belief::new(&particles, &weights, BallEstimate::NotSeen)).unwrap();
+    let q = d.q_of(Choice::StandStill).unwrap();
+    assert!((q - (-6.0 + sol.values[cell] as f64)).abs() < 1e-9, "{q}");
+}

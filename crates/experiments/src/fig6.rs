@@ -4,7 +4,7 @@
 
 use crate::ExperimentError;
 use rayon::prelude::*;
-use rtqmdp_decide::{BallEstimate, Belief, BeliefPolicy, RealTimeQmdp, RtConfig, Solved};
+use rtqmdp_decide::{BallEstimate, Belief, BeliefPolicy, RealTimeQmdp, RtConfig, Solved, StandStillRule};
 use rtqmdp_filter::scatter_square;
 use rtqmdp_sim::Simulator;
 use rtqmdp_tasks::KeeperTask;
@@ -14,7 +14,7 @@ use serde::Serialize;
 /// One run of the Fig. 6 protocol.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Fig6Spec {
-    /// Panel: `'a'` (from (2000, −1000, 0) into the goal) or `'b'`, `'c'`, `'d'` (180 steps from
+    /// Panel: `'a'` (from [`PANEL_A_START`] into the goal) or `'b'`, `'c'`, `'d'` (180 steps from
     /// (2200, 0, 0)).
     pub panel: char,
     /// Half-width Δ of the belief square \[mm\].
@@ -29,11 +29,17 @@ pub struct Fig6Spec {
     pub seed: u64,
 }
 
-/// The paper's panels: (a) for Δ ∈ {0, 50, 100, 200, 250}, (b)–(d) for Δ = 50, 200, 250.
+/// Start of panel (a). The paper's (2000, −1000, 0) touches the wall in this world (the robot
+/// disc of radius 100 mm reaches x = 2100), and its cell (centred at x = 2050) is out of the
+/// domain, so the run starts at the centre of the nearest free cell.
+pub const PANEL_A_START: (f64, f64, f64) = (1950.0, -1000.0, 0.0);
+
+/// The paper's panels: (a) for Δ ∈ {0, 50, 100, 200, 250} from [`PANEL_A_START`], (b)–(d) for
+/// Δ = 50, 200, 250 from (2200, 0, 0).
 pub fn paper_panels(seed: u64) -> Vec<Fig6Spec> {
     let mut v: Vec<Fig6Spec> = [0.0, 50.0, 100.0, 200.0, 250.0]
         .iter()
-        .map(|&delta| Fig6Spec { panel: 'a', delta, start: (2000.0, -1000.0, 0.0), max_steps: 360, stop_x_above: Some(2100.0), seed })
+        .map(|&delta| Fig6Spec { panel: 'a', delta, start: PANEL_A_START, max_steps: 360, stop_x_above: Some(2100.0), seed })
         .collect();
     for (panel, delta) in [('b', 50.0), ('c', 200.0), ('d', 250.0)] {
         v.push(Fig6Spec { panel, delta, start: (2200.0, 0.0, 0.0), max_steps: 180, stop_x_above: None, seed });
@@ -63,6 +69,8 @@ pub struct Fig6Run {
 }
 
 /// Runs one spec with real-time Q_MDP on the keeper policy (ball invisible), N particles.
+/// Standing still is a candidate when final particles vote for it (`keeper-world.md`: waiting
+/// in the goal), not otherwise.
 pub fn run(solved: Solved<'_, KeeperTask>, world: &World, spec: &Fig6Spec, particles: usize) -> Result<Fig6Run, ExperimentError> {
     if !(spec.delta.is_finite() && spec.delta >= 0.0) {
         return Err(ExperimentError::Invalid { field: "delta", expected: "a finite half-width >= 0", got: spec.delta.to_string() });
@@ -70,7 +78,7 @@ pub fn run(solved: Solved<'_, KeeperTask>, world: &World, spec: &Fig6Spec, parti
     let (x, y, t) = spec.start;
     let mut sim = Simulator::new(world, Pose::from_degrees(x, y, t), spec.seed)?;
     let mut rng = rng_from_seed(spec.seed, 5);
-    let mut policy = RealTimeQmdp::new(solved, RtConfig { seed: spec.seed, ..RtConfig::default() })?;
+    let mut policy = RealTimeQmdp::new(solved, RtConfig { seed: spec.seed, stand_still: StandStillRule::Voted, ..RtConfig::default() })?;
     let mut cloud = Vec::with_capacity(particles);
     let mut weights = Vec::with_capacity(particles);
     let mut poses = vec![sim.pose()];
