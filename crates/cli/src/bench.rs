@@ -30,6 +30,23 @@ pub enum BenchCommand {
         #[arg(long)]
         keeper: bool,
     },
+    /// Decision time of real-time and exact Q_MDP on the keeper policy (one thread), and their
+    /// agreement, as JSON.
+    Decide {
+        /// Print JSON (the only output format; accepted for compatibility).
+        #[arg(long)]
+        json: bool,
+        /// A `solve keeper` output folder; without it the policy in results/keeper is used,
+        /// solved there first when missing or stale.
+        #[arg(long)]
+        policy: Option<std::path::PathBuf>,
+        /// Particles N.
+        #[arg(long, default_value_t = 1000)]
+        particles: usize,
+        /// Seed of the beliefs and decisions.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Error of the keeper's factorised P against a brute-force per-cell Monte Carlo estimate
     /// with joint noise, on a random sample of regular ball-visible cells.
     ModelError {
@@ -78,7 +95,21 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Vi { size, actions, sweeps, solve_size, threads, keeper } => vi(size, actions, sweeps, solve_size, threads, keeper),
         BenchCommand::ModelError { policy, config, cells, samples, seed } => model_error(&policy, config.as_deref(), cells, samples, seed),
+        BenchCommand::Decide { json: _, policy, particles, seed } => decide(policy, particles, seed),
     }
+}
+
+fn decide(policy: Option<std::path::PathBuf>, particles: usize, seed: u64) -> Result<ExitCode> {
+    anyhow::ensure!(particles > 0, "--particles: expected at least 1, got 0");
+    let dir = policy.unwrap_or_else(|| "results/keeper".into());
+    let (task, file) = crate::solve::ensure_policy(crate::tasks::TaskName::Keeper, &dir, None, 0)?;
+    let crate::tasks::Task::Keeper(keeper) = &task else { unreachable!("asked for the keeper") };
+    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &file)?;
+    eprintln!("timing decisions on one thread ...");
+    let opts = rtqmdp_decide::bench::BenchOptions { particles, seed, ..Default::default() };
+    let report = rtqmdp_decide::bench::bench_decide(solved, &opts)?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn model_error(dir: &std::path::Path, config: Option<&std::path::Path>, cells: usize, samples: usize, seed: u64) -> Result<ExitCode> {

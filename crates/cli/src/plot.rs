@@ -50,7 +50,7 @@ pub const FIG4_STARTS: [((f64, f64, f64), Option<(f64, f64)>); 6] = [
 /// `rtqmdp plot rollouts`.
 pub fn run(cmd: PlotCommand) -> Result<ExitCode> {
     let PlotCommand::Rollouts(args) = cmd;
-    let (task, file) = ensure_policy(TaskName::Keeper, &args.policy, args.config.as_deref())?;
+    let (task, file) = ensure_policy(TaskName::Keeper, &args.policy, args.config.as_deref(), 0)?;
     let Task::Keeper(keeper) = &task else { unreachable!("asked for the keeper") };
     let summary = draw_fig4(keeper, file.policy(), &args.out, args.seed, args.max_steps)?;
     for line in &summary {

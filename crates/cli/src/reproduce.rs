@@ -41,7 +41,7 @@ pub struct ReproduceArgs {
     /// also use (defaults if absent; ignored with --quick).
     #[arg(long)]
     pub return_config: Option<PathBuf>,
-    /// Worker threads for the trials (0: one per core). Results do not depend on it.
+    /// Worker threads for the solves and the trials (0: one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
 }
@@ -113,8 +113,8 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     } else {
         (args.keeper_config.clone(), args.return_config.clone())
     };
-    let (ktask, kfile) = ensure_policy(TaskName::Keeper, &out.join("keeper"), kcfg.as_deref())?;
-    let (rtask, rfile) = ensure_policy(TaskName::Return, &out.join("return"), rcfg.as_deref())?;
+    let (ktask, kfile) = ensure_policy(TaskName::Keeper, &out.join("keeper"), kcfg.as_deref(), args.threads)?;
+    let (rtask, rfile) = ensure_policy(TaskName::Return, &out.join("return"), rcfg.as_deref(), args.threads)?;
     let (Task::Keeper(keeper), Task::Return(ret)) = (&ktask, &rtask) else { unreachable!("asked for the keeper and return tasks") };
     let ksolved = Solved::from_file(keeper.as_ref(), &kfile)?;
     let rsolved = Solved::from_file(ret.as_ref(), &rfile)?;
@@ -434,11 +434,44 @@ fn report(
             last.steps_to_goal.map_or("more than the cap".into(), |s| s.to_string())
         )?;
     }
+    if let Some(stuck) = a.iter().find(|x| x.steps_to_goal.is_none()) {
+        writeln!(
+            r,
+            "From Δ = {} mm on, the robot does not enter within the cap: it walks about in front of the goal. The free part of the goal mouth is \
+             ±{:.0} mm for the robot's centre, so with particles spread over ±Δ every attempt to walk in sends the particles at the posts into a wall \
+             (−250 each), while walking about costs −1 a step; since the belief is redrawn at the same width every step, the information that would \
+             make entering safe never comes. The paper's robot still entered at Δ = 250 mm along an irregular path; here the trade-off falls the other \
+             way (the costs are the paper's, the field and the robot disc are this project's).\n",
+            stuck.spec.delta,
+            200.0
+        )?;
+    }
     writeln!(r, "![Fig. 6(b)](fig6b.png) ![Fig. 6(c)](fig6c.png) ![Fig. 6(d)](fig6d.png)\n")?;
     writeln!(
         r,
         "The paper: started in the goal, at Δ = 250 mm the robot leaves it and waits facing it. The table gives, per panel, the share of poses inside the goal and the farthest excursion.\n"
     )?;
+    let bcd: Vec<&Fig6Run> = runs.iter().filter(|x| x.spec.panel != 'a').collect();
+    if !bcd.is_empty() {
+        let left = bcd.iter().filter(|x| x.share_in_goal < 0.5).map(|x| format!("Δ = {}", x.spec.delta)).collect::<Vec<_>>();
+        writeln!(
+            r,
+            "{}\n",
+            if left.is_empty() {
+                let facing = bcd.iter().all(|x| x.poses.last().is_some_and(|p| p.theta_deg().abs() > 150.0));
+                format!(
+                    "Here the robot stays in the goal at every Δ{}; the own-goal cost does not push it out as in the paper.",
+                    if facing {
+                        " (it turns to face the field and waits: the particles in final state (i) vote for standing still, worth −15 there)"
+                    } else {
+                        ""
+                    }
+                )
+            } else {
+                format!("Here the robot leaves the goal for most of the run at {}.", left.join(", "))
+            }
+        )?;
+    }
 
     // Fig. 4
     writeln!(r, "## Fig. 4: π* with the state known\n")?;

@@ -229,8 +229,8 @@ fn write_outputs<M: Model + ?Sized>(
 }
 
 /// The task and its policy file in `dir`: reused when `dir` holds a policy for this
-/// configuration (and says so), solved into `dir` otherwise.
-pub fn ensure_policy(task: TaskName, dir: &Path, config: Option<&Path>) -> Result<(Task, rtqmdp_policy::PolicyFile)> {
+/// configuration (and says so), solved into `dir` otherwise (with `threads` workers, 0 = all).
+pub fn ensure_policy(task: TaskName, dir: &Path, config: Option<&Path>, threads: usize) -> Result<(Task, rtqmdp_policy::PolicyFile)> {
     let built = build(load_config(task, config)?, config)?;
     let path = dir.join(POLICY_FILE);
     if path.exists() {
@@ -246,7 +246,7 @@ pub fn ensure_policy(task: TaskName, dir: &Path, config: Option<&Path>) -> Resul
         task,
         out: dir.to_path_buf(),
         config: config.map(Path::to_path_buf),
-        threads: 0,
+        threads,
         tolerance: 0.01,
         discount: None,
         max_sweeps: 100_000,

@@ -91,3 +91,56 @@ fn the_keeper_export_is_refused_with_its_size() {
     assert!(err.contains("GiB") && err.contains("non-zeros"), "{err}");
     assert!(!dir.path().join("k.npz").exists());
 }
+
+/// `reproduce --quick` end to end, twice with different thread counts: every data file and the
+/// policies must be identical.
+#[test]
+fn reproduce_quick_is_complete_and_independent_of_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let (one, two) = (dir.path().join("t1"), dir.path().join("t2"));
+    for (out, threads) in [(&one, "1"), (&two, "2")] {
+        let o = rtqmdp(&["reproduce", "--quick", "--out", out.to_str().unwrap(), "--seed", "3", "--threads", threads]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for f in [
+        "report.md",
+        "trials.csv",
+        "trials_standstill.csv",
+        "trials_uniform_half_jitter.csv",
+        "fig6.csv",
+        "rollouts.csv",
+        "decide.json",
+        "fig4.png",
+        "fig4.svg",
+        "fig6a.png",
+        "fig6a.svg",
+        "fig6b.png",
+        "keeper/policy.rtqp",
+        "return/policy.rtqp",
+    ] {
+        assert!(one.join(f).exists(), "{f} missing");
+    }
+    for f in ["trials.csv", "trials_standstill.csv", "trials_uniform_half_jitter.csv", "fig6.csv", "rollouts.csv", "keeper/value_visible.npy", "return/value_pose.npy"] {
+        assert!(std::fs::read(one.join(f)).unwrap() == std::fs::read(two.join(f)).unwrap(), "{f} differs between 1 and 2 threads");
+    }
+    let csv = std::fs::read_to_string(one.join("trials.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("method,filter,start_x,start_y,start_theta,seed,time_s,reached,collisions"));
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 2 * 3 * 2, "2 starts x 3 methods x 2 filters");
+    for m in ["rtqmdp,uniform", "impl1,uniform", "impl2,uniform", "rtqmdp,standard", "impl1,standard", "impl2,standard"] {
+        assert!(rows.iter().any(|r| r.starts_with(m)), "no {m} row");
+    }
+    let fig6 = std::fs::read_to_string(one.join("fig6.csv")).unwrap();
+    assert!(fig6.starts_with("panel,delta,step,x,y,theta\n"));
+    for p in ["a,", "b,", "c,", "d,"] {
+        assert!(fig6.lines().any(|l| l.starts_with(p)), "no panel {p}");
+    }
+    let report = std::fs::read_to_string(one.join("report.md")).unwrap();
+    for section in ["§3.4", "open question", "Fig. 6", "Fig. 4", "Decision time"] {
+        assert!(report.contains(section), "report lacks {section}");
+    }
+    // A second run reuses the policies.
+    let o = rtqmdp(&["reproduce", "--quick", "--out", one.to_str().unwrap(), "--seed", "3"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("reusing"), "{}", String::from_utf8_lossy(&o.stderr));
+}
