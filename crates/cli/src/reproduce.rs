@@ -412,7 +412,11 @@ fn report(
             run.spec.panel,
             run.spec.delta,
             run.poses.len() - 1,
-            run.steps_to_goal.map_or("not reached".into(), |s| s.to_string()),
+            match (run.spec.stop_x_above, run.steps_to_goal) {
+                (None, _) => "–".to_string(),
+                (Some(_), None) => "not reached".into(),
+                (Some(_), Some(s)) => s.to_string(),
+            },
             run.collisions,
             run.min_wall_clearance,
             run.share_in_goal,
@@ -425,13 +429,15 @@ fn report(
         writeln!(
             r,
             "The paper: the larger Δ, the wider the robot keeps away from the walls on its way into the goal, and at Δ = 250 mm the path becomes irregular. \
-             Here the closest approach to a wall is {:.0} mm at Δ = {} and {:.0} mm at Δ = {}; the robot needs {} and {} steps.\n",
+             Here the closest approach to a wall is {:.0} mm at Δ = {} and {:.0} mm at Δ = {} ({}).\n",
             first.min_wall_clearance,
             first.spec.delta,
             last.min_wall_clearance,
             last.spec.delta,
-            first.steps_to_goal.map_or("more than the cap".into(), |s| s.to_string()),
-            last.steps_to_goal.map_or("more than the cap".into(), |s| s.to_string())
+            a.iter()
+                .map(|x| format!("Δ = {}: {}", x.spec.delta, x.steps_to_goal.map_or("not in within the cap".to_string(), |s| format!("{s} steps"))))
+                .collect::<Vec<_>>()
+                .join(", ")
         )?;
     }
     if let Some(stuck) = a.iter().find(|x| x.steps_to_goal.is_none()) {
