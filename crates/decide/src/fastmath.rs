@@ -67,8 +67,72 @@ pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     if y < 0.0 || (y == 0.0 && y.is_sign_negative()) { -a } else { a }
 }
 
+/// [`atan2`] without branches (every path computed, the result selected), for loops the
+/// compiler vectorises: the same operations on the selected path, so the same value bit for
+/// bit (NaN in, NaN out).
+#[inline(always)]
+pub(crate) fn atan2_branchless(y: f64, x: f64) -> f64 {
+    const P: [f64; 5] = [
+        -8.750_608_600_031_904e-1,
+        -1.615_753_718_733_365e1,
+        -7.500_855_792_314_705e1,
+        -1.228_866_684_490_136e2,
+        -6.485_021_904_942_025e1,
+    ];
+    const Q: [f64; 5] = [
+        2.485_846_490_142_306e1,
+        1.650_270_098_316_988e2,
+        4.328_810_604_912_903e2,
+        4.853_903_996_359_137e2,
+        1.945_506_571_482_614e2,
+    ];
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay > ax;
+    let num = if swap { ax } else { ay };
+    let den = if swap { ay } else { ax };
+    let ratio = num / den;
+    let z = if den == 0.0 { 0.0 } else { ratio };
+    let big = z > 0.66;
+    let reduced = (z - 1.0) / (z + 1.0);
+    let w = if big { reduced } else { z };
+    let base = if big { FRAC_PI_4 } else { 0.0 };
+    let ww = w * w;
+    let p = (((P[0] * ww + P[1]) * ww + P[2]) * ww + P[3]) * ww + P[4];
+    let q = ((((ww + Q[0]) * ww + Q[1]) * ww + Q[2]) * ww + Q[3]) * ww + Q[4];
+    let a = base + (w + w * ww * p / q);
+    let a = if swap { FRAC_PI_2 - a } else { a };
+    // `x < 0 || x == -0` is the sign bit whenever the result is not NaN; negating is
+    // flipping the sign bit.
+    let a = if (x.to_bits() as i64) < 0 { PI - a } else { a };
+    f64::from_bits(a.to_bits() ^ (y.to_bits() & (1 << 63)))
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn branchless_atan2_is_atan2_bit_for_bit() {
+        let mut s = 0x1234_5678_9abc_def0u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let special = [0.0, -0.0, 1.0, -1.0, 0.66, -0.66, 1e-300, -1e-300, 2000.0, -2000.0];
+        for &y in &special {
+            for &x in &special {
+                assert_eq!(super::atan2_branchless(y, x).to_bits(), super::atan2(y, x).to_bits(), "{y} {x}");
+            }
+        }
+        for _ in 0..200_000 {
+            let (y, x) = ((next() - 0.5) * 4000.0, (next() - 0.5) * 4000.0);
+            assert_eq!(super::atan2_branchless(y, x).to_bits(), super::atan2(y, x).to_bits(), "{y} {x}");
+            let (y, x) = (x * (1.0 + 1e-12 * (next() - 0.5)), x);
+            assert_eq!(super::atan2_branchless(y, x).to_bits(), super::atan2(y, x).to_bits(), "{y} {x}");
+        }
+        assert!(super::atan2_branchless(f64::NAN, 1.0).is_nan());
+    }
+
     #[test]
     fn atan2_matches_std() {
         let mut worst: f64 = 0.0;

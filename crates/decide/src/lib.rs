@@ -55,6 +55,7 @@
 //!   depend on the candidates or on the anytime order).
 
 pub mod baseline;
+mod batch;
 pub mod belief;
 pub mod bench;
 pub mod decision;
@@ -73,6 +74,6 @@ pub use exact::ExactQmdp;
 pub use realtime::{Candidates, RealTimeQmdp, RtConfig, StandStillRule};
 pub use solved::{POLICY_FILE, Solved, open_policy};
 pub use task::{
-    FastAxis, FastPoseGrid, KeeperBall, KeeperCtx, KeeperPrep, Landing, ParticleClass, ParticleTask, ReturnCtx, ReturnPrep, keeper_ball_view,
-    realise_motion,
+    FastAxis, FastPoseGrid, KeeperBall, KeeperBatch, KeeperCtx, KeeperPrep, Landing, MotionFactors, NO_CELL, ParticleBatch, ParticleClass, ParticleTask, PrepBatch,
+    ReturnCtx, ReturnPrep, keeper_ball_view, realise_motion,
 };

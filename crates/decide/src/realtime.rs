@@ -4,7 +4,7 @@ use crate::belief::{Belief, clean_weight};
 use crate::decision::{BeliefPolicy, Choice, Decision, OptionValue, best_option};
 use crate::error::{DecideError, bad_config};
 use crate::solved::Solved;
-use crate::task::{Landing, ParticleClass, ParticleTask, realise_motion};
+use crate::task::{MotionFactors, NO_CELL, ParticleBatch, ParticleClass, ParticleTask};
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
 use rtqmdp_mdp::{FINAL_CODE, Model};
@@ -77,20 +77,6 @@ struct Acc {
     swq2: f64,
 }
 
-/// One particle after the voting stage.
-#[derive(Debug, Clone, Copy)]
-struct Slot<P> {
-    prep: P,
-    /// Weight (0 for unusable weights).
-    w: f64,
-    /// Value of standing still (the out-of-domain reward for an out-of-domain particle).
-    stand: f64,
-    /// Walking is sampled (false: out of the domain, or weight 0).
-    walk: bool,
-    /// The particle's six motion-noise draws.
-    z: [f64; 6],
-}
-
 /// Real-time Q_MDP over particles.
 ///
 /// 1. **Voting** (eq. 4): g(a) = Σ w δ(π\*(s(i)) = a) over the particles' cells; a final
@@ -117,7 +103,20 @@ pub struct RealTimeQmdp<'p, T: ParticleTask> {
     nominal: Vec<Motion>,
     noise: MotionNoise,
     out: f64,
-    slots: Vec<Slot<T::Prep>>,
+    /// Per particle after voting: prepared state, motion factors, weight (0 for unusable
+    /// weights), value of standing still (the out-of-domain reward for an out-of-domain
+    /// particle), whether walking is sampled (false: out of the domain, or weight 0).
+    preps: Vec<T::Prep>,
+    factors: Vec<MotionFactors>,
+    weights: Vec<f64>,
+    stand: Vec<f64>,
+    walk: Vec<bool>,
+    /// The walking particles of the block being evaluated, with their weights and the
+    /// successors of one candidate.
+    batch: T::Batch,
+    batch_w: Vec<f64>,
+    rewards: Vec<f64>,
+    cells: Vec<u32>,
     votes: Vec<f64>,
     rank: Vec<usize>,
     cand: Vec<usize>,
@@ -131,6 +130,9 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
     pub fn new(solved: Solved<'p, T>, config: RtConfig) -> Result<Self, DecideError> {
         config.check()?;
         let task = solved.task();
+        if Model::space(task).len() >= NO_CELL as usize {
+            return Err(bad_config("task", format!("fewer than {NO_CELL} cells"), Model::space(task).len()));
+        }
         let m = Model::n_actions(task);
         let world = ParticleTask::world(task);
         Ok(Self {
@@ -141,7 +143,15 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             nominal: world.actions.iter().map(|a| a.motion).collect(),
             noise: world.noise,
             out: task.out_of_domain_reward(),
-            slots: Vec::new(),
+            preps: Vec::new(),
+            factors: Vec::new(),
+            weights: Vec::new(),
+            stand: Vec::new(),
+            walk: Vec::new(),
+            batch: T::Batch::default(),
+            batch_w: Vec::new(),
+            rewards: Vec::new(),
+            cells: Vec::new(),
             votes: vec![0.0; m + 1],
             rank: Vec::with_capacity(m + 1),
             cand: Vec::with_capacity(m + 1),
@@ -200,7 +210,11 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
 
         // Stage 1: classify, vote, value standing still, draw the noise.
         let ctx = task.context(&belief.ball);
-        self.slots.clear();
+        self.preps.clear();
+        self.factors.clear();
+        self.weights.clear();
+        self.stand.clear();
+        self.walk.clear();
         self.votes.fill(0.0);
         let mut total = 0.0;
         for (pose, &w) in belief.particles.iter().zip(belief.weights) {
@@ -223,9 +237,18 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                 }
             };
             let walk = w > 0.0 && class != ParticleClass::OutOfDomain;
-            let z = if walk { std::array::from_fn(|_| StandardNormal.sample(&mut rng)) } else { [0.0; 6] };
+            let factors = if walk {
+                let z: [f64; 6] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
+                MotionFactors::new(&self.noise, &z)
+            } else {
+                MotionFactors::default()
+            };
             total += w;
-            self.slots.push(Slot { prep, w, stand, walk, z });
+            self.preps.push(prep);
+            self.factors.push(factors);
+            self.weights.push(w);
+            self.stand.push(stand);
+            self.walk.push(walk);
         }
         if !(total > 0.0 && total.is_finite()) {
             return Err(crate::error::bad_belief("no positive finite weight"));
@@ -236,7 +259,9 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         self.select_candidates();
 
         // Stage 2: Q from particles. Standing still (if a candidate) is the last entry of
-        // `cand`; walking candidates come first.
+        // `cand`; walking candidates come first. Particles are evaluated in blocks (all of
+        // them at once, or 8 at a time in the anytime order); per block, one pass over its
+        // walking particles per candidate. Every sum runs in particle (or anytime) order.
         let n_walk = self.cand.iter().filter(|&&o| o < m).count();
         let stand_cand = n_walk < self.cand.len();
         self.acc.clear();
@@ -252,41 +277,59 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             }
         }
         let budget = deadline.unwrap_or(Duration::MAX);
-        let (walk_cand, walk_acc) = (&self.cand[..n_walk], &mut self.acc[..]);
-        for k in 0..n {
-            if anytime && evaluated > 0 && k % 8 == 0 && t0.elapsed() >= budget {
+        let block = if anytime { 8 } else { n.max(1) };
+        if self.rewards.len() < block {
+            self.rewards.resize(block, 0.0);
+            self.cells.resize(block, 0);
+        }
+        let values = self.solved.values();
+        let out_value = self.solved.out_value();
+        let mut k = 0;
+        while k < n {
+            if anytime && evaluated > 0 && t0.elapsed() >= budget {
                 break;
             }
-            let i = if anytime { self.order[k] as usize } else { k };
-            let slot = &self.slots[i];
-            let w = slot.w;
-            if w == 0.0 {
+            let end = (k + block).min(n);
+            self.batch.clear();
+            self.batch_w.clear();
+            for kk in k..end {
+                let i = if anytime { self.order[kk] as usize } else { kk };
+                let w = self.weights[i];
+                if w == 0.0 {
+                    continue;
+                }
+                evaluated += 1;
+                sw += w;
+                sw2 += w * w;
+                if stand_cand {
+                    let a = &mut self.acc[n_walk];
+                    let q = self.stand[i];
+                    a.swq += w * q;
+                    a.swq2 += w * q * q;
+                }
+                if !self.walk[i] {
+                    out_w += w;
+                    continue;
+                }
+                self.batch.push(&self.preps[i], &self.factors[i]);
+                self.batch_w.push(w);
+            }
+            k = end;
+            let len = self.batch_w.len();
+            if len == 0 {
                 continue;
             }
-            evaluated += 1;
-            sw += w;
-            sw2 += w * w;
-            if stand_cand {
-                let a = &mut walk_acc[n_walk];
-                a.swq += w * slot.stand;
-                a.swq2 += w * slot.stand * slot.stand;
-            }
-            if !slot.walk {
-                out_w += w;
-                continue;
-            }
-            // Successors of up to 8 candidates first, then their values: the value loads are
-            // independent and overlap.
-            for (accs, cands) in walk_acc[..n_walk].chunks_mut(8).zip(walk_cand.chunks(8)) {
-                let mut land = [Landing { reward: 0.0, cell: None }; 8];
-                for (l, &o) in land.iter_mut().zip(cands) {
-                    *l = task.successor(&slot.prep, &ctx, &realise_motion(&self.noise, &self.nominal[o], &slot.z));
+            let (rewards, cells) = (&mut self.rewards[..len], &mut self.cells[..len]);
+            for (acc, &o) in self.acc[..n_walk].iter_mut().zip(&self.cand) {
+                task.batch_successors(&mut self.batch, &ctx, &self.nominal[o], rewards, cells);
+                let (mut swq, mut swq2) = (acc.swq, acc.swq2);
+                for ((&w, &r), &c) in self.batch_w.iter().zip(rewards.iter()).zip(cells.iter()) {
+                    // `Solved::value_of`
+                    let q = r + gamma * if c == NO_CELL { out_value } else { values[c as usize] as f64 };
+                    swq += w * q;
+                    swq2 += w * q * q;
                 }
-                for (acc, l) in accs.iter_mut().zip(&land) {
-                    let q = self.solved.value_of(l);
-                    acc.swq += w * q;
-                    acc.swq2 += w * q * q;
-                }
+                (acc.swq, acc.swq2) = (swq, swq2);
             }
         }
         for acc in &mut self.acc[..n_walk] {

@@ -88,6 +88,12 @@ impl<'p, T: ParticleTask> Solved<'p, T> {
         self.discount
     }
 
+    /// V\* of the out-of-domain successor (the model's out-of-domain value).
+    #[inline]
+    pub fn out_value(&self) -> f64 {
+        self.out_value
+    }
+
     /// `R + γ V*(s')` of a sampled successor.
     #[inline]
     pub fn value_of(&self, l: &Landing) -> f64 {

@@ -2,6 +2,7 @@
 //! continuous successor with its reward and the cell it lands in.
 
 use rtqmdp_tasks::snap::free_pose_cell;
+pub use crate::batch::KeeperBatch;
 use crate::belief::BallEstimate;
 use rtqmdp_mdp::{CellKind, Model};
 use rtqmdp_tasks::keeper::{BallView, KeeperClass};
@@ -65,6 +66,86 @@ pub fn realise_motion(noise: &MotionNoise, nominal: &Motion, z: &[f64; 6]) -> Mo
     }
 }
 
+/// One particle's six motion-noise draws folded into the factors of [`realise_motion`]:
+/// `[1 + σ_s z0, σ_xy z1, 1 + σ_s z2, σ_xy z3, 1 + σ_s z4, σ_θ z5]`, so that
+/// [`realise`](Self::realise) of a nominal motion costs three multiply-adds per candidate and
+/// equals `realise_motion(noise, nominal, z)` bit for bit (the same operations in the same
+/// order, the per-particle subexpressions computed once).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MotionFactors(pub [f64; 6]);
+
+impl MotionFactors {
+    /// The factors of the draws `z` (in [`MotionNoise::sample`]'s order) under `noise`.
+    #[inline]
+    pub fn new(noise: &MotionNoise, z: &[f64; 6]) -> Self {
+        Self([
+            1.0 + noise.scale_sigma * z[0],
+            noise.add_sigma_xy * z[1],
+            1.0 + noise.scale_sigma * z[2],
+            noise.add_sigma_xy * z[3],
+            1.0 + noise.scale_sigma * z[4],
+            noise.add_sigma_theta * z[5],
+        ])
+    }
+
+    /// The realised displacement of `nominal` (= [`realise_motion`] of the draws).
+    #[inline(always)]
+    pub fn realise(&self, nominal: &Motion) -> Motion {
+        let f = &self.0;
+        Motion { dx: nominal.dx * f[0] + f[1], dy: nominal.dy * f[2] + f[3], dtheta: nominal.dtheta * f[4] + f[5] }
+    }
+}
+
+/// Marks a successor out of the domain in [`ParticleTask::batch_successors`]' cell output.
+pub const NO_CELL: u32 = u32::MAX;
+
+/// A buffer of prepared particles with their motion factors, filled in evaluation order for
+/// [`ParticleTask::batch_successors`] (typically structure-of-arrays, so that the successor
+/// loop over the particles of one candidate action vectorises). Buffers grow but are never
+/// shrunk, so refilling a warm buffer does not allocate.
+pub trait ParticleBatch<P>: Default + Send {
+    /// Empties the buffer (keeps its capacity).
+    fn clear(&mut self);
+    /// Appends a particle.
+    fn push(&mut self, prep: &P, factors: &MotionFactors);
+    /// Particles in the buffer.
+    fn len(&self) -> usize;
+    /// True when empty.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A plain array-of-structures [`ParticleBatch`]: the preps and factors as pushed.
+#[derive(Debug, Clone)]
+pub struct PrepBatch<P> {
+    /// Prepared particles.
+    pub preps: Vec<P>,
+    /// Their motion factors.
+    pub factors: Vec<MotionFactors>,
+}
+
+impl<P> Default for PrepBatch<P> {
+    fn default() -> Self {
+        Self { preps: Vec::new(), factors: Vec::new() }
+    }
+}
+
+impl<P: Copy + Send> ParticleBatch<P> for PrepBatch<P> {
+    fn clear(&mut self) {
+        self.preps.clear();
+        self.factors.clear();
+    }
+    #[inline]
+    fn push(&mut self, prep: &P, factors: &MotionFactors) {
+        self.preps.push(*prep);
+        self.factors.push(*factors);
+    }
+    fn len(&self) -> usize {
+        self.preps.len()
+    }
+}
+
 /// A task a particle decision maker can act on: an MDP ([`Model`]) whose cells are located
 /// from continuous particle states, with the continuous motion model for successors.
 ///
@@ -116,6 +197,16 @@ pub trait ParticleTask: Model {
     /// [`realise_motion`]), with the reward and cell of the discrete model.
     fn successor(&self, prep: &Self::Prep, ctx: &Self::Ctx, motion: &Motion) -> Landing;
 
+    /// The batch buffer of the successor loop.
+    type Batch: ParticleBatch<Self::Prep>;
+
+    /// The successors of every particle of `batch` (in push order) under one action with
+    /// nominal displacement `nominal`, each realised with the particle's own factors: for
+    /// particle j, `reward[j]` and `cell[j]` ([`NO_CELL`] when out of the domain) are exactly
+    /// [`successor`](Self::successor)`(prep_j, ctx, &factors_j.realise(nominal))`.
+    /// `reward` and `cell` have at least `batch.len()` entries.
+    fn batch_successors(&self, batch: &mut Self::Batch, ctx: &Self::Ctx, nominal: &Motion, reward: &mut [f64], cell: &mut [u32]);
+
     /// Draws one successor of the particle at `pose` under action `a` from the continuous
     /// motion model (convenience; the decision makers use `prepare` and `successor`).
     fn sample_successor<R: rand::Rng + ?Sized>(&self, pose: &Pose, ball: &BallEstimate, a: usize, rng: &mut R) -> (ParticleClass, Landing) {
@@ -131,13 +222,13 @@ pub trait ParticleTask: Model {
 /// Cartesian coordinates.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct KeeperPrep {
-    x: f64,
-    y: f64,
-    theta: f64,
-    cos_t: f64,
-    sin_t: f64,
+    pub(crate) x: f64,
+    pub(crate) y: f64,
+    pub(crate) theta: f64,
+    pub(crate) cos_t: f64,
+    pub(crate) sin_t: f64,
     /// Ball visible: (r cos φ, r sin φ).
-    ball: Option<(f64, f64)>,
+    pub(crate) ball: Option<(f64, f64)>,
 }
 
 impl KeeperPrep {
@@ -198,12 +289,12 @@ fn locate_exact(ax: &Axis, v: f64) -> Option<usize> {
 /// a point within a rounding error of a cell boundary may land in the neighbouring cell.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct FastAxis {
-    lo: f64,
-    inv_width: f64,
-    count_f: f64,
+    pub(crate) lo: f64,
+    pub(crate) inv_width: f64,
+    pub(crate) count_f: f64,
     count: usize,
     span: f64,
-    periodic: bool,
+    pub(crate) periodic: bool,
 }
 
 impl FastAxis {
@@ -235,11 +326,11 @@ fn pose_cell_exact(grid: &rtqmdp_grid::GridSpace, x: f64, y: f64, theta: f64) ->
 /// Grid constants of a pose grid for the successor loop.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct FastPoseGrid {
-    x: FastAxis,
-    y: FastAxis,
-    theta: FastAxis,
-    sx: usize,
-    sy: usize,
+    pub(crate) x: FastAxis,
+    pub(crate) y: FastAxis,
+    pub(crate) theta: FastAxis,
+    pub(crate) sx: usize,
+    pub(crate) sy: usize,
 }
 
 impl FastPoseGrid {
@@ -268,21 +359,26 @@ fn keeper_ball_cell(task: &KeeperTask, r: f64, phi: f64) -> Option<usize> {
 pub struct KeeperCtx {
     /// The ball estimate.
     pub ball: KeeperBall,
-    pose: FastPoseGrid,
-    r: FastAxis,
-    phi: FastAxis,
-    r_lo2: f64,
-    n_ball: usize,
-    n_phi: usize,
-    inv_base: usize,
-    step: f64,
-    out: f64,
-    ball_lost: f64,
+    pub(crate) pose: FastPoseGrid,
+    pub(crate) r: FastAxis,
+    pub(crate) phi: FastAxis,
+    pub(crate) r_lo2: f64,
+    pub(crate) n_ball: usize,
+    pub(crate) n_phi: usize,
+    pub(crate) inv_base: usize,
+    pub(crate) step: f64,
+    pub(crate) out: f64,
+    pub(crate) ball_lost: f64,
 }
 
 impl ParticleTask for KeeperTask {
     type Prep = KeeperPrep;
     type Ctx = KeeperCtx;
+    type Batch = KeeperBatch;
+
+    fn batch_successors(&self, batch: &mut KeeperBatch, ctx: &KeeperCtx, nominal: &Motion, reward: &mut [f64], cell: &mut [u32]) {
+        batch.successors(self, ctx, nominal, reward, cell);
+    }
     const NAME: &'static str = "keeper";
 
     fn config_hash(&self) -> &str {
@@ -358,8 +454,13 @@ impl ParticleTask for KeeperTask {
         };
         // A free pose in a cell whose centre is not free (touching a wall) uses the nearest
         // free cell (rtqmdp_tasks::snap).
-        let Some(p) = free_pose_cell(self.pose_grid(), &|q| self.pose_cell_free(q), p, pose.x, pose.y) else {
-            return (ParticleClass::OutOfDomain, prep);
+        let p = if self.pose_cell_free(p) {
+            p
+        } else {
+            match free_pose_cell(self.pose_grid(), &|q| self.pose_cell_free(q), p, pose.x, pose.y) {
+                Some(q) => q,
+                None => return (ParticleClass::OutOfDomain, prep),
+            }
         };
         let cell = match (view, bcell) {
             (BallView::Visible { .. }, Some(b)) => p * ctx.n_ball + b,
@@ -425,6 +526,15 @@ pub struct ReturnCtx {
 impl ParticleTask for ReturnTask {
     type Prep = ReturnPrep;
     type Ctx = ReturnCtx;
+    type Batch = PrepBatch<ReturnPrep>;
+
+    fn batch_successors(&self, batch: &mut PrepBatch<ReturnPrep>, ctx: &ReturnCtx, nominal: &Motion, reward: &mut [f64], cell: &mut [u32]) {
+        for ((p, f), (r, c)) in batch.preps.iter().zip(&batch.factors).zip(reward.iter_mut().zip(cell.iter_mut())) {
+            let l = self.successor(p, ctx, &f.realise(nominal));
+            *r = l.reward;
+            *c = l.cell.map_or(NO_CELL, |c| c as u32);
+        }
+    }
     const NAME: &'static str = "return";
 
     fn config_hash(&self) -> &str {

@@ -676,3 +676,71 @@ fn standing_still_pays_the_cost_of_staying_where_reward_3_applies() {
     let q = d.q_of(Choice::StandStill).unwrap();
     assert!((q - (-6.0 + sol.values[cell] as f64)).abs() < 1e-9, "{q}");
 }
+
+/// The batched successor loops (the keeper's vectorised one, the return task's plain one)
+/// give exactly the per-particle `successor` of every particle, for every action.
+fn check_batch<T: ParticleTask>(t: &T, poses: &[Pose], ball: &BallEstimate, rng: &mut rtqmdp_world::Rng64) -> usize {
+    let w = ParticleTask::world(t);
+    let ctx = t.context(ball);
+    let mut batch = T::Batch::default();
+    let mut preps = Vec::new();
+    let mut factors = Vec::new();
+    for pose in poses {
+        let (class, prep) = t.prepare(pose, &ctx);
+        if class == ParticleClass::OutOfDomain {
+            continue;
+        }
+        let z: [f64; 6] = std::array::from_fn(|_| StandardNormal.sample(&mut *rng));
+        let f = MotionFactors::new(&w.noise, &z);
+        assert_eq!(f.realise(&w.actions.get(3).motion), realise_motion(&w.noise, &w.actions.get(3).motion, &z));
+        batch.push(&prep, &f);
+        preps.push(prep);
+        factors.push(f);
+    }
+    let n = preps.len();
+    let (mut reward, mut cell) = (vec![0.0; n], vec![0u32; n]);
+    for a in 0..w.actions.len() {
+        let nominal = w.actions.get(a).motion;
+        t.batch_successors(&mut batch, &ctx, &nominal, &mut reward, &mut cell);
+        for j in 0..n {
+            let l = t.successor(&preps[j], &ctx, &factors[j].realise(&nominal));
+            assert_eq!(reward[j].to_bits(), l.reward.to_bits(), "particle {j} action {a}");
+            assert_eq!(cell[j], l.cell.map_or(NO_CELL, |c| c as u32), "particle {j} action {a}");
+        }
+    }
+    n * w.actions.len()
+}
+
+#[test]
+fn batched_successors_are_the_per_particle_successors_bit_for_bit() {
+    let (k, _) = keeper();
+    let mut rng = rng_from_seed(9, 9);
+    let mut checked = 0;
+    for b in 0..60 {
+        let ball = match b % 3 {
+            0 => BallEstimate::NotSeen,
+            1 => BallEstimate::RobotFrame { r: rng.random_range(100.0..800.0), phi: rng.random_range(-1.7..1.7) },
+            _ => BallEstimate::Field { x: rng.random_range(1000.0..2400.0), y: rng.random_range(-800.0..800.0) },
+        };
+        // 203 poses (not a multiple of 4), headings near ±π, some not wrapped at all
+        let poses: Vec<Pose> = (0..203)
+            .map(|i| {
+                let mut p = random_pose(&mut rng);
+                match i % 5 {
+                    0 => p.theta = std::f64::consts::PI - rng.random_range(0.0..0.05),
+                    1 => p.theta = -std::f64::consts::PI + rng.random_range(0.0..0.05),
+                    2 if i % 10 == 2 => p.theta += 7.0,
+                    _ => {}
+                }
+                p
+            })
+            .collect();
+        checked += check_batch(k, &poses, &ball, &mut rng);
+    }
+    let (t, _) = ret();
+    for _ in 0..10 {
+        let poses: Vec<Pose> = (0..101).map(|_| Pose::new(rng.random_range(-2150.0..2350.0), rng.random_range(-1300.0..1300.0), rng.random_range(-4.0..4.0))).collect();
+        checked += check_batch(t, &poses, &BallEstimate::NotSeen, &mut rng);
+    }
+    assert!(checked > 100_000, "{checked}");
+}

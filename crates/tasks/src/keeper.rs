@@ -374,8 +374,10 @@ impl KeeperTask {
             BallView::Visible { r, phi } => {
                 let mut best: Option<(FinalCase, f64)> = None;
                 let s = &f.secure_ball;
-                let phi_g = goal_bearing(&Pose::from_degrees(x, y, theta_deg), &self.world).to_degrees().abs();
-                if lt(phi.abs(), s.max_abs_phi) && lt(r, s.max_r) && (gt(th, s.min_abs_theta) || gt(phi_g, s.min_abs_goal_bearing)) {
+                // The goal bearing (an atan2) only when the other conditions of (iii) leave it
+                // to decide.
+                let phi_g = || goal_bearing(&Pose::from_degrees(x, y, theta_deg), &self.world).to_degrees().abs();
+                if lt(phi.abs(), s.max_abs_phi) && lt(r, s.max_r) && (gt(th, s.min_abs_theta) || gt(phi_g(), s.min_abs_goal_bearing)) {
                     best = Some((FinalCase::SecureBall, s.value));
                 }
                 let c = &f.close_post;
