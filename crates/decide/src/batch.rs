@@ -37,6 +37,8 @@ pub struct KeeperBatch {
     pc: Vec<u32>,
     bc: Vec<u32>,
     flags: Vec<u8>,
+    /// Particles that see the ball.
+    n_ball: usize,
 }
 
 impl ParticleBatch<KeeperPrep> for KeeperBatch {
@@ -45,6 +47,7 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
             v.clear();
         }
         self.has_ball.clear();
+        self.n_ball = 0;
         for v in &mut self.f {
             v.clear();
         }
@@ -61,6 +64,7 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
         self.bx.push(bx);
         self.by.push(by);
         self.has_ball.push(p.ball.is_some());
+        self.n_ball += p.ball.is_some() as usize;
         for (v, &f) in self.f.iter_mut().zip(&m.0) {
             v.push(f);
         }
@@ -145,7 +149,7 @@ fn kernel_range(b: &mut KeeperBatch, c: &Consts, from: usize) {
 /// remainder of the batch goes through [`kernel_range`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn kernel_avx2(b: &mut KeeperBatch, c: &Consts) {
+fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts) {
     use std::arch::x86_64::*;
     let n = b.x.len();
     let n4 = n / 4 * 4;
@@ -206,6 +210,17 @@ fn kernel_avx2(b: &mut KeeperBatch, c: &Consts) {
             let rare = if c.t.periodic { _mm256_andnot_pd(_mm256_and_pd(wrap_ok, okt), _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) } else { _mm256_andnot_pd(wrap_ok, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) };
             let pc = _mm_add_epi32(_mm_add_epi32(_mm_mullo_epi32(ix, sx), _mm_mullo_epi32(iy, sy)), it);
             _mm_storeu_si128(b.pc.as_mut_ptr().add(j) as *mut __m128i, pc);
+            let m_rare = _mm256_movemask_pd(rare);
+            let m_out = !_mm256_movemask_pd(pose_ok);
+            if !BALL {
+                // no particle of the batch sees the ball: the ball cell and flags are unused
+                for l in 0..4 {
+                    let bit = |m: i32, k: u8| (((m >> l) & 1) as u8) << k;
+                    *b.flags.get_unchecked_mut(j + l) = bit(m_rare, 0) | bit(m_out, 1) | NO_BALL;
+                }
+                j += 4;
+                continue;
+            }
             // the ball
             let px = sub(ld(&b.bx), dx);
             let py = sub(ld(&b.by), dy);
@@ -218,7 +233,8 @@ fn kernel_avx2(b: &mut KeeperBatch, c: &Consts) {
             let den = _mm256_blendv_pd(ax, ay, swap);
             let z = _mm256_blendv_pd(div(num, den), zero, _mm256_cmp_pd::<_CMP_EQ_OQ>(den, zero));
             let big = _mm256_cmp_pd::<_CMP_GT_OQ>(z, c066);
-            let wv = _mm256_blendv_pd(z, div(sub(z, one), add(z, one)), big);
+            // the range reduction's division only when a lane needs it
+            let wv = if _mm256_movemask_pd(big) != 0 { _mm256_blendv_pd(z, div(sub(z, one), add(z, one)), big) } else { z };
             let base = _mm256_and_pd(big, pi4);
             let ww = mul(wv, wv);
             let p = add(mul(add(mul(add(mul(add(mul(set(P[0]), ww), set(P[1])), ww), set(P[2])), ww), set(P[3])), ww), set(P[4]));
@@ -230,8 +246,6 @@ fn kernel_avx2(b: &mut KeeperBatch, c: &Consts) {
             let (okp, ip) = axis(&c.phi, mul(sub(at, dth), deg));
             let bc = _mm_add_epi32(_mm_mullo_epi32(ir, nphi), ip);
             _mm_storeu_si128(b.bc.as_mut_ptr().add(j) as *mut __m128i, bc);
-            let m_rare = _mm256_movemask_pd(rare);
-            let m_out = !_mm256_movemask_pd(pose_ok);
             let m_touch = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, r_lo2));
             let m_lost = !_mm256_movemask_pd(_mm256_and_pd(okr, okp));
             for l in 0..4 {
@@ -249,7 +263,13 @@ fn kernel_dispatch(b: &mut KeeperBatch, c: &Consts) {
     #[cfg(target_arch = "x86_64")]
     if !(c.x.periodic || c.y.periodic || c.r.periodic || c.phi.periodic) && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked above).
-        return unsafe { kernel_avx2(b, c) };
+        return unsafe {
+            if b.n_ball > 0 {
+                kernel_avx2::<true>(b, c)
+            } else {
+                kernel_avx2::<false>(b, c)
+            }
+        };
     }
     kernel_range(b, c, 0)
 }

@@ -64,6 +64,7 @@ mod fastmath;
 pub mod exact;
 pub mod realtime;
 pub mod solved;
+mod tables;
 pub mod task;
 
 pub use baseline::{MeanPosePolicy, StopRule};
@@ -74,6 +75,6 @@ pub use exact::ExactQmdp;
 pub use realtime::{Candidates, RealTimeQmdp, RtConfig, StandStillRule};
 pub use solved::{POLICY_FILE, Solved, open_policy};
 pub use task::{
-    FastAxis, FastPoseGrid, KeeperBall, KeeperBatch, KeeperCtx, KeeperPrep, Landing, MotionFactors, NO_CELL, ParticleBatch, ParticleClass, ParticleTask, PrepBatch,
+    FastAxis, FastPoseGrid, KeeperBall, KeeperBatch, KeeperCtx, KeeperTables, KeeperPrep, Landing, MotionFactors, NO_CELL, ParticleBatch, ParticleClass, ParticleTask, PrepBatch,
     ReturnCtx, ReturnPrep, keeper_ball_view, realise_motion,
 };

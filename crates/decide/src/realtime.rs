@@ -114,6 +114,8 @@ pub struct RealTimeQmdp<'p, T: ParticleTask> {
     /// The walking particles of the block being evaluated, with their weights and the
     /// successors of one candidate.
     batch: T::Batch,
+    /// The task's classification tables.
+    tables: T::Tables,
     batch_w: Vec<f64>,
     rewards: Vec<f64>,
     cells: Vec<u32>,
@@ -149,6 +151,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             stand: Vec::new(),
             walk: Vec::new(),
             batch: T::Batch::default(),
+            tables: task.tables(),
             batch_w: Vec::new(),
             rewards: Vec::new(),
             cells: Vec::new(),
@@ -208,18 +211,23 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         let mut rng = rng_from_seed(self.config.seed, self.calls);
         self.calls += 1;
 
-        // Stage 1: classify, vote, value standing still, draw the noise.
+        // Stage 1: classify, vote, value standing still, draw the noise. Walking particles
+        // go straight into the batch in particle order (the full computation), or are kept
+        // per particle for the anytime order.
+        let anytime = deadline.is_some();
         let ctx = task.context(&belief.ball);
         self.preps.clear();
         self.factors.clear();
         self.weights.clear();
         self.stand.clear();
         self.walk.clear();
+        self.batch.clear();
+        self.batch_w.clear();
         self.votes.fill(0.0);
         let mut total = 0.0;
         for (pose, &w) in belief.particles.iter().zip(belief.weights) {
             let w = clean_weight(w);
-            let (class, prep) = task.prepare(pose, &ctx);
+            let (class, prep) = task.prepare_with(pose, &ctx, &self.tables);
             let stand = match class {
                 ParticleClass::OutOfDomain => self.out,
                 ParticleClass::Final { value, .. } => {
@@ -244,8 +252,13 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                 MotionFactors::default()
             };
             total += w;
-            self.preps.push(prep);
-            self.factors.push(factors);
+            if anytime {
+                self.preps.push(prep);
+                self.factors.push(factors);
+            } else if walk {
+                self.batch.push(&prep, &factors);
+                self.batch_w.push(w);
+            }
             self.weights.push(w);
             self.stand.push(stand);
             self.walk.push(walk);
@@ -267,7 +280,6 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         self.acc.clear();
         self.acc.resize(self.cand.len(), Acc::default());
         let (mut sw, mut sw2, mut out_w, mut evaluated) = (0.0f64, 0.0f64, 0.0f64, 0usize);
-        let anytime = deadline.is_some();
         if anytime {
             self.order.clear();
             self.order.extend(0..n as u32);
@@ -290,8 +302,10 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                 break;
             }
             let end = (k + block).min(n);
-            self.batch.clear();
-            self.batch_w.clear();
+            if anytime {
+                self.batch.clear();
+                self.batch_w.clear();
+            }
             for kk in k..end {
                 let i = if anytime { self.order[kk] as usize } else { kk };
                 let w = self.weights[i];
@@ -309,10 +323,10 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                 }
                 if !self.walk[i] {
                     out_w += w;
-                    continue;
+                } else if anytime {
+                    self.batch.push(&self.preps[i], &self.factors[i]);
+                    self.batch_w.push(w);
                 }
-                self.batch.push(&self.preps[i], &self.factors[i]);
-                self.batch_w.push(w);
             }
             k = end;
             let len = self.batch_w.len();

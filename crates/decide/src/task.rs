@@ -3,6 +3,7 @@
 
 use rtqmdp_tasks::snap::free_pose_cell;
 pub use crate::batch::KeeperBatch;
+pub use crate::tables::KeeperTables;
 use crate::belief::BallEstimate;
 use rtqmdp_mdp::{CellKind, Model};
 use rtqmdp_tasks::keeper::{BallView, KeeperClass};
@@ -187,6 +188,16 @@ pub trait ParticleTask: Model {
 
     /// Classifies a particle at `pose` and prepares it for successor sampling.
     fn prepare(&self, pose: &Pose, ctx: &Self::Ctx) -> (ParticleClass, Self::Prep);
+
+    /// Tables a decision maker builds once ([`tables`](Self::tables)) to make
+    /// [`prepare_with`](Self::prepare_with) cheaper.
+    type Tables: Send + Sync;
+
+    /// Builds the [`Tables`](Self::Tables).
+    fn tables(&self) -> Self::Tables;
+
+    /// [`prepare`](Self::prepare) with the tables: the same result, faster.
+    fn prepare_with(&self, pose: &Pose, ctx: &Self::Ctx, tables: &Self::Tables) -> (ParticleClass, Self::Prep);
 
     /// Classifies a particle at `pose` with the ball estimate `ball` (convenience).
     fn classify_particle(&self, pose: &Pose, ball: &BallEstimate) -> ParticleClass {
@@ -431,49 +442,18 @@ impl ParticleTask for KeeperTask {
 
     #[inline]
     fn prepare(&self, pose: &Pose, ctx: &KeeperCtx) -> (ParticleClass, KeeperPrep) {
-        let (view, xy, bcell) = match ctx.ball {
-            KeeperBall::Invisible => (BallView::Invisible, None, None),
-            KeeperBall::Touched => (BallView::Touched, None, None),
-            KeeperBall::Visible { r, phi, cell, bx, by } => (BallView::Visible { r, phi }, Some((bx, by)), cell),
-            KeeperBall::Field { x, y } => match self.ball_from_field(pose, Some((x, y))) {
-                BallView::Visible { r, phi } => {
-                    let (s, c) = phi.sin_cos();
-                    (BallView::Visible { r, phi }, Some((r * c, r * s)), keeper_ball_cell(self, r, phi))
-                }
-                other => (other, None, None),
-            },
-        };
-        let (sin_t, cos_t) = crate::fastmath::sin_cos(pose.theta);
-        let prep = KeeperPrep { x: pose.x, y: pose.y, theta: pose.theta, cos_t, sin_t, ball: xy };
-        let continuous = self.classify(pose, view);
-        if continuous == KeeperClass::OutOfDomain {
-            return (ParticleClass::OutOfDomain, prep);
-        }
-        let Some(p) = pose_cell_exact(self.pose_grid(), pose.x, pose.y, pose.theta) else {
-            return (ParticleClass::OutOfDomain, prep);
-        };
-        // A free pose in a cell whose centre is not free (touching a wall) uses the nearest
-        // free cell (rtqmdp_tasks::snap).
-        let p = if self.pose_cell_free(p) {
-            p
-        } else {
-            match free_pose_cell(self.pose_grid(), &|q| self.pose_cell_free(q), p, pose.x, pose.y) {
-                Some(q) => q,
-                None => return (ParticleClass::OutOfDomain, prep),
-            }
-        };
-        let cell = match (view, bcell) {
-            (BallView::Visible { .. }, Some(b)) => p * ctx.n_ball + b,
-            (BallView::Invisible, _) => ctx.inv_base + p,
-            _ => return (ParticleClass::OutOfDomain, prep),
-        };
-        let class = match (continuous, Model::cell_kind(self, cell)) {
-            (KeeperClass::Final(_, value), _) => ParticleClass::Final { value, cell },
-            (_, CellKind::Final(value)) => ParticleClass::Final { value: value as f64, cell },
-            (_, CellKind::OutOfDomain) => ParticleClass::OutOfDomain,
-            (_, CellKind::Regular) => ParticleClass::Regular { cell },
-        };
-        (class, prep)
+        keeper_prepare(self, pose, ctx, None)
+    }
+
+    type Tables = KeeperTables;
+
+    fn tables(&self) -> KeeperTables {
+        KeeperTables::new(self)
+    }
+
+    #[inline]
+    fn prepare_with(&self, pose: &Pose, ctx: &KeeperCtx, tables: &KeeperTables) -> (ParticleClass, KeeperPrep) {
+        keeper_prepare(self, pose, ctx, Some(tables))
     }
 
     #[inline]
@@ -503,6 +483,62 @@ impl ParticleTask for KeeperTask {
             _ => Landing { reward: c.step + c.ball_lost + unseen, cell: Some(inv) },
         }
     }
+}
+
+
+/// The keeper's [`ParticleTask::prepare`] (without tables) and
+/// [`ParticleTask::prepare_with`] (with them).
+#[inline(always)]
+fn keeper_prepare(task: &KeeperTask, pose: &Pose, ctx: &KeeperCtx, tables: Option<&KeeperTables>) -> (ParticleClass, KeeperPrep) {
+    let (view, xy, bcell) = match ctx.ball {
+        KeeperBall::Invisible => (BallView::Invisible, None, None),
+        KeeperBall::Touched => (BallView::Touched, None, None),
+        KeeperBall::Visible { r, phi, cell, bx, by } => (BallView::Visible { r, phi }, Some((bx, by)), cell),
+        KeeperBall::Field { x, y } => match task.ball_from_field(pose, Some((x, y))) {
+            BallView::Visible { r, phi } => {
+                let (s, c) = phi.sin_cos();
+                (BallView::Visible { r, phi }, Some((r * c, r * s)), keeper_ball_cell(task, r, phi))
+            }
+            other => (other, None, None),
+        },
+    };
+    let (sin_t, cos_t) = crate::fastmath::sin_cos(pose.theta);
+    let prep = KeeperPrep { x: pose.x, y: pose.y, theta: pose.theta, cos_t, sin_t, ball: xy };
+    // The pose cell first: where the tables show that no final state and no wall is within
+    // reach of the cell, the continuous state is regular without testing it.
+    let cell_p = pose_cell_exact(task.pose_grid(), pose.x, pose.y, pose.theta);
+    let continuous = match (tables, cell_p) {
+        (Some(t), Some(p)) if t.surely_regular(task, p, pose.theta, &view) => KeeperClass::Regular,
+        _ => task.classify(pose, view),
+    };
+    if continuous == KeeperClass::OutOfDomain {
+        return (ParticleClass::OutOfDomain, prep);
+    }
+    let Some(p) = cell_p else {
+        return (ParticleClass::OutOfDomain, prep);
+    };
+    // A free pose in a cell whose centre is not free (touching a wall) uses the nearest
+    // free cell (rtqmdp_tasks::snap).
+    let p = if task.pose_cell_free(p) {
+        p
+    } else {
+        match free_pose_cell(task.pose_grid(), &|q| task.pose_cell_free(q), p, pose.x, pose.y) {
+            Some(q) => q,
+            None => return (ParticleClass::OutOfDomain, prep),
+        }
+    };
+    let cell = match (view, bcell) {
+        (BallView::Visible { .. }, Some(b)) => p * ctx.n_ball + b,
+        (BallView::Invisible, _) => ctx.inv_base + p,
+        _ => return (ParticleClass::OutOfDomain, prep),
+    };
+    let class = match (continuous, Model::cell_kind(task, cell)) {
+        (KeeperClass::Final(_, value), _) => ParticleClass::Final { value, cell },
+        (_, CellKind::Final(value)) => ParticleClass::Final { value: value as f64, cell },
+        (_, CellKind::OutOfDomain) => ParticleClass::OutOfDomain,
+        (_, CellKind::Regular) => ParticleClass::Regular { cell },
+    };
+    (class, prep)
 }
 
 /// Per-particle data of the return-to-goal task: the pose with its trigonometry.
@@ -552,6 +588,15 @@ impl ParticleTask for ReturnTask {
 
     fn context(&self, _ball: &BallEstimate) -> ReturnCtx {
         ReturnCtx { pose: FastPoseGrid::new(self.grid()), step: self.config().step, out: self.config().out_of_domain }
+    }
+
+    type Tables = ();
+
+    fn tables(&self) {}
+
+    #[inline]
+    fn prepare_with(&self, pose: &Pose, ctx: &ReturnCtx, _tables: &()) -> (ParticleClass, ReturnPrep) {
+        self.prepare(pose, ctx)
     }
 
     #[inline]
