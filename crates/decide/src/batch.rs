@@ -1,25 +1,22 @@
 //! The keeper's batched successor loop: particles in structure-of-arrays form, one pass per
-//! candidate action that the compiler vectorises (motion, rotation, angle wrap, cell
-//! location, the ball's distance and bearing), then a scalar pass for the table look-ups.
+//! candidate action, four particles at a time with AVX2: motion, rotation, angle wrap, cell
+//! location, the ball's distance and bearing, the pose-cell table and V\* gathered, and
+//! `R + γ V*(s')` — without a branch.
 //!
-//! The vectorised pass does exactly the operations of [`KeeperTask`]'s
-//! [`successor`](crate::ParticleTask::successor) (`f64`, no fused multiply-adds, branches
-//! turned into selects), so every result is the same bit for bit. What it does not handle —
-//! an angle more than one turn out of range, a heading at exactly +180° after rounding, a
-//! periodic axis left, NaN — is flagged and recomputed by `successor` itself.
+//! The pass does exactly the operations of [`KeeperTask`]'s
+//! [`successor`](crate::ParticleTask::successor) and [`Solved::value_of`] (`f64`, no fused
+//! multiply-adds, branches turned into selects), so every value is the same bit for bit.
+//! What it does not handle — an angle more than one turn out of range, a heading at exactly
+//! +180° after rounding, NaN — is flagged and recomputed by `successor` itself, as are the
+//! last `n mod 4` particles, and every particle on a CPU without AVX2.
 
-use crate::fastmath::atan2_branchless;
-use crate::task::{FastAxis, KeeperCtx, KeeperPrep, MotionFactors, NO_CELL, ParticleBatch};
+use crate::task::{FastAxis, KeeperCtx, KeeperPrep, MotionFactors, ParticleBatch};
 use crate::ParticleTask;
+use crate::solved::Solved;
 use rtqmdp_tasks::KeeperTask;
 use rtqmdp_world::Motion;
 use std::f64::consts::{PI, TAU};
 
-const RARE: u8 = 1;
-const POSE_OUT: u8 = 2;
-const TOUCHED: u8 = 4;
-const LOST: u8 = 8;
-const NO_BALL: u8 = 16;
 
 /// Structure-of-arrays buffer of prepared keeper particles ([`ParticleBatch`] of
 /// [`KeeperTask`]), with the scratch arrays of the successor loop.
@@ -34,9 +31,12 @@ pub struct KeeperBatch {
     by: Vec<f64>,
     has_ball: Vec<bool>,
     f: [Vec<f64>; 6],
-    pc: Vec<u32>,
-    bc: Vec<u32>,
+    /// All bits set when the particle sees the ball, else 0.
+    ball_mask: Vec<f64>,
+    /// Per four particles: the lanes the vector pass leaves to `successor`.
     flags: Vec<u8>,
+    /// Per pose cell: reward (3) when free, NaN when not.
+    pose_tab: Vec<f32>,
     /// Particles that see the ball.
     n_ball: usize,
 }
@@ -47,6 +47,7 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
             v.clear();
         }
         self.has_ball.clear();
+        self.ball_mask.clear();
         self.n_ball = 0;
         for v in &mut self.f {
             v.clear();
@@ -64,6 +65,7 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
         self.bx.push(bx);
         self.by.push(by);
         self.has_ball.push(p.ball.is_some());
+        self.ball_mask.push(if p.ball.is_some() { f64::from_bits(u64::MAX) } else { 0.0 });
         self.n_ball += p.ball.is_some() as usize;
         for (v, &f) in self.f.iter_mut().zip(&m.0) {
             v.push(f);
@@ -90,66 +92,13 @@ struct Consts {
     r_lo2: f64,
 }
 
-/// In-range test and truncated index of one axis (the index is 0 when out of range).
-#[inline(always)]
-fn axis(a: &FastAxis, v: f64) -> (bool, u32) {
-    let t = (v - a.lo) * a.inv_width;
-    let ok = (t >= 0.0) & (t < a.count_f);
-    let tc = if ok { t } else { 0.0 };
-    // SAFETY: 0 ≤ tc < count, which fits in an i32 (grids have far fewer cells per axis).
-    (ok, unsafe { tc.to_int_unchecked::<i32>() } as u32)
-}
-
-/// The vectorisable pass: pose cell, ball cell and flags of particles `from..`.
-#[inline(always)]
-fn kernel_range(b: &mut KeeperBatch, c: &Consts, from: usize) {
-    let n = b.x.len();
-    let (x, y, th, ct, st) = (&b.x[..n], &b.y[..n], &b.theta[..n], &b.cos_t[..n], &b.sin_t[..n]);
-    let (bxs, bys, hb) = (&b.bx[..n], &b.by[..n], &b.has_ball[..n]);
-    let [f0, f1, f2, f3, f4, f5] = &b.f;
-    let (f0, f1, f2, f3, f4, f5) = (&f0[..n], &f1[..n], &f2[..n], &f3[..n], &f4[..n], &f5[..n]);
-    let (pc, bc, flags) = (&mut b.pc[..n], &mut b.bc[..n], &mut b.flags[..n]);
-    let m = c.nominal;
-    for j in from..n {
-        // realise_motion with the per-particle factors
-        let dx = m.dx * f0[j] + f1[j];
-        let dy = m.dy * f2[j] + f3[j];
-        let dth = m.dtheta * f4[j] + f5[j];
-        let xx = x[j] + dx * ct[j] - dy * st[j];
-        let yy = y[j] + dx * st[j] + dy * ct[j];
-        // wrap_angle's fast paths; anything else is recomputed
-        let a = th[j] + dth;
-        let w = if a >= PI { a - TAU } else { a };
-        let w = if a < -PI { a + TAU } else { w };
-        let wrap_ok = (a >= -3.0 * PI) & (a < 3.0 * PI) & (w >= -PI) & (w < PI);
-        let (okx, ix) = axis(&c.x, xx);
-        let (oky, iy) = axis(&c.y, yy);
-        let (okt, it) = axis(&c.t, w.to_degrees());
-        let pose_ok = okx & oky & okt;
-        let rare_pose = !wrap_ok | (!okx & c.x.periodic) | (!oky & c.y.periodic) | (!okt & c.t.periodic);
-        pc[j] = ix * c.sx + iy * c.sy + it;
-        // the ball: `ball_after_motion`'s distance and bearing
-        let px = bxs[j] - dx;
-        let py = bys[j] - dy;
-        let r2 = px * px + py * py;
-        let (okr, ir) = axis(&c.r, r2.sqrt());
-        let (okp, ip) = axis(&c.phi, (atan2_branchless(py, px) - dth).to_degrees());
-        let rare_ball = hb[j] & ((!okr & c.r.periodic) | (!okp & c.phi.periodic));
-        bc[j] = ir * c.n_phi + ip;
-        flags[j] = ((rare_pose | rare_ball) as u8)
-            | ((!pose_ok) as u8) << 1
-            | ((r2 < c.r_lo2) as u8) << 2
-            | ((!(okr & okp)) as u8) << 3
-            | ((!hb[j]) as u8) << 4;
-    }
-}
-
-/// [`kernel_range`] four particles at a time with AVX2 (the same operations, so the same bits;
-/// no fused multiply-adds). Needs non-periodic x, y, r and φ axes (the keeper's); the
-/// remainder of the batch goes through [`kernel_range`].
+/// The values of the first `n − n mod 4` particles' successors, four at a time with AVX2
+/// (the operations of `successor` and `value_of`, so the same bits; no fused
+/// multiply-adds), and a flag per particle for the cases it leaves to `successor`. Needs
+/// non-periodic x, y, r and φ axes (the keeper's).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts) {
+fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts, v: &Values<'_>, q_out: &mut [f64]) {
     use std::arch::x86_64::*;
     let n = b.x.len();
     let n4 = n / 4 * 4;
@@ -163,6 +112,12 @@ fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts) {
     let (one, c066, pi4, pi2) = (set(1.0), set(0.66), set(std::f64::consts::FRAC_PI_4), set(std::f64::consts::FRAC_PI_2));
     let r_lo2 = set(c.r_lo2);
     let (sx, sy, nphi) = (_mm_set1_epi32(c.sx as i32), _mm_set1_epi32(c.sy as i32), _mm_set1_epi32(c.n_phi as i32));
+    let (inv_base, n_ball) = (_mm_set1_epi32(v.inv_base as i32), _mm_set1_epi32(v.n_ball as i32));
+    let (step, lost, gamma, q_oob) = (set(v.step), set(v.lost), set(v.gamma), set(v.q_out));
+    let all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    // the low 32 bits of each 64-bit lane
+    let lo32 = _mm256_setr_epi32(0, 2, 4, 6, 0, 0, 0, 0);
+    let narrow = |m: __m256d| _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(m), lo32));
     // (ok mask, index) of one axis
     let axis = |a: &FastAxis, v: __m256d| -> (__m256d, __m128i) {
         let t = _mm256_mul_pd(_mm256_sub_pd(v, set(a.lo)), set(a.inv_width));
@@ -184,6 +139,8 @@ fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts) {
         1.945_506_571_482_614e2,
     ];
     let (mul, add, sub, div) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd, _mm256_div_pd);
+    let tab = b.pose_tab.as_ptr();
+    let values = v.values.as_ptr();
     let mut j = 0;
     while j < n4 {
         // SAFETY: j + 4 <= n for every array of the batch (all have n entries; the scratch
@@ -207,17 +164,21 @@ fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts) {
             let (oky, iy) = axis(&c.y, yy);
             let (okt, it) = axis(&c.t, mul(w, deg));
             let pose_ok = _mm256_and_pd(_mm256_and_pd(okx, oky), okt);
-            let rare = if c.t.periodic { _mm256_andnot_pd(_mm256_and_pd(wrap_ok, okt), _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) } else { _mm256_andnot_pd(wrap_ok, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) };
+            let rare = if c.t.periodic { _mm256_andnot_pd(_mm256_and_pd(wrap_ok, okt), all) } else { _mm256_andnot_pd(wrap_ok, all) };
+            // (out-of-range axes have index 0, so pc is a pose cell in any case)
             let pc = _mm_add_epi32(_mm_add_epi32(_mm_mullo_epi32(ix, sx), _mm_mullo_epi32(iy, sy)), it);
-            _mm_storeu_si128(b.pc.as_mut_ptr().add(j) as *mut __m128i, pc);
-            let m_rare = _mm256_movemask_pd(rare);
-            let m_out = !_mm256_movemask_pd(pose_ok);
+            // the pose-cell table: reward (3), NaN when the cell is not free
+            let pt = _mm256_cvtps_pd(_mm_i32gather_ps::<4>(tab, pc));
+            let free = _mm256_cmp_pd::<_CMP_ORD_Q>(pt, pt);
+            let inv = _mm_add_epi32(inv_base, pc);
+            let unseen_r = add(step, pt);
+            let in_dom = _mm256_and_pd(pose_ok, free);
             if !BALL {
-                // no particle of the batch sees the ball: the ball cell and flags are unused
-                for l in 0..4 {
-                    let bit = |m: i32, k: u8| (((m >> l) & 1) as u8) << k;
-                    *b.flags.get_unchecked_mut(j + l) = bit(m_rare, 0) | bit(m_out, 1) | NO_BALL;
-                }
+                // no particle of the batch sees the ball
+                let vv = _mm256_cvtps_pd(_mm_mask_i32gather_ps::<4>(_mm_setzero_ps(), values, inv, _mm_castsi128_ps(narrow(in_dom))));
+                let qv = _mm256_blendv_pd(q_oob, add(unseen_r, mul(gamma, vv)), in_dom);
+                _mm256_storeu_pd(q_out.as_mut_ptr().add(j), qv);
+                *b.flags.get_unchecked_mut(j / 4) = _mm256_movemask_pd(rare) as u8;
                 j += 4;
                 continue;
             }
@@ -226,7 +187,7 @@ fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts) {
             let py = sub(ld(&b.by), dy);
             let r2 = add(mul(px, px), mul(py, py));
             let (okr, ir) = axis(&c.r, _mm256_sqrt_pd(r2));
-            // atan2_branchless(py, px)
+            // fastmath::atan2(py, px) without branches (as `atan2_branchless`)
             let (ax, ay) = (_mm256_andnot_pd(sign, px), _mm256_andnot_pd(sign, py));
             let swap = _mm256_cmp_pd::<_CMP_GT_OQ>(ay, ax);
             let num = _mm256_blendv_pd(ay, ax, swap);
@@ -245,42 +206,48 @@ fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts) {
             let at = _mm256_xor_pd(at, _mm256_and_pd(py, sign));
             let (okp, ip) = axis(&c.phi, mul(sub(at, dth), deg));
             let bc = _mm_add_epi32(_mm_mullo_epi32(ir, nphi), ip);
-            _mm_storeu_si128(b.bc.as_mut_ptr().add(j) as *mut __m128i, bc);
-            let m_touch = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, r_lo2));
-            let m_lost = !_mm256_movemask_pd(_mm256_and_pd(okr, okp));
-            for l in 0..4 {
-                let bit = |m: i32, k: u8| (((m >> l) & 1) as u8) << k;
-                *b.flags.get_unchecked_mut(j + l) =
-                    bit(m_rare, 0) | bit(m_out, 1) | bit(m_touch, 2) | bit(m_lost, 3) | ((!*b.has_ball.get_unchecked(j + l)) as u8) << 4;
-            }
+            let vis = _mm_add_epi32(_mm_mullo_epi32(pc, n_ball), bc);
+            let has = ld(&b.ball_mask);
+            let touched = _mm256_and_pd(has, _mm256_cmp_pd::<_CMP_LT_OQ>(r2, r_lo2));
+            let in_dom = _mm256_andnot_pd(touched, in_dom);
+            let seen = _mm256_and_pd(has, _mm256_and_pd(okr, okp));
+            // seen: (step, vis); lost: (step + ball_lost + (3), inv); no ball: (step + (3), inv)
+            let reward = _mm256_blendv_pd(_mm256_blendv_pd(unseen_r, add(lost, pt), has), step, seen);
+            let cell = _mm_blendv_epi8(inv, vis, narrow(seen));
+            let vv = _mm256_cvtps_pd(_mm_mask_i32gather_ps::<4>(_mm_setzero_ps(), values, cell, _mm_castsi128_ps(narrow(in_dom))));
+            let qv = _mm256_blendv_pd(q_oob, add(reward, mul(gamma, vv)), in_dom);
+            _mm256_storeu_pd(q_out.as_mut_ptr().add(j), qv);
+            *b.flags.get_unchecked_mut(j / 4) = _mm256_movemask_pd(rare) as u8;
         }
         j += 4;
     }
-    kernel_range(b, c, n4);
 }
 
-fn kernel_dispatch(b: &mut KeeperBatch, c: &Consts) {
-    #[cfg(target_arch = "x86_64")]
-    if !(c.x.periodic || c.y.periodic || c.r.periodic || c.phi.periodic) && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked above).
-        return unsafe {
-            if b.n_ball > 0 {
-                kernel_avx2::<true>(b, c)
-            } else {
-                kernel_avx2::<false>(b, c)
-            }
-        };
-    }
-    kernel_range(b, c, 0)
+/// What the value pass needs besides the grid.
+struct Values<'v> {
+    values: &'v [f32],
+    gamma: f64,
+    /// `R + γ V*` of an out-of-domain successor.
+    q_out: f64,
+    step: f64,
+    /// step + ball lost.
+    lost: f64,
+    inv_base: usize,
+    n_ball: usize,
 }
 
 impl KeeperBatch {
-    /// [`ParticleTask::batch_successors`] of the keeper.
-    pub(crate) fn successors(&mut self, task: &KeeperTask, ctx: &KeeperCtx, nominal: &Motion, reward: &mut [f64], cell: &mut [u32]) {
+    /// [`ParticleTask::batch_values`] of the keeper.
+    pub(crate) fn values(&mut self, solved: &Solved<'_, KeeperTask>, ctx: &KeeperCtx, nominal: &Motion, q: &mut [f64]) {
+        let task = solved.task();
         let n = self.x.len();
-        self.pc.resize(n, 0);
-        self.bc.resize(n, 0);
-        self.flags.resize(n, 0);
+        let q = &mut q[..n];
+        let n_pose = task.pose_grid().len();
+        if self.pose_tab.len() != n_pose {
+            // built once per buffer (a buffer serves one task)
+            self.pose_tab.clear();
+            self.pose_tab.extend((0..n_pose).map(|p| if task.pose_cell_free(p) { task.unseen_reward(p) } else { f32::NAN }));
+        }
         let consts = Consts {
             nominal: *nominal,
             x: ctx.pose.x,
@@ -293,46 +260,56 @@ impl KeeperBatch {
             n_phi: ctx.n_phi as u32,
             r_lo2: ctx.r_lo2,
         };
-        kernel_dispatch(self, &consts);
-        let out = ctx.step + ctx.out;
-        let lost = ctx.step + ctx.ball_lost;
-        let (inv_base, n_ball) = (ctx.inv_base as u32, ctx.n_ball as u32);
-        for j in 0..n {
-            let f = self.flags[j];
-            let (r, c) = if f & RARE != 0 {
-                let prep = KeeperPrep {
-                    x: self.x[j],
-                    y: self.y[j],
-                    theta: self.theta[j],
-                    cos_t: self.cos_t[j],
-                    sin_t: self.sin_t[j],
-                    ball: if self.has_ball[j] { Some((self.bx[j], self.by[j])) } else { None },
-                };
-                let factors = MotionFactors(std::array::from_fn(|k| self.f[k][j]));
-                let l = task.successor(&prep, ctx, &factors.realise(nominal));
-                (l.reward, l.cell.map_or(NO_CELL, |c| c as u32))
-            } else if f & POSE_OUT != 0 {
-                (out, NO_CELL)
-            } else {
-                let pc = self.pc[j];
-                if !task.pose_cell_free(pc as usize) {
-                    (out, NO_CELL)
+        let v = Values {
+            values: solved.values(),
+            gamma: solved.discount(),
+            q_out: (ctx.step + ctx.out) + solved.discount() * solved.out_value(),
+            step: ctx.step,
+            lost: ctx.step + ctx.ball_lost,
+            inv_base: ctx.inv_base,
+            n_ball: ctx.n_ball,
+        };
+        let scalar = |b: &KeeperBatch, j: usize| {
+            let prep = KeeperPrep {
+                x: b.x[j],
+                y: b.y[j],
+                theta: b.theta[j],
+                cos_t: b.cos_t[j],
+                sin_t: b.sin_t[j],
+                ball: if b.has_ball[j] { Some((b.bx[j], b.by[j])) } else { None },
+            };
+            let factors = MotionFactors(std::array::from_fn(|k| b.f[k][j]));
+            solved.value_of(&task.successor(&prep, ctx, &factors.realise(nominal)))
+        };
+        let mut done = 0;
+        #[cfg(target_arch = "x86_64")]
+        if !(consts.x.periodic || consts.y.periodic || consts.r.periodic || consts.phi.periodic)
+            && v.values.len() < i32::MAX as usize
+            && std::arch::is_x86_feature_detected!("avx2")
+        {
+            self.flags.resize(n / 4, 0);
+            // SAFETY: the CPU supports AVX2 (checked above).
+            unsafe {
+                if self.n_ball > 0 {
+                    kernel_avx2::<true>(self, &consts, &v, q)
                 } else {
-                    let unseen = task.unseen_reward(pc as usize) as f64;
-                    let inv = inv_base + pc;
-                    if f & NO_BALL != 0 {
-                        (ctx.step + unseen, inv)
-                    } else if f & TOUCHED != 0 {
-                        (out, NO_CELL)
-                    } else if f & LOST != 0 {
-                        (lost + unseen, inv)
-                    } else {
-                        (ctx.step, pc * n_ball + self.bc[j])
-                    }
+                    kernel_avx2::<false>(self, &consts, &v, q)
                 }
             };
-            reward[j] = r;
-            cell[j] = c;
+            done = n / 4 * 4;
+            for g in 0..n / 4 {
+                let f = self.flags[g];
+                if f != 0 {
+                    for l in 0..4 {
+                        if f & (1 << l) != 0 {
+                            q[4 * g + l] = scalar(self, 4 * g + l);
+                        }
+                    }
+                }
+            }
+        }
+        for (j, qj) in q.iter_mut().enumerate().skip(done) {
+            *qj = scalar(self, j);
         }
     }
 }

@@ -67,10 +67,10 @@ pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     if y < 0.0 || (y == 0.0 && y.is_sign_negative()) { -a } else { a }
 }
 
-/// [`atan2`] without branches (every path computed, the result selected), for loops the
-/// compiler vectorises: the same operations on the selected path, so the same value bit for
-/// bit (NaN in, NaN out).
-#[inline(always)]
+/// [`atan2`] without branches (every path computed, the result selected): the scalar model
+/// of the AVX2 successor kernel's bearing (`batch.rs`), tested to equal `atan2` bit for bit
+/// (NaN in, NaN out).
+#[cfg(test)]
 pub(crate) fn atan2_branchless(y: f64, x: f64) -> f64 {
     const P: [f64; 5] = [
         -8.750_608_600_031_904e-1,

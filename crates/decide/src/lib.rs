@@ -75,6 +75,6 @@ pub use exact::ExactQmdp;
 pub use realtime::{Candidates, RealTimeQmdp, RtConfig, StandStillRule};
 pub use solved::{POLICY_FILE, Solved, open_policy};
 pub use task::{
-    FastAxis, FastPoseGrid, KeeperBall, KeeperBatch, KeeperCtx, KeeperTables, KeeperPrep, Landing, MotionFactors, NO_CELL, ParticleBatch, ParticleClass, ParticleTask, PrepBatch,
+    FastAxis, FastPoseGrid, KeeperBall, KeeperBatch, KeeperCtx, KeeperTables, KeeperPrep, Landing, MotionFactors, ParticleBatch, ParticleClass, ParticleTask, PrepBatch,
     ReturnCtx, ReturnPrep, keeper_ball_view, realise_motion,
 };

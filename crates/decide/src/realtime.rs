@@ -4,7 +4,7 @@ use crate::belief::{Belief, clean_weight};
 use crate::decision::{BeliefPolicy, Choice, Decision, OptionValue, best_option};
 use crate::error::{DecideError, bad_config};
 use crate::solved::Solved;
-use crate::task::{MotionFactors, NO_CELL, ParticleBatch, ParticleClass, ParticleTask};
+use crate::task::{MotionFactors, ParticleBatch, ParticleClass, ParticleTask};
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
 use rtqmdp_mdp::{FINAL_CODE, Model};
@@ -117,8 +117,8 @@ pub struct RealTimeQmdp<'p, T: ParticleTask> {
     /// The task's classification tables.
     tables: T::Tables,
     batch_w: Vec<f64>,
-    rewards: Vec<f64>,
-    cells: Vec<u32>,
+    /// Successor values of up to four candidates.
+    q: Vec<f64>,
     votes: Vec<f64>,
     rank: Vec<usize>,
     cand: Vec<usize>,
@@ -132,9 +132,6 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
     pub fn new(solved: Solved<'p, T>, config: RtConfig) -> Result<Self, DecideError> {
         config.check()?;
         let task = solved.task();
-        if Model::space(task).len() >= NO_CELL as usize {
-            return Err(bad_config("task", format!("fewer than {NO_CELL} cells"), Model::space(task).len()));
-        }
         let m = Model::n_actions(task);
         let world = ParticleTask::world(task);
         Ok(Self {
@@ -153,8 +150,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             batch: T::Batch::default(),
             tables: task.tables(),
             batch_w: Vec::new(),
-            rewards: Vec::new(),
-            cells: Vec::new(),
+            q: Vec::new(),
             votes: vec![0.0; m + 1],
             rank: Vec::with_capacity(m + 1),
             cand: Vec::with_capacity(m + 1),
@@ -290,12 +286,9 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         }
         let budget = deadline.unwrap_or(Duration::MAX);
         let block = if anytime { 8 } else { n.max(1) };
-        if self.rewards.len() < block {
-            self.rewards.resize(block, 0.0);
-            self.cells.resize(block, 0);
+        if self.q.len() < 4 * block {
+            self.q.resize(4 * block, 0.0);
         }
-        let values = self.solved.values();
-        let out_value = self.solved.out_value();
         let mut k = 0;
         while k < n {
             if anytime && evaluated > 0 && t0.elapsed() >= budget {
@@ -333,17 +326,43 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             if len == 0 {
                 continue;
             }
-            let (rewards, cells) = (&mut self.rewards[..len], &mut self.cells[..len]);
-            for (acc, &o) in self.acc[..n_walk].iter_mut().zip(&self.cand) {
-                task.batch_successors(&mut self.batch, &ctx, &self.nominal[o], rewards, cells);
-                let (mut swq, mut swq2) = (acc.swq, acc.swq2);
-                for ((&w, &r), &c) in self.batch_w.iter().zip(rewards.iter()).zip(cells.iter()) {
-                    // `Solved::value_of`
-                    let q = r + gamma * if c == NO_CELL { out_value } else { values[c as usize] as f64 };
-                    swq += w * q;
-                    swq2 += w * q * q;
+            // Up to four candidates at a time: their values, then one pass accumulating all
+            // four (independent sums, each still in particle order).
+            let q = &mut self.q[..4 * len];
+            let solved = self.solved;
+            for (accs, cands) in self.acc[..n_walk].chunks_mut(4).zip(self.cand[..n_walk].chunks(4)) {
+                for (g, &o) in cands.iter().enumerate() {
+                    task.batch_values(&mut self.batch, &ctx, &self.nominal[o], &solved, &mut q[g * len..(g + 1) * len]);
                 }
-                (acc.swq, acc.swq2) = (swq, swq2);
+                let mut s = [(0.0f64, 0.0f64); 4];
+                for (s, a) in s.iter_mut().zip(accs.iter()) {
+                    *s = (a.swq, a.swq2);
+                }
+                let (q0, rest) = q.split_at(len);
+                let (q1, rest) = rest.split_at(len);
+                let (q2, q3) = rest.split_at(len);
+                match cands.len() {
+                    4 => {
+                        for j in 0..len {
+                            let w = self.batch_w[j];
+                            for (s, qv) in s.iter_mut().zip([q0[j], q1[j], q2[j], q3[j]]) {
+                                s.0 += w * qv;
+                                s.1 += w * qv * qv;
+                            }
+                        }
+                    }
+                    g => {
+                        for (j, &w) in self.batch_w.iter().enumerate() {
+                            for (s, qv) in s.iter_mut().zip([q0[j], q1[j], q2[j]]).take(g) {
+                                s.0 += w * qv;
+                                s.1 += w * qv * qv;
+                            }
+                        }
+                    }
+                }
+                for (a, s) in accs.iter_mut().zip(s) {
+                    (a.swq, a.swq2) = s;
+                }
             }
         }
         for acc in &mut self.acc[..n_walk] {

@@ -5,6 +5,7 @@ use rtqmdp_tasks::snap::free_pose_cell;
 pub use crate::batch::KeeperBatch;
 pub use crate::tables::KeeperTables;
 use crate::belief::BallEstimate;
+use crate::solved::Solved;
 use rtqmdp_mdp::{CellKind, Model};
 use rtqmdp_tasks::keeper::{BallView, KeeperClass};
 use rtqmdp_tasks::{KeeperTask, ReturnTask};
@@ -97,11 +98,8 @@ impl MotionFactors {
     }
 }
 
-/// Marks a successor out of the domain in [`ParticleTask::batch_successors`]' cell output.
-pub const NO_CELL: u32 = u32::MAX;
-
 /// A buffer of prepared particles with their motion factors, filled in evaluation order for
-/// [`ParticleTask::batch_successors`] (typically structure-of-arrays, so that the successor
+/// [`ParticleTask::batch_values`] (typically structure-of-arrays, so that the successor
 /// loop over the particles of one candidate action vectorises). Buffers grow but are never
 /// shrunk, so refilling a warm buffer does not allocate.
 pub trait ParticleBatch<P>: Default + Send {
@@ -211,12 +209,14 @@ pub trait ParticleTask: Model {
     /// The batch buffer of the successor loop.
     type Batch: ParticleBatch<Self::Prep>;
 
-    /// The successors of every particle of `batch` (in push order) under one action with
-    /// nominal displacement `nominal`, each realised with the particle's own factors: for
-    /// particle j, `reward[j]` and `cell[j]` ([`NO_CELL`] when out of the domain) are exactly
-    /// [`successor`](Self::successor)`(prep_j, ctx, &factors_j.realise(nominal))`.
-    /// `reward` and `cell` have at least `batch.len()` entries.
-    fn batch_successors(&self, batch: &mut Self::Batch, ctx: &Self::Ctx, nominal: &Motion, reward: &mut [f64], cell: &mut [u32]);
+    /// The values of the successors of every particle of `batch` (in push order) under one
+    /// action with nominal displacement `nominal`, each realised with the particle's own
+    /// factors: `q[j]` is exactly `solved.value_of(&self.successor(prep_j, ctx,
+    /// &factors_j.realise(nominal)))`, bit for bit. `q` has at least `batch.len()` entries;
+    /// `solved` is this task's.
+    fn batch_values(&self, batch: &mut Self::Batch, ctx: &Self::Ctx, nominal: &Motion, solved: &Solved<'_, Self>, q: &mut [f64])
+    where
+        Self: Sized;
 
     /// Draws one successor of the particle at `pose` under action `a` from the continuous
     /// motion model (convenience; the decision makers use `prepare` and `successor`).
@@ -387,8 +387,9 @@ impl ParticleTask for KeeperTask {
     type Ctx = KeeperCtx;
     type Batch = KeeperBatch;
 
-    fn batch_successors(&self, batch: &mut KeeperBatch, ctx: &KeeperCtx, nominal: &Motion, reward: &mut [f64], cell: &mut [u32]) {
-        batch.successors(self, ctx, nominal, reward, cell);
+    fn batch_values(&self, batch: &mut KeeperBatch, ctx: &KeeperCtx, nominal: &Motion, solved: &Solved<'_, Self>, q: &mut [f64]) {
+        debug_assert!(std::ptr::eq(solved.task(), self));
+        batch.values(solved, ctx, nominal, q);
     }
     const NAME: &'static str = "keeper";
 
@@ -564,11 +565,9 @@ impl ParticleTask for ReturnTask {
     type Ctx = ReturnCtx;
     type Batch = PrepBatch<ReturnPrep>;
 
-    fn batch_successors(&self, batch: &mut PrepBatch<ReturnPrep>, ctx: &ReturnCtx, nominal: &Motion, reward: &mut [f64], cell: &mut [u32]) {
-        for ((p, f), (r, c)) in batch.preps.iter().zip(&batch.factors).zip(reward.iter_mut().zip(cell.iter_mut())) {
-            let l = self.successor(p, ctx, &f.realise(nominal));
-            *r = l.reward;
-            *c = l.cell.map_or(NO_CELL, |c| c as u32);
+    fn batch_values(&self, batch: &mut PrepBatch<ReturnPrep>, ctx: &ReturnCtx, nominal: &Motion, solved: &Solved<'_, Self>, q: &mut [f64]) {
+        for ((p, f), q) in batch.preps.iter().zip(&batch.factors).zip(q.iter_mut()) {
+            *q = solved.value_of(&self.successor(p, ctx, &f.realise(nominal)));
         }
     }
     const NAME: &'static str = "return";

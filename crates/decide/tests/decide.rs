@@ -677,9 +677,10 @@ fn standing_still_pays_the_cost_of_staying_where_reward_3_applies() {
     assert!((q - (-6.0 + sol.values[cell] as f64)).abs() < 1e-9, "{q}");
 }
 
-/// The batched successor loops (the keeper's vectorised one, the return task's plain one)
-/// give exactly the per-particle `successor` of every particle, for every action.
-fn check_batch<T: ParticleTask>(t: &T, poses: &[Pose], ball: &BallEstimate, rng: &mut rtqmdp_world::Rng64) -> usize {
+/// The batched successor values (the keeper's vectorised loop, the return task's plain one)
+/// are exactly `value_of(successor)` of every particle, for every action.
+fn check_batch<T: ParticleTask>(solved: Solved<'_, T>, poses: &[Pose], ball: &BallEstimate, rng: &mut rtqmdp_world::Rng64) -> usize {
+    let t = solved.task();
     let w = ParticleTask::world(t);
     let ctx = t.context(ball);
     let mut batch = T::Batch::default();
@@ -698,14 +699,13 @@ fn check_batch<T: ParticleTask>(t: &T, poses: &[Pose], ball: &BallEstimate, rng:
         factors.push(f);
     }
     let n = preps.len();
-    let (mut reward, mut cell) = (vec![0.0; n], vec![0u32; n]);
+    let mut q = vec![0.0; n];
     for a in 0..w.actions.len() {
         let nominal = w.actions.get(a).motion;
-        t.batch_successors(&mut batch, &ctx, &nominal, &mut reward, &mut cell);
+        t.batch_values(&mut batch, &ctx, &nominal, &solved, &mut q);
         for j in 0..n {
             let l = t.successor(&preps[j], &ctx, &factors[j].realise(&nominal));
-            assert_eq!(reward[j].to_bits(), l.reward.to_bits(), "particle {j} action {a}");
-            assert_eq!(cell[j], l.cell.map_or(NO_CELL, |c| c as u32), "particle {j} action {a}");
+            assert_eq!(q[j].to_bits(), solved.value_of(&l).to_bits(), "particle {j} action {a}: {l:?}");
         }
     }
     n * w.actions.len()
@@ -713,7 +713,6 @@ fn check_batch<T: ParticleTask>(t: &T, poses: &[Pose], ball: &BallEstimate, rng:
 
 #[test]
 fn batched_successors_are_the_per_particle_successors_bit_for_bit() {
-    let (k, _) = keeper();
     let mut rng = rng_from_seed(9, 9);
     let mut checked = 0;
     for b in 0..60 {
@@ -735,12 +734,11 @@ fn batched_successors_are_the_per_particle_successors_bit_for_bit() {
                 p
             })
             .collect();
-        checked += check_batch(k, &poses, &ball, &mut rng);
+        checked += check_batch(keeper_solved(), &poses, &ball, &mut rng);
     }
-    let (t, _) = ret();
     for _ in 0..10 {
         let poses: Vec<Pose> = (0..101).map(|_| Pose::new(rng.random_range(-2150.0..2350.0), rng.random_range(-1300.0..1300.0), rng.random_range(-4.0..4.0))).collect();
-        checked += check_batch(t, &poses, &BallEstimate::NotSeen, &mut rng);
+        checked += check_batch(ret_solved(), &poses, &BallEstimate::NotSeen, &mut rng);
     }
     assert!(checked > 100_000, "{checked}");
 }
