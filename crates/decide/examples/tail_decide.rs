@@ -1,5 +1,6 @@
-//! Development aid: `tail_decide DIR`: the slowest concentrated decisions with their ball and
-//! candidate counts.
+//! Development aid on the concentrated beliefs of the benchmark: `tail_decide DIR` lists the
+//! slowest decisions with their ball and option counts; `tail_decide DIR B` times belief B
+//! alone; `tail_decide DIR B x` times the batched successor values of belief B per successor.
 use rtqmdp_decide::bench::scenario_beliefs;
 use rtqmdp_decide::*;
 use rtqmdp_tasks::{KeeperConfig, KeeperTask};
@@ -13,6 +14,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let solved = Solved::from_file(&task, &file)?;
     let set = scenario_beliefs("concentrated", &task.world().field, 1000, 200, 1)?;
     let mut rt = RealTimeQmdp::new(solved, RtConfig::default())?;
+    if a.get(2).is_some() {
+        let b: usize = a[1].parse()?;
+        let belief = set.get(b);
+        let ctx = task.context(&belief.ball);
+        let mut batch = KeeperBatch::default();
+        let tables = task.tables();
+        let mut rng = rtqmdp_world::rng_from_seed(1, 1);
+        use rand_distr::Distribution;
+        for p in belief.particles {
+            let (c, prep) = task.prepare_with(p, &ctx, &tables);
+            if c != ParticleClass::OutOfDomain {
+                let z: [f64; 6] = std::array::from_fn(|_| rand_distr::StandardNormal.sample(&mut rng));
+                batch.push(&prep, &MotionFactors::new(&task.world().noise, &z));
+            }
+        }
+        let mut q = vec![0.0; 1000];
+        let t = Instant::now();
+        let mut acc = 0.0;
+        for k in 0..20000 {
+            let a = task.world().actions.get(k % 40).motion;
+            task.batch_values(&mut batch, &ctx, &a, &solved, &mut q);
+            acc += q[7];
+        }
+        println!("batch_values: {:.2} ns per successor ({} particles) {acc}", t.elapsed().as_secs_f64() * 1e9 / 20000.0 / batch.len() as f64, batch.len());
+        return Ok(());
+    }
     if let Some(b) = a.get(1) {
         let b: usize = b.parse()?;
         let t = Instant::now();

@@ -39,6 +39,9 @@ pub struct KeeperBatch {
     pose_tab: Vec<f32>,
     /// Particles that see the ball.
     n_ball: usize,
+    /// `cos_t` and `sin_t` hold the headings' trigonometry (computed by the batch, four
+    /// particles at a time, before the first candidate).
+    trig_ready: bool,
 }
 
 impl ParticleBatch<KeeperPrep> for KeeperBatch {
@@ -49,6 +52,7 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
         self.has_ball.clear();
         self.ball_mask.clear();
         self.n_ball = 0;
+        self.trig_ready = false;
         for v in &mut self.f {
             v.clear();
         }
@@ -59,8 +63,11 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
         self.x.push(p.x);
         self.y.push(p.y);
         self.theta.push(p.theta);
-        self.cos_t.push(p.cos_t);
-        self.sin_t.push(p.sin_t);
+        // the trigonometry is the batch's own (`KeeperBatch::trig`); a prep from
+        // `prepare_with` leaves it out
+        self.cos_t.push(0.0);
+        self.sin_t.push(0.0);
+        self.trig_ready = false;
         let (bx, by) = p.ball.unwrap_or((0.0, 0.0));
         self.bx.push(bx);
         self.by.push(by);
@@ -281,6 +288,9 @@ impl KeeperBatch {
             let factors = MotionFactors(std::array::from_fn(|k| b.f[k][j]));
             solved.value_of(&task.successor(&prep, ctx, &factors.realise(nominal)))
         };
+        if !self.trig_ready {
+            self.trig();
+        }
         let mut done = 0;
         #[cfg(target_arch = "x86_64")]
         if !(consts.x.periodic || consts.y.periodic || consts.r.periodic || consts.phi.periodic)
@@ -312,4 +322,73 @@ impl KeeperBatch {
             *qj = scalar(self, j);
         }
     }
+}
+
+impl KeeperBatch {
+    /// `fastmath::sin_cos` of every heading into `sin_t`, `cos_t` (bit for bit; four at a
+    /// time with AVX2).
+    fn trig(&mut self) {
+        let n = self.theta.len();
+        let mut done = 0;
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            done = unsafe { trig_avx2(&self.theta, &mut self.sin_t, &mut self.cos_t) };
+        }
+        for j in done..n {
+            (self.sin_t[j], self.cos_t[j]) = crate::fastmath::sin_cos(self.theta[j]);
+        }
+        self.trig_ready = true;
+    }
+}
+
+/// `fastmath::sin_cos` four headings at a time (the same operations, selects for the
+/// quadrant); a group with a NaN or |θ| > 8π goes to the scalar function. Returns how many
+/// headings it did (a multiple of 4).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn trig_avx2(theta: &[f64], sin: &mut [f64], cos: &mut [f64]) -> usize {
+    use std::arch::x86_64::*;
+    use std::f64::consts::FRAC_PI_2;
+    let n4 = theta.len() / 4 * 4;
+    let (sin, cos) = (&mut sin[..n4], &mut cos[..n4]);
+    let set = _mm256_set1_pd;
+    let (mul, add, sub) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd);
+    let sign = set(-0.0);
+    let (limit, two_pi) = (set(8.0 * PI), set(2.0 / PI));
+    let (half, nhalf, one, zero) = (set(0.5), set(-0.5), set(1.0), _mm256_setzero_pd());
+    let (one_i, three_i) = (_mm_set1_epi32(1), _mm_set1_epi32(3));
+    let two = set(2.0);
+    for j in (0..n4).step_by(4) {
+        // SAFETY: j + 4 <= n4 <= every slice's length.
+        unsafe {
+            let a = _mm256_loadu_pd(theta.as_ptr().add(j));
+            let bad = _mm256_or_pd(_mm256_cmp_pd::<_CMP_UNORD_Q>(a, a), _mm256_cmp_pd::<_CMP_GT_OQ>(_mm256_andnot_pd(sign, a), limit));
+            if _mm256_movemask_pd(bad) != 0 {
+                for l in j..j + 4 {
+                    (sin[l], cos[l]) = crate::fastmath::sin_cos(theta[l]);
+                }
+                continue;
+            }
+            let x = mul(a, two_pi);
+            let k = _mm256_cvttpd_epi32(add(x, _mm256_blendv_pd(nhalf, half, _mm256_cmp_pd::<_CMP_GE_OQ>(x, zero))));
+            let r = sub(a, mul(_mm256_cvtepi32_pd(k), set(FRAC_PI_2)));
+            let r2 = mul(r, r);
+            let s = mul(r, add(one, mul(r2, add(set(-1.0 / 6.0), mul(r2, add(set(1.0 / 120.0), mul(r2, add(set(-1.0 / 5040.0), mul(r2, set(1.0 / 362_880.0))))))))));
+            let c = add(
+                one,
+                mul(r2, add(set(-0.5), mul(r2, add(set(1.0 / 24.0), mul(r2, add(set(-1.0 / 720.0), mul(r2, add(set(1.0 / 40_320.0), mul(r2, set(-1.0 / 3_628_800.0)))))))))),
+            );
+            // quadrant q = k mod 4 (two's complement: k & 3 is rem_euclid)
+            let q = _mm256_cvtepi32_pd(_mm_and_si128(k, three_i));
+            let odd = _mm256_cmp_pd::<_CMP_EQ_OQ>(_mm256_cvtepi32_pd(_mm_and_si128(k, one_i)), one);
+            let neg_a = _mm256_cmp_pd::<_CMP_GE_OQ>(q, two);
+            let neg_b = _mm256_or_pd(_mm256_cmp_pd::<_CMP_EQ_OQ>(q, one), _mm256_cmp_pd::<_CMP_EQ_OQ>(q, two));
+            let va = _mm256_blendv_pd(s, c, odd);
+            let vb = _mm256_blendv_pd(c, s, odd);
+            _mm256_storeu_pd(sin.as_mut_ptr().add(j), _mm256_xor_pd(va, _mm256_and_pd(neg_a, sign)));
+            _mm256_storeu_pd(cos.as_mut_ptr().add(j), _mm256_xor_pd(vb, _mm256_and_pd(neg_b, sign)));
+        }
+    }
+    n4
 }

@@ -194,7 +194,10 @@ pub trait ParticleTask: Model {
     /// Builds the [`Tables`](Self::Tables).
     fn tables(&self) -> Self::Tables;
 
-    /// [`prepare`](Self::prepare) with the tables: the same result, faster.
+    /// [`prepare`](Self::prepare) with the tables: the same class, faster. The prep may leave
+    /// out what the task's [`Batch`](Self::Batch) computes itself on
+    /// [`push`](ParticleBatch::push) (the keeper's heading trigonometry), so it is meant for
+    /// the batch, not for [`successor`](Self::successor).
     fn prepare_with(&self, pose: &Pose, ctx: &Self::Ctx, tables: &Self::Tables) -> (ParticleClass, Self::Prep);
 
     /// Classifies a particle at `pose` with the ball estimate `ball` (convenience).
@@ -503,7 +506,8 @@ fn keeper_prepare(task: &KeeperTask, pose: &Pose, ctx: &KeeperCtx, tables: Optio
             other => (other, None, None),
         },
     };
-    let (sin_t, cos_t) = crate::fastmath::sin_cos(pose.theta);
+    // With tables (a decision maker's batch computes the trigonometry itself), none here.
+    let (sin_t, cos_t) = if tables.is_some() { (0.0, 0.0) } else { crate::fastmath::sin_cos(pose.theta) };
     let prep = KeeperPrep { x: pose.x, y: pose.y, theta: pose.theta, cos_t, sin_t, ball: xy };
     // The pose cell first: where the tables show that no final state and no wall is within
     // reach of the cell, the continuous state is regular without testing it.

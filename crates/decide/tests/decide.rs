@@ -742,3 +742,37 @@ fn batched_successors_are_the_per_particle_successors_bit_for_bit() {
     }
     assert!(checked > 100_000, "{checked}");
 }
+
+/// `prepare_with` (the classification tables) classifies every particle as `prepare` does,
+/// near walls, goal and final regions included, and keeps the pose and ball.
+#[test]
+fn classification_tables_change_no_class() {
+    let (k, _) = keeper();
+    let tables = k.tables();
+    let mut rng = rng_from_seed(7, 7);
+    let mut in_domain_near_goal = 0;
+    for i in 0..60_000 {
+        // half of the poses in the goal area, where the final regions and walls are
+        let mut pose = if i % 2 == 0 {
+            Pose::new(rng.random_range(1700.0..2400.0), rng.random_range(-500.0..500.0), rng.random_range(-4.0..4.0))
+        } else {
+            random_pose(&mut rng)
+        };
+        if i % 7 == 0 {
+            pose.theta += 7.0;
+        }
+        let ball = match i % 4 {
+            0 => BallEstimate::NotSeen,
+            1 => BallEstimate::RobotFrame { r: rng.random_range(50.0..800.0), phi: rng.random_range(-2.0..2.0) },
+            2 => BallEstimate::RobotFrame { r: rng.random_range(100.0..260.0), phi: rng.random_range(-1.0..1.0) },
+            _ => BallEstimate::Field { x: rng.random_range(1000.0..2400.0), y: rng.random_range(-800.0..800.0) },
+        };
+        let ctx = k.context(&ball);
+        let (c0, p0) = k.prepare(&pose, &ctx);
+        let (c1, p1) = k.prepare_with(&pose, &ctx, &tables);
+        assert_eq!(c0, c1, "{pose:?} {ball:?}");
+        assert_eq!(p0.pose(), p1.pose());
+        in_domain_near_goal += (pose.x > 1900.0 && c1 != ParticleClass::OutOfDomain) as usize;
+    }
+    assert!(in_domain_near_goal > 1000);
+}
