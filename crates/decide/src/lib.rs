@@ -50,6 +50,15 @@
 //!   successor within a rounding error of a cell boundary may land in the neighbour; a test
 //!   finds no difference from the tasks' own functions on 30,000 random successors. The
 //!   particle's *own* cell is located exactly as `cell_of` does.
+//! * **The successor loop** runs per candidate over the walking particles in
+//!   structure-of-arrays form ([`ParticleTask::batch_values`]; the keeper's with AVX2 when the
+//!   CPU has it, four particles at a time, the pose-cell table and V\* gathered). It does the
+//!   operations of `successor` and `value_of` in the same order (no fused multiply-adds), so
+//!   every successor value, every sum (still in particle order) and every decision is the same
+//!   bit for bit as the per-particle loop; cases it does not handle go to `successor`.
+//! * **Classification tables** ([`KeeperTables`]): a particle in a pose cell far from every
+//!   wall and final region (margins of 1 mm or 1°) is regular without the continuous tests;
+//!   elsewhere `KeeperTask::classify` decides, as before.
 //! * **Noise draws**: one stream per decision, `rng_from_seed(seed, k)` for decision k, six
 //!   standard normals per usable particle in particle order, drawn while voting (so they do not
 //!   depend on the candidates or on the anytime order).
