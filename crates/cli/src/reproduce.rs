@@ -287,6 +287,7 @@ fn report(
         if args.quick { " **This is the --quick smoke test: a coarse keeper grid, 2 start poses, 1 seed, 300 particles and short runs; its numbers are not the paper's experiment.**" } else { "" }
     )?;
     writeln!(r, "Policies: keeper — {}; return to the goal — {}.\n", solve_info("keeper"), solve_info("return"))?;
+    writeln!(r, "The protocols, and the choices made where the paper is silent, are described in the project's `docs/experiments.md` and `docs/keeper-model.md`.\n")?;
 
     // §3.4
     writeln!(r, "## §3.4 Return to the goal: real-time Q_MDP against ignoring the uncertainty\n")?;
