@@ -70,6 +70,7 @@ pub mod bench;
 pub mod decision;
 mod error;
 mod fastmath;
+mod normals;
 pub mod exact;
 pub mod realtime;
 pub mod solved;

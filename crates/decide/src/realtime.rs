@@ -6,7 +6,7 @@ use crate::error::{DecideError, bad_config};
 use crate::solved::Solved;
 use crate::task::{MotionFactors, ParticleBatch, ParticleClass, ParticleTask};
 use rand::RngExt;
-use rand_distr::{Distribution, StandardNormal};
+use crate::normals::{NormalTable, six_normals};
 use rtqmdp_mdp::{FINAL_CODE, Model};
 use rtqmdp_world::{Motion, MotionNoise, rng_from_seed};
 use std::time::{Duration, Instant};
@@ -89,7 +89,8 @@ struct Acc {
 ///    out-of-domain reward to every option.
 ///
 /// Decision k of a policy draws from one stream, `rng_from_seed(seed, k)`: six standard
-/// normals per particle, in particle order, during the voting stage. A particle's draws are
+/// normals per particle (two `u64`s through a quantile table, see `normals.rs`: unit
+/// variance, tails cut at ≈ ±3.9σ), in particle order, during the voting stage. A particle's draws are
 /// shared by the candidates (common random numbers): each (particle, candidate) still gets one
 /// successor drawn from p^a, the candidates' differences have less noise, and a particle's
 /// successors do not depend on the order the Q stage visits particles in (so an anytime run
@@ -125,6 +126,8 @@ pub struct RealTimeQmdp<'p, T: ParticleTask> {
     acc: Vec<Acc>,
     options: Vec<OptionValue>,
     order: Vec<u32>,
+    /// The quantile table of the motion-noise draws.
+    normals: NormalTable,
 }
 
 impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
@@ -157,6 +160,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             acc: Vec::with_capacity(m + 1),
             options: Vec::with_capacity(m + 1),
             order: Vec::new(),
+            normals: NormalTable::get(),
         })
     }
 
@@ -242,7 +246,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             };
             let walk = w > 0.0 && class != ParticleClass::OutOfDomain;
             let factors = if walk {
-                let z: [f64; 6] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
+                let z = six_normals(&mut rng, &self.normals);
                 MotionFactors::new(&self.noise, &z)
             } else {
                 MotionFactors::default()
