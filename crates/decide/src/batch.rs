@@ -29,7 +29,6 @@ pub struct KeeperBatch {
     sin_t: Vec<f64>,
     bx: Vec<f64>,
     by: Vec<f64>,
-    has_ball: Vec<bool>,
     f: [Vec<f64>; 6],
     /// All bits set when the particle sees the ball, else 0.
     ball_mask: Vec<f64>,
@@ -49,7 +48,6 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
         for v in [&mut self.x, &mut self.y, &mut self.theta, &mut self.cos_t, &mut self.sin_t, &mut self.bx, &mut self.by] {
             v.clear();
         }
-        self.has_ball.clear();
         self.ball_mask.clear();
         self.n_ball = 0;
         self.trig_ready = false;
@@ -63,15 +61,12 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
         self.x.push(p.x);
         self.y.push(p.y);
         self.theta.push(p.theta);
-        // the trigonometry is the batch's own (`KeeperBatch::trig`); a prep from
-        // `prepare_with` leaves it out
-        self.cos_t.push(0.0);
-        self.sin_t.push(0.0);
+        // the trigonometry is the batch's own (`KeeperBatch::trig` sizes `cos_t`, `sin_t`);
+        // a prep from `prepare_with` leaves it out
         self.trig_ready = false;
         let (bx, by) = p.ball.unwrap_or((0.0, 0.0));
         self.bx.push(bx);
         self.by.push(by);
-        self.has_ball.push(p.ball.is_some());
         self.ball_mask.push(if p.ball.is_some() { f64::from_bits(u64::MAX) } else { 0.0 });
         self.n_ball += p.ball.is_some() as usize;
         for (v, &f) in self.f.iter_mut().zip(&m.0) {
@@ -283,7 +278,7 @@ impl KeeperBatch {
                 theta: b.theta[j],
                 cos_t: b.cos_t[j],
                 sin_t: b.sin_t[j],
-                ball: if b.has_ball[j] { Some((b.bx[j], b.by[j])) } else { None },
+                ball: if b.ball_mask[j].to_bits() != 0 { Some((b.bx[j], b.by[j])) } else { None },
             };
             let factors = MotionFactors(std::array::from_fn(|k| b.f[k][j]));
             solved.value_of(&task.successor(&prep, ctx, &factors.realise(nominal)))
@@ -329,6 +324,8 @@ impl KeeperBatch {
     /// time with AVX2).
     fn trig(&mut self) {
         let n = self.theta.len();
+        self.sin_t.resize(n, 0.0);
+        self.cos_t.resize(n, 0.0);
         let mut done = 0;
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {

@@ -1,22 +1,22 @@
 //! The motion-noise draws of real-time Q_MDP: six standard normals per particle from two
 //! `u64`s through a table of the normal quantile function.
 //!
-//! **Distribution.** The unit interval is cut into 4096 bins of equal probability; bin `i`
-//! maps linearly onto `[q_i, q_{i+1}]`, where `q_k = Φ⁻¹(k / 4096)` for `0 < k < 4096`
+//! **Distribution.** The unit interval is cut into 1024 bins of equal probability; bin `i`
+//! maps linearly onto `[q_i, q_{i+1}]`, where `q_k = Φ⁻¹(k / 1024)` for `0 < k < 1024`
 //! (Acklam's approximation, relative error < 1.2e-9) and the end nodes are the values that
-//! keep the outer bins' means equal to the normal's tail means: `q_0 = −q_4096 =
-//! 2 E[Z | Z < Φ⁻¹(1/4096)] − Φ⁻¹(1/4096) ≈ −3.89`. Within a bin the position takes one of
-//! 512 equally likely midpoints. So a draw is one of 2²¹ equally likely values, symmetric
+//! keep the outer bins' means equal to the normal's tail means: `q_0 = −q_1024 =
+//! 2 E[Z | Z < Φ⁻¹(1/1024)] − Φ⁻¹(1/1024) ≈ −3.64`. Within a bin the position takes one of
+//! 2048 equally likely midpoints. So a draw is one of 2²¹ equally likely values, symmetric
 //! about 0 (mean exactly 0), rescaled so that the variance is exactly 1; the tails are cut at
-//! ≈ ±3.9σ (the mass beyond ±3.35σ, 2.4e-4 per side, is spread uniformly over its bin).
-//! Each draw takes 21 bits: three per `u64` (12 bits of bin, 9 of position), two `u64`s per
-//! particle, about a tenth of the cost of six ziggurat draws.
+//! ≈ ±3.6σ (the mass beyond ±3.10σ, 9.8e-4 per side, is spread uniformly over its bin, up to
+//! the cut). Each draw takes 21 bits: three per `u64` (10 bits of bin, 11 of position), two
+//! `u64`s per particle; the table (16 KiB) stays in L1.
 
 use std::sync::OnceLock;
 
-const BIN_BITS: u32 = 12;
+const BIN_BITS: u32 = 10;
 const BINS: usize = 1 << BIN_BITS;
-const POS_BITS: u32 = 9;
+const POS_BITS: u32 = 11;
 const POS: usize = 1 << POS_BITS;
 
 /// Acklam's inverse of the standard normal CDF (relative error < 1.2e-9).
@@ -118,6 +118,6 @@ mod tests {
         let var = s2 / (BINS * POS) as f64;
         assert!((var - 1.0).abs() < 1e-9, "{var}");
         let top = t[BINS - 1].0 + t[BINS - 1].1 * (POS - 1) as f64;
-        assert!(top > 3.8 && top < 4.0, "{top}");
+        assert!(top > 3.5 && top < 3.8, "{top}");
     }
 }

@@ -90,7 +90,7 @@ struct Acc {
 ///
 /// Decision k of a policy draws from one stream, `rng_from_seed(seed, k)`: six standard
 /// normals per particle (two `u64`s through a quantile table, see `normals.rs`: unit
-/// variance, tails cut at ≈ ±3.9σ), in particle order, during the voting stage. A particle's draws are
+/// variance, tails cut at ≈ ±3.6σ), in particle order, during the voting stage. A particle's draws are
 /// shared by the candidates (common random numbers): each (particle, candidate) still gets one
 /// successor drawn from p^a, the candidates' differences have less noise, and a particle's
 /// successors do not depend on the order the Q stage visits particles in (so an anytime run
@@ -104,7 +104,8 @@ pub struct RealTimeQmdp<'p, T: ParticleTask> {
     nominal: Vec<Motion>,
     noise: MotionNoise,
     out: f64,
-    /// Per particle after voting: prepared state, motion factors, weight (0 for unusable
+    /// Per particle after voting (anytime mode only; the full computation sums as it
+    /// classifies): prepared state, motion factors, weight (0 for unusable
     /// weights), value of standing still (the out-of-domain reward for an out-of-domain
     /// particle), whether walking is sampled (false: out of the domain, or weight 0).
     preps: Vec<T::Prep>,
@@ -225,6 +226,10 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         self.batch_w.clear();
         self.votes.fill(0.0);
         let mut total = 0.0;
+        // The full computation's stage-2 sums over every particle, accumulated here in
+        // particle order (the same operations as the anytime loop below): Σw, Σw², Σw q and
+        // Σw q² of standing still, the out-of-domain weight, the particles with weight.
+        let (mut f_sw, mut f_sw2, mut f_q, mut f_q2, mut f_out, mut f_eval) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0usize);
         for (pose, &w) in belief.particles.iter().zip(belief.weights) {
             let w = clean_weight(w);
             let (class, prep) = task.prepare_with(pose, &ctx, &self.tables);
@@ -255,13 +260,22 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
             if anytime {
                 self.preps.push(prep);
                 self.factors.push(factors);
-            } else if walk {
-                self.batch.push(&prep, &factors);
-                self.batch_w.push(w);
+                self.weights.push(w);
+                self.stand.push(stand);
+                self.walk.push(walk);
+            } else if w != 0.0 {
+                f_eval += 1;
+                f_sw += w;
+                f_sw2 += w * w;
+                f_q += w * stand;
+                f_q2 += w * stand * stand;
+                if walk {
+                    self.batch.push(&prep, &factors);
+                    self.batch_w.push(w);
+                } else {
+                    f_out += w;
+                }
             }
-            self.weights.push(w);
-            self.stand.push(stand);
-            self.walk.push(walk);
         }
         if !(total > 0.0 && total.is_finite()) {
             return Err(crate::error::bad_belief("no positive finite weight"));
@@ -280,6 +294,12 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         self.acc.clear();
         self.acc.resize(self.cand.len(), Acc::default());
         let (mut sw, mut sw2, mut out_w, mut evaluated) = (0.0f64, 0.0f64, 0.0f64, 0usize);
+        if !anytime {
+            (sw, sw2, out_w, evaluated) = (f_sw, f_sw2, f_out, f_eval);
+            if stand_cand {
+                self.acc[n_walk] = Acc { swq: f_q, swq2: f_q2 };
+            }
+        }
         if anytime {
             self.order.clear();
             self.order.extend(0..n as u32);
@@ -303,8 +323,8 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                 self.batch.clear();
                 self.batch_w.clear();
             }
-            for kk in k..end {
-                let i = if anytime { self.order[kk] as usize } else { kk };
+            for kk in (k..end).filter(|_| anytime) {
+                let i = self.order[kk] as usize;
                 let w = self.weights[i];
                 if w == 0.0 {
                     continue;
