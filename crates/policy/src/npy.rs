@@ -99,7 +99,7 @@ impl NpzWriter {
         }
         let opts = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Stored)
-            .large_file(data.len() * std::mem::size_of::<T>() > u32::MAX as usize / 2);
+            .large_file(std::mem::size_of_val(data) > u32::MAX as usize / 2);
         let err = |e: String| PolicyError::Shape { what: format!("npz member {name}: {e}") };
         self.zip.start_file(format!("{name}.npy"), opts).map_err(|e| err(e.to_string()))?;
         write_to(&mut self.zip, shape, data).map_err(|e| err(e.to_string()))

@@ -356,6 +356,8 @@ impl KeeperTask {
         let gt = |a: f64, b: f64| a > b + BOUNDARY_EPS;
         let lt = |a: f64, b: f64| a < b - BOUNDARY_EPS;
         let g = &self.config.grid;
+        // Written as a negated conjunction so that NaN coordinates count as out of the domain.
+        #[allow(clippy::nonminimal_bool)]
         if !(x >= g.x.lo && x < g.x.hi && y >= g.y.lo && y < g.y.hi) || !self.world.field.is_free(x, y) {
             return KeeperClass::OutOfDomain;
         }
@@ -726,11 +728,7 @@ impl Model for KeeperTask {
         self.world.actions.len()
     }
     fn action_info(&self, a: usize) -> ActionInfo {
-        let act = self.world.actions.get(a);
-        ActionInfo {
-            name: act.name.clone(),
-            displacement: Some(vec![act.motion.dx, act.motion.dy, act.motion.dtheta.to_degrees()]),
-        }
+        crate::walking_action_info(&self.world, a)
     }
     fn discount(&self) -> f64 {
         self.discount as f64

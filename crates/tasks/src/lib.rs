@@ -22,3 +22,10 @@ pub use config::{KeeperConfig, ReturnConfig, parse_toml};
 pub use error::TaskError;
 pub use keeper::KeeperTask;
 pub use return_goal::ReturnTask;
+
+/// The description of walking action `a` of `world` for policy files and exports: its name and
+/// nominal displacement `[dx mm, dy mm, dθ deg]`.
+pub fn walking_action_info(world: &rtqmdp_world::World, a: usize) -> rtqmdp_mdp::ActionInfo {
+    let act = world.actions.get(a);
+    rtqmdp_mdp::ActionInfo { name: act.name.clone(), displacement: Some(vec![act.motion.dx, act.motion.dy, act.motion.dtheta.to_degrees()]) }
+}

@@ -108,8 +108,7 @@ impl Model for ReturnTask {
         self.world.actions.len()
     }
     fn action_info(&self, a: usize) -> ActionInfo {
-        let act = self.world.actions.get(a);
-        ActionInfo { name: act.name.clone(), displacement: Some(vec![act.motion.dx, act.motion.dy, act.motion.dtheta.to_degrees()]) }
+        crate::walking_action_info(&self.world, a)
     }
     fn discount(&self) -> f64 {
         self.config.discount
