@@ -126,20 +126,7 @@ fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts, v: &Values<'_>
         let ok = _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(t, zero), _mm256_cmp_pd::<_CMP_LT_OQ>(t, set(a.count_f)));
         (ok, _mm256_cvttpd_epi32(_mm256_and_pd(t, ok)))
     };
-    const P: [f64; 5] = [
-        -8.750_608_600_031_904e-1,
-        -1.615_753_718_733_365e1,
-        -7.500_855_792_314_705e1,
-        -1.228_866_684_490_136e2,
-        -6.485_021_904_942_025e1,
-    ];
-    const Q: [f64; 5] = [
-        2.485_846_490_142_306e1,
-        1.650_270_098_316_988e2,
-        4.328_810_604_912_903e2,
-        4.853_903_996_359_137e2,
-        1.945_506_571_482_614e2,
-    ];
+    use rtqmdp_filter::fastmath::{ATAN_P as P, ATAN_Q as Q};
     let (mul, add, sub, div) = (_mm256_mul_pd, _mm256_add_pd, _mm256_sub_pd, _mm256_div_pd);
     let tab = b.pose_tab.as_ptr();
     let values = v.values.as_ptr();

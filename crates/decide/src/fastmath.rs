@@ -1,7 +1,7 @@
-//! Fast `atan2` and `sin_cos` for the per-successor loop (copied from `rtqmdp-filter`, whose
-//! copy is private): `atan2` within a few ulps of `f64::atan2`, `sin_cos` within 3e-9.
+//! Fast `atan2` and `sin_cos` for the per-successor loop: `atan2` is `rtqmdp-filter`'s (within a
+//! few ulps of `f64::atan2`); `sin_cos` is its branch-free twin (the same values, within 3e-9).
 
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+use std::f64::consts::{FRAC_PI_2, PI};
 
 /// `(sin a, cos a)`: quadrant reduction and Taylor polynomials on `[-π/4, π/4]`
 /// (absolute error < 3e-9, i.e. < 3e-7 mm on a 100 mm step); |a| > 8π and NaN go to `f64::sin_cos`.
@@ -25,67 +25,15 @@ pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
     (if neg_a { -a } else { a }, if neg_b { -b } else { b })
 }
 
-/// `atan(z)` for `z ∈ [0, 1]`: Cephes' rational approximation (relative error ~1e-16) with
-/// one range reduction at 0.66.
-#[inline]
-fn atan01(z: f64) -> f64 {
-    const P: [f64; 5] = [
-        -8.750_608_600_031_904e-1,
-        -1.615_753_718_733_365e1,
-        -7.500_855_792_314_705e1,
-        -1.228_866_684_490_136e2,
-        -6.485_021_904_942_025e1,
-    ];
-    const Q: [f64; 5] = [
-        2.485_846_490_142_306e1,
-        1.650_270_098_316_988e2,
-        4.328_810_604_912_903e2,
-        4.853_903_996_359_137e2,
-        1.945_506_571_482_614e2,
-    ];
-    let (base, w) = if z > 0.66 { (FRAC_PI_4, (z - 1.0) / (z + 1.0)) } else { (0.0, z) };
-    let ww = w * w;
-    let p = (((P[0] * ww + P[1]) * ww + P[2]) * ww + P[3]) * ww + P[4];
-    let q = ((((ww + Q[0]) * ww + Q[1]) * ww + Q[2]) * ww + Q[3]) * ww + Q[4];
-    base + (w + w * ww * p / q)
-}
-
-/// `atan2(y, x)` in `[-π, π]`, within a few ulps of `f64::atan2`; NaN in, NaN out.
-#[inline]
-pub(crate) fn atan2(y: f64, x: f64) -> f64 {
-    let (ax, ay) = (x.abs(), y.abs());
-    let swap = ay > ax;
-    let (num, den) = if swap { (ax, ay) } else { (ay, ax) };
-    let z = if den == 0.0 { 0.0 } else { num / den };
-    let mut a = atan01(z);
-    if swap {
-        a = FRAC_PI_2 - a;
-    }
-    if x < 0.0 || (x == 0.0 && x.is_sign_negative()) {
-        a = PI - a;
-    }
-    if y < 0.0 || (y == 0.0 && y.is_sign_negative()) { -a } else { a }
-}
+pub(crate) use rtqmdp_filter::fastmath::atan2;
 
 /// [`atan2`] without branches (every path computed, the result selected): the scalar model
 /// of the AVX2 successor kernel's bearing (`batch.rs`), tested to equal `atan2` bit for bit
 /// (NaN in, NaN out).
 #[cfg(test)]
 pub(crate) fn atan2_branchless(y: f64, x: f64) -> f64 {
-    const P: [f64; 5] = [
-        -8.750_608_600_031_904e-1,
-        -1.615_753_718_733_365e1,
-        -7.500_855_792_314_705e1,
-        -1.228_866_684_490_136e2,
-        -6.485_021_904_942_025e1,
-    ];
-    const Q: [f64; 5] = [
-        2.485_846_490_142_306e1,
-        1.650_270_098_316_988e2,
-        4.328_810_604_912_903e2,
-        4.853_903_996_359_137e2,
-        1.945_506_571_482_614e2,
-    ];
+    use rtqmdp_filter::fastmath::{ATAN_P as P, ATAN_Q as Q};
+    use std::f64::consts::FRAC_PI_4;
     let (ax, ay) = (x.abs(), y.abs());
     let swap = ay > ax;
     let num = if swap { ax } else { ay };

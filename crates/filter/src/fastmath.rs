@@ -57,9 +57,9 @@ pub fn exp_neg(x: f64) -> f64 {
 const TABLE_BITS: u32 = 12;
 const TABLE_LEN: usize = 1 << TABLE_BITS;
 
-/// Acklam's inverse of the standard normal CDF (relative error < 1.2e-9).
+/// Acklam's inverse of the standard normal CDF Φ⁻¹(p) for `p ∈ (0, 1)` (relative error < 1.2e-9).
 #[allow(clippy::excessive_precision)]
-fn inverse_normal_cdf(p: f64) -> f64 {
+pub fn inverse_normal_cdf(p: f64) -> f64 {
     const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
     const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
     const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
@@ -114,6 +114,7 @@ pub fn normals<R: rand::Rng + ?Sized>(rng: &mut R) -> Normals<'_, R> {
 impl<R: rand::Rng + ?Sized> Normals<'_, R> {
     /// The next draw.
     #[inline]
+    #[allow(clippy::should_implement_trait)] // infallible: not an Iterator
     pub fn next(&mut self) -> f64 {
         if self.left == 0 {
             self.bits = self.rng.next_u64();
@@ -126,24 +127,30 @@ impl<R: rand::Rng + ?Sized> Normals<'_, R> {
     }
 }
 
+/// Numerator coefficients of Cephes' rational `atan` approximation used by [`atan2`] (for
+/// vectorised copies that must match it bit for bit).
+pub const ATAN_P: [f64; 5] = [
+    -8.750_608_600_031_904e-1,
+    -1.615_753_718_733_365e1,
+    -7.500_855_792_314_705e1,
+    -1.228_866_684_490_136e2,
+    -6.485_021_904_942_025e1,
+];
+/// Denominator coefficients (leading 1 implied) of the approximation of [`ATAN_P`].
+pub const ATAN_Q: [f64; 5] = [
+    2.485_846_490_142_306e1,
+    1.650_270_098_316_988e2,
+    4.328_810_604_912_903e2,
+    4.853_903_996_359_137e2,
+    1.945_506_571_482_614e2,
+];
+
 /// `atan(z)` for `z ∈ [0, 1]`: Cephes' rational approximation (relative error ~1e-16) with
 /// one range reduction at 0.66.
 #[inline]
 fn atan01(z: f64) -> f64 {
-    const P: [f64; 5] = [
-        -8.750_608_600_031_904e-1,
-        -1.615_753_718_733_365e1,
-        -7.500_855_792_314_705e1,
-        -1.228_866_684_490_136e2,
-        -6.485_021_904_942_025e1,
-    ];
-    const Q: [f64; 5] = [
-        2.485_846_490_142_306e1,
-        1.650_270_098_316_988e2,
-        4.328_810_604_912_903e2,
-        4.853_903_996_359_137e2,
-        1.945_506_571_482_614e2,
-    ];
+    const P: [f64; 5] = ATAN_P;
+    const Q: [f64; 5] = ATAN_Q;
     let (base, w) = if z > 0.66 { (FRAC_PI_4, (z - 1.0) / (z + 1.0)) } else { (0.0, z) };
     let ww = w * w;
     let p = (((P[0] * ww + P[1]) * ww + P[2]) * ww + P[3]) * ww + P[4];

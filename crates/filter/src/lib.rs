@@ -36,7 +36,7 @@
 //!   (errors < 1e-14 and < 3e-9).
 
 pub mod core;
-mod fastmath;
+pub mod fastmath;
 pub mod pose;
 
 pub use crate::core::{
