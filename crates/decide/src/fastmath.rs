@@ -1,31 +1,8 @@
-//! Fast `atan2` and `sin_cos` for the per-successor loop: `atan2` is `rtqmdp-filter`'s (within a
-//! few ulps of `f64::atan2`); `sin_cos` is its branch-free twin (the same values, within 3e-9).
+//! Fast `atan2` and `sin_cos` for the per-successor loop, from `rtqmdp-filter` (`atan2` within a
+//! few ulps of `f64::atan2`, `sin_cos` within 3e-9), and the branch-free model of the AVX2
+//! bearing.
 
-use std::f64::consts::{FRAC_PI_2, PI};
-
-/// `(sin a, cos a)`: quadrant reduction and Taylor polynomials on `[-π/4, π/4]`
-/// (absolute error < 3e-9, i.e. < 3e-7 mm on a 100 mm step); |a| > 8π and NaN go to `f64::sin_cos`.
-#[inline]
-pub(crate) fn sin_cos(a: f64) -> (f64, f64) {
-    if a.is_nan() || a.abs() > 8.0 * PI {
-        return a.sin_cos();
-    }
-    // round half away from zero without a libm call
-    let x = a * (2.0 / PI);
-    let k = (x + if x >= 0.0 { 0.5 } else { -0.5 }) as i64;
-    let r = a - k as f64 * FRAC_PI_2;
-    let r2 = r * r;
-    let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
-    let c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
-    // The quadrant by selects rather than a jump: (s, c), (c, −s), (−s, −c), (−c, s).
-    let q = k.rem_euclid(4);
-    let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
-    let neg_a = q >= 2;
-    let neg_b = q == 1 || q == 2;
-    (if neg_a { -a } else { a }, if neg_b { -b } else { b })
-}
-
-pub(crate) use rtqmdp_filter::fastmath::atan2;
+pub(crate) use rtqmdp_filter::fastmath::{atan2, sin_cos};
 
 /// [`atan2`] without branches (every path computed, the result selected): the scalar model
 /// of the AVX2 successor kernel's bearing (`batch.rs`), tested to equal `atan2` bit for bit
@@ -33,7 +10,7 @@ pub(crate) use rtqmdp_filter::fastmath::atan2;
 #[cfg(test)]
 pub(crate) fn atan2_branchless(y: f64, x: f64) -> f64 {
     use rtqmdp_filter::fastmath::{ATAN_P as P, ATAN_Q as Q};
-    use std::f64::consts::FRAC_PI_4;
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
     let (ax, ay) = (x.abs(), y.abs());
     let swap = ay > ax;
     let num = if swap { ax } else { ay };

@@ -17,12 +17,12 @@ pub fn sin_cos(a: f64) -> (f64, f64) {
     let r2 = r * r;
     let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
     let c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
-    match k.rem_euclid(4) {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    // The quadrant by selects rather than a jump: (s, c), (c, −s), (−s, −c), (−c, s).
+    let q = k.rem_euclid(4);
+    let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
+    let neg_a = q >= 2;
+    let neg_b = q == 1 || q == 2;
+    (if neg_a { -a } else { a }, if neg_b { -b } else { b })
 }
 
 /// `exp(x)` for `x ≤ 0` (relative error < 1e-9; 0 below −700; NaN stays NaN): `2^n · 2^f` with a
