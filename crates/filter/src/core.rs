@@ -14,18 +14,73 @@
 //! The filter owns its buffers: after the first update at a given particle count no update
 //! allocates.
 
+/// Why an input (a control or an observation) was refused before reaching the particles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Rejection {
+    /// A NaN or infinite number.
+    NonFinite,
+    /// A finite number outside what the sensor or the robot can produce (e.g. a negative
+    /// distance, a bearing beyond ±π, a displacement longer than the field).
+    OutOfRange,
+    /// An identity the model does not know (e.g. a landmark index past the list).
+    UnknownTarget,
+}
+
+/// What the filter does with an input: use it, pass it by (it is for another estimator, e.g.
+/// a ball detection reaching the pose filter), or refuse and count it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Screening {
+    /// Feed it to the particles.
+    Use,
+    /// Not this model's business; skipped and counted as ignored, not as an error.
+    Ignore,
+    /// Malformed; skipped and counted under its reason.
+    Reject(Rejection),
+}
+
+/// Counts of refused inputs by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RejectionCounts {
+    /// NaN or infinite numbers.
+    pub non_finite: u64,
+    /// Finite but out of range.
+    pub out_of_range: u64,
+    /// Unknown identity.
+    pub unknown_target: u64,
+}
+
+impl RejectionCounts {
+    /// All refused inputs.
+    pub fn total(&self) -> u64 {
+        self.non_finite + self.out_of_range + self.unknown_target
+    }
+    fn count(&mut self, why: Rejection) {
+        match why {
+            Rejection::NonFinite => self.non_finite += 1,
+            Rejection::OutOfRange => self.out_of_range += 1,
+            Rejection::UnknownTarget => self.unknown_target += 1,
+        }
+    }
+}
+
 /// Moves one particle by a control (the motion model).
 pub trait Predict<S, U: ?Sized> {
+    /// Whether control `u` may move the particles. A control that is not
+    /// [`Screening::Use`] leaves every particle where it is. Default: every control.
+    fn screen(&self, _u: &U) -> Screening {
+        Screening::Use
+    }
     /// Replaces `s` by a draw from the motion model given control `u`.
     fn predict<R: rand::Rng + ?Sized>(&self, s: &mut S, u: &U, rng: &mut R);
 }
 
 /// The observation model: reweighting factors and the states consistent with an observation.
 pub trait Reweight<S, O: ?Sized> {
-    /// Whether `o` can be used at all (e.g. finite numbers, a known identity). Rejected
-    /// observations are skipped. Default: every observation.
-    fn accepts(&self, _o: &O) -> bool {
-        true
+    /// Whether `o` can be used at all (e.g. finite numbers in range, a known identity).
+    /// Observations that are not [`Screening::Use`] are skipped and counted. Default: every
+    /// observation.
+    fn screen(&self, _o: &O) -> Screening {
+        Screening::Use
     }
     /// The factor (≥ 0; 0 eliminates) by which a particle at `s` is reweighted after `o`.
     /// Negative or non-finite factors are treated as 0 by the filter.
@@ -126,10 +181,16 @@ impl Resample for Systematic {
 pub struct FilterStats {
     /// Calls to [`ParticleFilter::update`].
     pub updates: u64,
-    /// Observations used (accepted).
+    /// Observations used.
     pub observations: u64,
-    /// Observations skipped because the model rejected them.
-    pub rejected_observations: u64,
+    /// Observations passed by as not this model's ([`Screening::Ignore`], e.g. the ball).
+    pub ignored_observations: u64,
+    /// Observations refused as malformed, by reason.
+    pub rejected_observations: RejectionCounts,
+    /// Controls used.
+    pub controls: u64,
+    /// Controls refused as malformed, by reason (the particles did not move).
+    pub rejected_controls: RejectionCounts,
     /// Resets from an observation (every particle inconsistent).
     pub resets: u64,
     /// Resets to the uniform distribution (every particle invalid after predict).
@@ -280,11 +341,20 @@ where
     }
 
     /// Motion update: every particle moves by `u`; particles the support rejects get weight 0.
-    /// If none remains valid the set is reset uniformly. Weights stay normalised.
-    pub fn predict<U: ?Sized, R: rand::Rng + ?Sized>(&mut self, u: &U, rng: &mut R)
+    /// If none remains valid the set is reset uniformly. Weights stay normalised. A control
+    /// the motion model screens out moves nothing and is counted; returns whether `u` was used.
+    pub fn predict<U: ?Sized, R: rand::Rng + ?Sized>(&mut self, u: &U, rng: &mut R) -> bool
     where
         M: Predict<S, U>,
     {
+        match self.motion.screen(u) {
+            Screening::Use => self.stats.controls += 1,
+            Screening::Ignore => return false,
+            Screening::Reject(why) => {
+                self.stats.rejected_controls.count(why);
+                return false;
+            }
+        }
         let mut any_invalid = false;
         for (s, w) in self.particles.iter_mut().zip(self.weights.iter_mut()) {
             self.motion.predict(s, u, rng);
@@ -297,18 +367,26 @@ where
             self.stats.uniform_resets += 1;
             self.reset_uniform(rng);
         }
+        true
     }
 
     /// Measurement update with one observation: reweight (or eliminate), and reset from the
     /// observation when no particle keeps a positive weight. Returns false when the model
-    /// rejected the observation (nothing changed).
+    /// screened the observation out (nothing changed; it is counted as ignored or rejected).
     pub fn observe<O: ?Sized, R: rand::Rng + ?Sized>(&mut self, o: &O, rng: &mut R) -> bool
     where
         W: Reweight<S, O>,
     {
-        if !self.measurement.accepts(o) {
-            self.stats.rejected_observations += 1;
-            return false;
+        match self.measurement.screen(o) {
+            Screening::Use => {}
+            Screening::Ignore => {
+                self.stats.ignored_observations += 1;
+                return false;
+            }
+            Screening::Reject(why) => {
+                self.stats.rejected_observations.count(why);
+                return false;
+            }
         }
         self.stats.observations += 1;
         let mut sum = 0.0;

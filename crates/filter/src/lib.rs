@@ -29,8 +29,14 @@
 //!   the bearing window) from the poses consistent with the detection, rejecting poses that are
 //!   not free (`filter.reset_tries` tries, then a uniform free pose). Standard MCL uses the same
 //!   reset when every weight underflows to 0.
-//! - **Unusable observations** (non-finite numbers, unknown landmark index, the ball) are
-//!   skipped; non-finite or negative factors count as 0.
+//! - **Malformed inputs are screened out before they reach the particles** and counted in
+//!   [`FilterStats`] by reason: detections with NaN/infinite numbers, a distance ≤ 0 or beyond
+//!   the camera's far range by more than the gate, a bearing beyond ±π, or an unknown landmark
+//!   index; odometry with NaN/infinite numbers, a fraction outside (0, 1], a turn beyond ±π or
+//!   a displacement longer than the field's diagonal (such a control moves nothing, so one
+//!   bad reading cannot wipe out the belief). Ball detections reaching the pose filter are
+//!   *ignored* (counted apart: they are the ball estimator's). Non-finite or negative factors
+//!   count as 0.
 //! - **Speed.** The filter's own Gaussian draws come from a 4096-quantile table (unit variance,
 //!   tails cut at ±3.7σ; five draws per random `u64`); `atan2` and `sin_cos` are polynomial
 //!   (errors < 1e-14 and < 3e-9).
@@ -40,8 +46,8 @@ pub mod fastmath;
 pub mod pose;
 
 pub use crate::core::{
-    FilterStats, NoPostprocess, ParticleFilter, Postprocess, Predict, Resample, Reweight, Support, Systematic,
-    effective_sample_size,
+    FilterStats, NoPostprocess, ParticleFilter, Postprocess, Predict, Rejection, RejectionCounts, Resample, Reweight,
+    Screening, Support, Systematic, effective_sample_size,
 };
 pub use crate::pose::{
     Detection, FreeSpace, Jitter, LandmarkGate, LandmarkGaussian, LandmarkModel, LandmarkSensor, Odometry, PoseEstimate,

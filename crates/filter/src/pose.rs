@@ -5,7 +5,7 @@
 //! [`Jitter`] (postprocess) and [`FreeSpace`] (support). [`pose_filter`] assembles them from a
 //! [`World`].
 
-use crate::core::{ParticleFilter, Postprocess, Predict, Reweight, Support, Systematic};
+use crate::core::{ParticleFilter, Postprocess, Predict, Rejection, Reweight, Screening, Support, Systematic};
 use rand::RngExt;
 use crate::fastmath::{normals, sin_cos};
 use rtqmdp_world::{Field, FilterKind, Motion, MotionNoise, Pose, World, wrap_angle};
@@ -44,6 +44,9 @@ pub struct Odometry {
 /// The filter's motion model: the world's [`MotionNoise`] with σ multiplied by `inflation`,
 /// spread over sub-steps.
 ///
+/// Odometry is screened first: NaN/infinite numbers, a fraction outside (0, 1], a turn beyond
+/// ±π or a displacement longer than `max_step` are refused (the particles do not move).
+///
 /// For a sub-step covering fraction `f` of an action, the multiplicative σ is
 /// `inflation·scale_sigma/√f` and the additive σ is `inflation·add_sigma·√f`: independent
 /// sub-steps then add up to the variance of one whole action. A zero delta does nothing
@@ -55,9 +58,22 @@ pub struct PoseMotion {
     pub noise: MotionNoise,
     /// Factor on every σ (1 = the true model).
     pub inflation: f64,
+    /// Longest displacement one odometry reading may report \[mm\] ([`pose_filter`]: the
+    /// field's diagonal, goals included).
+    pub max_step: f64,
 }
 
 impl Predict<Pose, Odometry> for PoseMotion {
+    fn screen(&self, u: &Odometry) -> Screening {
+        let m = &u.delta;
+        if !(m.dx.is_finite() && m.dy.is_finite() && m.dtheta.is_finite() && u.fraction.is_finite()) {
+            return Screening::Reject(Rejection::NonFinite);
+        }
+        if !(u.fraction > 0.0 && u.fraction <= 1.0) || m.dtheta.abs() > PI || m.dx.hypot(m.dy) > self.max_step {
+            return Screening::Reject(Rejection::OutOfRange);
+        }
+        Screening::Use
+    }
     #[inline]
     fn predict<R: rand::Rng + ?Sized>(&self, s: &mut Pose, u: &Odometry, rng: &mut R) {
         let m = &u.delta;
@@ -88,6 +104,10 @@ pub struct LandmarkSensor {
     pub bearing_sigma: f64,
     /// σ of the distance as a fraction of the (predicted, i.e. true) distance.
     pub distance_sigma_ratio: f64,
+    /// Longest distance a detection may report \[mm\]; beyond it the detection is refused as
+    /// out of range ([`from_world`](Self::from_world): the camera's far range plus the gate,
+    /// `far_range · (1 + gate_sigmas · distance_sigma_ratio)`).
+    pub max_distance: f64,
 }
 
 impl LandmarkSensor {
@@ -97,14 +117,32 @@ impl LandmarkSensor {
             landmarks: world.landmarks.iter().map(|l| (l.x, l.y)).collect(),
             bearing_sigma: world.camera.bearing_sigma,
             distance_sigma_ratio: world.camera.distance_sigma_ratio,
+            max_distance: world.camera.far_range * (1.0 + world.filter.gate_sigmas * world.camera.distance_sigma_ratio),
         }
     }
 
-    /// The landmark position of a usable detection (finite numbers, a known landmark).
+    /// Screens a detection: a landmark detection with finite numbers, a distance in
+    /// `(0, max_distance]`, a bearing in `[-π, π]` and a known index is used; the ball is not
+    /// the pose filter's ([`Screening::Ignore`]); anything else is rejected with its reason.
+    pub fn screen(&self, o: &Detection) -> Screening {
+        if !(o.bearing.is_finite() && o.distance.is_finite()) {
+            return Screening::Reject(Rejection::NonFinite);
+        }
+        if !(o.distance > 0.0 && o.distance <= self.max_distance && o.bearing.abs() <= PI) {
+            return Screening::Reject(Rejection::OutOfRange);
+        }
+        match o.target {
+            Target::Ball => Screening::Ignore,
+            Target::Landmark(i) if i < self.landmarks.len() => Screening::Use,
+            Target::Landmark(_) => Screening::Reject(Rejection::UnknownTarget),
+        }
+    }
+
+    /// The landmark position of a usable detection (see [`screen`](Self::screen)).
     #[inline]
     fn landmark_of(&self, o: &Detection) -> Option<(f64, f64)> {
         match o.target {
-            Target::Landmark(i) if o.bearing.is_finite() && o.distance.is_finite() => self.landmarks.get(i).copied(),
+            Target::Landmark(i) if self.screen(o) == Screening::Use => Some(self.landmarks[i]),
             _ => None,
         }
     }
@@ -204,8 +242,8 @@ fn sample_free<R: rand::Rng + ?Sized, P: Support<Pose>>(
 }
 
 impl Reweight<Pose, Detection> for LandmarkGate {
-    fn accepts(&self, o: &Detection) -> bool {
-        self.sensor.landmark_of(o).is_some()
+    fn screen(&self, o: &Detection) -> Screening {
+        self.sensor.screen(o)
     }
     #[inline]
     fn factor(&self, s: &Pose, o: &Detection) -> f64 {
@@ -240,8 +278,8 @@ impl Reweight<Pose, Detection> for LandmarkGate {
 }
 
 impl Reweight<Pose, Detection> for LandmarkGaussian {
-    fn accepts(&self, o: &Detection) -> bool {
-        self.sensor.landmark_of(o).is_some()
+    fn screen(&self, o: &Detection) -> Screening {
+        self.sensor.screen(o)
     }
     #[inline]
     fn factor(&self, s: &Pose, o: &Detection) -> f64 {
@@ -265,10 +303,10 @@ pub enum LandmarkModel {
 }
 
 impl Reweight<Pose, Detection> for LandmarkModel {
-    fn accepts(&self, o: &Detection) -> bool {
+    fn screen(&self, o: &Detection) -> Screening {
         match self {
-            LandmarkModel::Gate(m) => m.accepts(o),
-            LandmarkModel::Gaussian(m) => m.accepts(o),
+            LandmarkModel::Gate(m) => m.sensor.screen(o),
+            LandmarkModel::Gaussian(m) => m.sensor.screen(o),
         }
     }
     #[inline]
@@ -366,7 +404,11 @@ pub fn pose_filter<R: rand::Rng + ?Sized>(world: &World, kind: FilterKind, n: us
     };
     ParticleFilter::new(
         n,
-        PoseMotion { noise: world.noise, inflation: p.motion_noise_inflation },
+        PoseMotion {
+            noise: world.noise,
+            inflation: p.motion_noise_inflation,
+            max_step: 2.0 * (world.field.half_length() + world.field.goal_depth()).hypot(world.field.half_width()),
+        },
         measurement,
         Systematic { threshold },
         Jitter::from(match kind {

@@ -164,3 +164,62 @@ fn fig6_square_belief() {
     assert_eq!(f.set_particles(&out, &mut rng), 1000);
     assert!((f.estimate().mean.x - 2200.0).abs() < 1e-9);
 }
+
+#[test]
+fn malformed_inputs_are_screened_out_and_counted_by_reason() {
+    let world = World::default();
+    let mut rng = rng_from_seed(9, 0);
+    for kind in [FilterKind::Uniform, FilterKind::Standard] {
+        let mut f = pose_filter(&world, kind, 200, &mut rng);
+        let truth = Pose::from_degrees(1200.0, 300.0, 20.0);
+        let start: Vec<Pose> = (0..200).map(|i| Pose::from_degrees(1100.0 + i as f64, 300.0, 20.0)).collect();
+        f.set_particles(&start, &mut rng);
+        let before = f.particles().to_vec();
+        let good = detection(&world, &truth, 6);
+        let max_d = LandmarkSensor::from_world(&world).max_distance;
+        let bad = [
+            Detection { bearing: f64::NAN, ..good },
+            Detection { distance: f64::INFINITY, ..good },
+            Detection { distance: -5.0, ..good },
+            Detection { distance: 0.0, ..good },
+            Detection { distance: max_d * 1.01, ..good },
+            Detection { bearing: 3.5, ..good },
+            Detection { target: Target::Landmark(world.landmarks.len()), ..good },
+            Detection { target: Target::Landmark(usize::MAX), ..good },
+        ];
+        let ball = Detection { target: Target::Ball, ..good };
+        f.update::<Odometry, _, _>(None, &bad, &mut rng);
+        f.update::<Odometry, _, _>(None, &[ball], &mut rng);
+        // nothing reached the particles: no elimination, no reset, no resampling
+        assert_eq!(f.particles(), &before[..], "{kind:?}");
+        let s = f.stats();
+        assert_eq!(s.observations, 0);
+        assert_eq!(s.ignored_observations, 1);
+        assert_eq!(s.rejected_observations, RejectionCounts { non_finite: 2, out_of_range: 4, unknown_target: 2 });
+        assert_eq!((s.resets, s.resamples), (0, 0));
+
+        let step = Odometry { delta: Motion::from_degrees(10.0, 0.0, 0.0), fraction: 1.0 / 12.0 };
+        let bad_odometry = [
+            Odometry { delta: Motion::new(f64::NAN, 0.0, 0.0), ..step },
+            Odometry { delta: Motion::new(0.0, 0.0, f64::INFINITY), ..step },
+            Odometry { fraction: f64::NAN, ..step },
+            Odometry { fraction: 0.0, ..step },
+            Odometry { fraction: 1.5, ..step },
+            Odometry { delta: Motion::new(0.0, 0.0, 4.0), ..step },
+            Odometry { delta: Motion::new(1e7, 0.0, 0.0), ..step },
+        ];
+        for u in &bad_odometry {
+            f.update::<_, Detection, _>(Some(u), &[], &mut rng);
+        }
+        assert_eq!(f.particles(), &before[..], "{kind:?}: a refused control moved the particles");
+        let s = f.stats();
+        assert_eq!(s.rejected_controls, RejectionCounts { non_finite: 3, out_of_range: 4, unknown_target: 0 });
+        assert_eq!((s.controls, s.uniform_resets), (0, 0));
+        // good inputs still work afterwards
+        f.update(Some(&step), &[good], &mut rng);
+        let s = f.stats();
+        assert_eq!((s.controls, s.observations), (1, 1));
+        let e = f.estimate();
+        assert!(e.mean.x.is_finite() && (e.mean.x - 1200.0).abs() < 300.0, "{e:?}");
+    }
+}

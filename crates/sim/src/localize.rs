@@ -155,6 +155,9 @@ pub struct LocalizeRun {
     pub collisions: u64,
     /// Filter resets from an observation (every particle inconsistent).
     pub resets: u64,
+    /// Everything the filter counted: inputs used, ignored and refused by reason, resets,
+    /// resamples.
+    pub filter: rtqmdp_filter::FilterStats,
     /// Seed used.
     pub seed: u64,
 }
@@ -284,7 +287,7 @@ where
             take(fr.t_s, fr.true_pose, &filter, &mut snapshots, &mut next_snap);
         });
     }
-    Ok(LocalizeRun { rows, snapshots, collisions: sim.collisions(), resets: filter.stats().resets, seed })
+    Ok(LocalizeRun { rows, snapshots, collisions: sim.collisions(), resets: filter.stats().resets, filter: filter.stats(), seed })
 }
 
 /// The CSV header of `localize.csv`.

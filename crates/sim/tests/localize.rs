@@ -159,8 +159,13 @@ fn bad_detections_never_break_the_filter() {
             f.update(Some(&inf_odo), &weird[round % 3..round % 3 + 1], &mut rng);
             assert_sane(&f);
         }
-        assert!(f.stats().resets > 0);
-        assert!(f.stats().rejected_observations > 0);
+        // contradictory detections eliminate every particle of uniform MCL (standard MCL only
+        // down-weights them); malformed ones never reach the particles
+        if kind == FilterKind::Uniform {
+            assert!(f.stats().resets > 0);
+        }
+        assert!(f.stats().rejected_observations.total() > 0);
+        assert!(f.stats().rejected_controls.non_finite > 0);
         // replacing the set with invalid particles falls back to a uniform set
         f.set_particles(&[Pose::new(f64::NAN, 0.0, 0.0), Pose::new(5000.0, 0.0, 0.0)], &mut rng);
         assert_sane(&f);
