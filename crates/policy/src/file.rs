@@ -72,99 +72,162 @@ fn as_bytes(v: &[f32]) -> &[u8] {
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
 }
 
-/// A policy file opened through a memory map, verified before use.
-pub struct PolicyFile {
-    map: Mmap,
+/// What [`verify_bytes`] found in the bytes of a valid policy file: the header and where the
+/// arrays lie.
+///
+/// The ranges are byte ranges into the verified buffer; they are checked to lie inside it
+/// (`values_range().end == policy_range().start`, `policy_range().end <= len - 4`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VerifiedLayout {
     header: PolicyHeader,
     values_at: usize,
     n: usize,
+}
+
+impl VerifiedLayout {
+    /// The header, with its state space revalidated (derived fields rebuilt).
+    pub fn header(&self) -> &PolicyHeader {
+        &self.header
+    }
+
+    /// The header, by value.
+    pub fn into_header(self) -> PolicyHeader {
+        self.header
+    }
+
+    /// Number of states `n` (the length of both arrays).
+    pub fn states(&self) -> usize {
+        self.n
+    }
+
+    /// Byte range of V\* (`n` little-endian `f32`); starts at a multiple of 64.
+    pub fn values_range(&self) -> std::ops::Range<usize> {
+        self.values_at..self.values_at + 4 * self.n
+    }
+
+    /// Byte range of π\* (`n` `u8` codes), right after V\*.
+    pub fn policy_range(&self) -> std::ops::Range<usize> {
+        self.values_at + 4 * self.n..self.values_at + 5 * self.n
+    }
+}
+
+/// Verifies the bytes of a policy file, the checks [`PolicyFile::open`] makes on its map:
+/// magic, version, header length, header JSON, state space (revalidated), total length,
+/// checksum, action count and, when `expected_config_hash` is given, the configuration hash.
+///
+/// `path` only names the file in errors. Every error is the one `open` returns for a file with
+/// these contents; nothing is read outside `bytes` and nothing panics, whatever `bytes` hold.
+///
+/// # Examples
+///
+/// ```
+/// use rtqmdp_policy::{PolicyError, verify_bytes};
+/// use std::path::Path;
+/// let e = verify_bytes(b"not a policy file", Path::new("x.rtqp"), None).unwrap_err();
+/// assert!(matches!(e, PolicyError::NotAPolicy { .. }));
+/// ```
+pub fn verify_bytes(bytes: &[u8], path: &Path, expected_config_hash: Option<&str>) -> Result<VerifiedLayout, PolicyError> {
+    let p = path.to_path_buf();
+    if bytes.len() < PREFIX || &bytes[..8] != MAGIC {
+        return Err(PolicyError::NotAPolicy { path: p });
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+    if version != FORMAT_VERSION {
+        return Err(PolicyError::Version { path: p, found: version, supported: FORMAT_VERSION });
+    }
+    let json_len = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+    if PREFIX + json_len > bytes.len() {
+        return Err(PolicyError::Truncated {
+            path: p,
+            len: bytes.len() as u64,
+            expected: (PREFIX + json_len) as u64,
+        });
+    }
+    let body = bytes.len() - 4;
+    let stored = u32::from_le_bytes(bytes[body..].try_into().expect("4 bytes"));
+    let computed = crc32fast::hash(&bytes[..body]);
+    let header: Result<PolicyHeader, String> =
+        serde_json::from_slice(&bytes[PREFIX..PREFIX + json_len]).map_err(|e| e.to_string());
+    // A header that parses gives the expected length, which tells truncation apart from
+    // corruption; a header that does not parse means corruption (the checksum says so).
+    let header = match header {
+        Ok(h) => h,
+        Err(what) if stored == computed => return Err(PolicyError::Header { path: p, what }),
+        Err(_) => return Err(PolicyError::Checksum { path: p, stored, computed }),
+    };
+    let space = header.space.clone().revalidate().map_err(|e| PolicyError::Header { path: p.clone(), what: e.to_string() })?;
+    let n = space.len();
+    let values_at = (PREFIX + json_len).next_multiple_of(ALIGN);
+    let expected = ((values_at + 5 * n).next_multiple_of(4) + 4) as u64;
+    if bytes.len() as u64 != expected {
+        return Err(PolicyError::Truncated { path: p, len: bytes.len() as u64, expected });
+    }
+    if stored != computed {
+        return Err(PolicyError::Checksum { path: p, stored, computed });
+    }
+    if header.actions.is_empty() || header.actions.len() > rtqmdp_mdp::MAX_ACTIONS {
+        return Err(PolicyError::Header { path: p, what: format!("{} actions", header.actions.len()) });
+    }
+    if let Some(expected) = expected_config_hash {
+        if header.config_hash != expected {
+            return Err(PolicyError::ConfigMismatch {
+                path: p,
+                task: header.task.clone(),
+                found: header.config_hash.clone(),
+                expected: expected.to_string(),
+            });
+        }
+    }
+    let header = PolicyHeader { space, ..header };
+    Ok(VerifiedLayout { header, values_at, n })
+}
+
+/// A policy file opened through a memory map, verified before use.
+pub struct PolicyFile {
+    map: Mmap,
+    layout: VerifiedLayout,
     path: PathBuf,
 }
 
 impl std::fmt::Debug for PolicyFile {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PolicyFile").field("path", &self.path).field("task", &self.header.task).field("states", &self.n).finish()
+        f.debug_struct("PolicyFile")
+            .field("path", &self.path)
+            .field("task", &self.layout.header.task)
+            .field("states", &self.layout.n)
+            .finish()
     }
 }
 
 impl PolicyFile {
-    /// Opens and verifies `path`: magic, version, length, checksum, header. When
-    /// `expected_config_hash` is given, a file for another configuration is refused.
+    /// Opens and verifies `path`: magic, version, length, checksum, header (see
+    /// [`verify_bytes`]). When `expected_config_hash` is given, a file for another
+    /// configuration is refused.
     pub fn open(path: &Path, expected_config_hash: Option<&str>) -> Result<Self, PolicyError> {
         let file = std::fs::File::open(path).map_err(|e| PolicyError::io(path, e))?;
         // SAFETY: the map is read-only; a policy file is replaced by rename, never rewritten in
         // place, so its contents do not change under the map.
         let map = unsafe { Mmap::map(&file) }.map_err(|e| PolicyError::io(path, e))?;
-        let p = path.to_path_buf();
-        if map.len() < PREFIX || &map[..8] != MAGIC {
-            return Err(PolicyError::NotAPolicy { path: p });
-        }
-        let version = u32::from_le_bytes(map[8..12].try_into().expect("4 bytes"));
-        if version != FORMAT_VERSION {
-            return Err(PolicyError::Version { path: p, found: version, supported: FORMAT_VERSION });
-        }
-        let json_len = u32::from_le_bytes(map[12..16].try_into().expect("4 bytes")) as usize;
-        if PREFIX + json_len > map.len() {
-            return Err(PolicyError::Truncated {
-                path: p,
-                len: map.len() as u64,
-                expected: (PREFIX + json_len) as u64,
-            });
-        }
-        let body = map.len() - 4;
-        let stored = u32::from_le_bytes(map[body..].try_into().expect("4 bytes"));
-        let computed = crc32fast::hash(&map[..body]);
-        let header: Result<PolicyHeader, String> =
-            serde_json::from_slice(&map[PREFIX..PREFIX + json_len]).map_err(|e| e.to_string());
-        // A header that parses gives the expected length, which tells truncation apart from
-        // corruption; a header that does not parse means corruption (the checksum says so).
-        let header = match header {
-            Ok(h) => h,
-            Err(what) if stored == computed => return Err(PolicyError::Header { path: p, what }),
-            Err(_) => return Err(PolicyError::Checksum { path: p, stored, computed }),
-        };
-        let space = header.space.clone().revalidate().map_err(|e| PolicyError::Header { path: p.clone(), what: e.to_string() })?;
-        let n = space.len();
-        let values_at = (PREFIX + json_len).next_multiple_of(ALIGN);
-        let expected = ((values_at + 5 * n).next_multiple_of(4) + 4) as u64;
-        if map.len() as u64 != expected {
-            return Err(PolicyError::Truncated { path: p, len: map.len() as u64, expected });
-        }
-        if stored != computed {
-            return Err(PolicyError::Checksum { path: p, stored, computed });
-        }
-        if header.actions.is_empty() || header.actions.len() > rtqmdp_mdp::MAX_ACTIONS {
-            return Err(PolicyError::Header { path: p, what: format!("{} actions", header.actions.len()) });
-        }
-        if let Some(expected) = expected_config_hash {
-            if header.config_hash != expected {
-                return Err(PolicyError::ConfigMismatch {
-                    path: p,
-                    task: header.task.clone(),
-                    found: header.config_hash.clone(),
-                    expected: expected.to_string(),
-                });
-            }
-        }
-        let header = PolicyHeader { space, ..header };
-        Ok(Self { map, header, values_at, n, path: p })
+        let layout = verify_bytes(&map, path, expected_config_hash)?;
+        Ok(Self { map, layout, path: path.to_path_buf() })
     }
 
     /// Like [`open`](Self::open), also refusing a file for another task.
     pub fn open_for(path: &Path, task: &str, config_hash: &str) -> Result<Self, PolicyError> {
         let f = Self::open(path, None)?;
-        if f.header.task != task {
+        let h = f.header();
+        if h.task != task {
             return Err(PolicyError::TaskMismatch {
                 path: path.to_path_buf(),
-                found: f.header.task.clone(),
+                found: h.task.clone(),
                 expected: task.to_string(),
             });
         }
-        if f.header.config_hash != config_hash {
+        if h.config_hash != config_hash {
             return Err(PolicyError::ConfigMismatch {
                 path: path.to_path_buf(),
-                task: f.header.task.clone(),
-                found: f.header.config_hash.clone(),
+                task: h.task.clone(),
+                found: h.config_hash.clone(),
                 expected: config_hash.to_string(),
             });
         }
@@ -173,7 +236,7 @@ impl PolicyFile {
 
     /// The header.
     pub fn header(&self) -> &PolicyHeader {
-        &self.header
+        &self.layout.header
     }
 
     /// The file's path.
@@ -183,15 +246,86 @@ impl PolicyFile {
 
     /// V\* by global state index, read in place from the map.
     pub fn values(&self) -> &[f32] {
-        let bytes = &self.map[self.values_at..self.values_at + 4 * self.n];
-        // SAFETY: `values_at` is a multiple of 64 and the map is page-aligned, so the pointer is
-        // aligned for f32; the length is 4 n bytes inside the map (checked in `open`); any bit
-        // pattern is a valid f32; the target is little-endian like the file.
-        unsafe { std::slice::from_raw_parts(bytes.as_ptr().cast::<f32>(), self.n) }
+        let bytes = &self.map[self.layout.values_range()];
+        // SAFETY: the range starts at a multiple of 64 and the map is page-aligned, so the
+        // pointer is aligned for f32; the slice is 4 n bytes inside the map (indexing checks
+        // it; `verify_bytes` made sure it fits); any bit pattern is a valid f32; the target is
+        // little-endian like the file.
+        unsafe { std::slice::from_raw_parts(bytes.as_ptr().cast::<f32>(), self.layout.n) }
     }
 
     /// π\* codes by global state index.
     pub fn policy(&self) -> &[u8] {
-        &self.map[self.values_at + 4 * self.n..self.values_at + 5 * self.n]
+        &self.map[self.layout.policy_range()]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rtqmdp_grid::{Axis, GridSpace};
+
+    fn sample(dir: &Path) -> (PathBuf, Vec<f32>, Vec<u8>) {
+        let space = StateSpace::single(
+            GridSpace::new("pose", vec![Axis::new("x", 0.0, 300.0, 100.0, false).unwrap(), Axis::new("t", -180.0, 180.0, 90.0, true).unwrap()])
+                .unwrap(),
+        );
+        let n = space.len();
+        let header = PolicyHeader {
+            task: "toy".into(),
+            space,
+            actions: vec![ActionInfo::named("a"), ActionInfo::named("b")],
+            config_hash: "0123456789abcdef".into(),
+            solve: serde_json::Value::Null,
+        };
+        let values: Vec<f32> = (0..n).map(|i| i as f32 - 3.5).collect();
+        let policy: Vec<u8> = (0..n).map(|i| (i % 2) as u8).collect();
+        let path = dir.join("p.rtqp");
+        write_policy(&path, &header, &values, &policy).unwrap();
+        (path, values, policy)
+    }
+
+    #[test]
+    fn verify_bytes_gives_the_layout_open_reads() {
+        let dir = tempfile::tempdir().unwrap();
+        let (path, values, policy) = sample(dir.path());
+        let bytes = std::fs::read(&path).unwrap();
+        let layout = verify_bytes(&bytes, &path, Some("0123456789abcdef")).unwrap();
+        let file = PolicyFile::open(&path, None).unwrap();
+        assert_eq!(layout.header(), file.header());
+        assert_eq!(layout.states(), values.len());
+        assert_eq!(layout.values_range().start % ALIGN, 0);
+        assert_eq!(layout.values_range().end, layout.policy_range().start);
+        assert!(layout.policy_range().end <= bytes.len() - 4);
+        let read: Vec<f32> = bytes[layout.values_range()].chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        assert_eq!(read, values);
+        assert_eq!(file.values(), &values[..]);
+        assert_eq!(&bytes[layout.policy_range()], &policy[..]);
+        assert_eq!(file.policy(), &policy[..]);
+    }
+
+    #[test]
+    fn verify_bytes_refuses_like_open() {
+        let dir = tempfile::tempdir().unwrap();
+        let (path, _, _) = sample(dir.path());
+        let good = std::fs::read(&path).unwrap();
+        let mut cases: Vec<Vec<u8>> = vec![Vec::new(), b"RTQMDPPF".to_vec(), good[..good.len() - 1].to_vec(), good[..40].to_vec()];
+        for i in [0, 8, 12, 20, good.len() - 10, good.len() - 1] {
+            let mut b = good.clone();
+            b[i] ^= 0x41;
+            cases.push(b);
+        }
+        let mut longer = good.clone();
+        longer.extend_from_slice(&[0; 4]);
+        cases.push(longer);
+        let bad = dir.path().join("bad.rtqp");
+        for (k, b) in cases.iter().enumerate() {
+            std::fs::write(&bad, b).unwrap();
+            let from_bytes = verify_bytes(b, &bad, None).unwrap_err().to_string();
+            let from_file = PolicyFile::open(&bad, None).unwrap_err().to_string();
+            assert_eq!(from_bytes, from_file, "case {k}");
+        }
+        let e = verify_bytes(&good, &path, Some("ffffffffffffffff")).unwrap_err();
+        assert!(matches!(e, PolicyError::ConfigMismatch { .. }), "{e}");
     }
 }

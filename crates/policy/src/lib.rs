@@ -4,7 +4,7 @@
 //!   describing the state space, the actions and a hash of the model configuration, the values
 //!   V\* (`f32`) and codes π\* (`u8`), and a CRC-32; written atomically, read through a memory
 //!   map, refused with a precise [`PolicyError`] when truncated, corrupt, of another version or
-//!   for another configuration.
+//!   for another configuration. [`verify_bytes`] makes the same checks on a byte buffer.
 //! * [`export_numpy`] — `value_<subspace>.npy`, `policy_<subspace>.npy` and `grid.json` for
 //!   NumPy users, who need none of this code.
 //! * [`npy`] — a small `.npy`/`.npz` writer (and header reader) used by the exports.
@@ -21,7 +21,7 @@ pub mod npy;
 pub use atomic::write_atomically;
 pub use error::PolicyError;
 pub use export::{GridJson, export_numpy};
-pub use file::{FORMAT_VERSION, PolicyFile, PolicyHeader, write_policy};
+pub use file::{FORMAT_VERSION, PolicyFile, PolicyHeader, VerifiedLayout, verify_bytes, write_policy};
 
 /// A stable 64-bit FNV-1a hash, used for model-configuration hashes (not cryptographic).
 ///
