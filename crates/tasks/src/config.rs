@@ -32,8 +32,13 @@ impl AxisConfig {
         if self.hi <= self.lo {
             return Err(invalid(format!("{field}.hi"), format!("a number greater than lo = {}", self.lo), self.hi));
         }
-        Axis::new(name, self.lo, self.hi, self.width, periodic).map_err(|_| {
-            invalid(format!("{field}.width"), format!("a width dividing hi - lo = {} into whole cells", self.hi - self.lo), self.width)
+        Axis::new(name, self.lo, self.hi, self.width, periodic).map_err(|e| match e {
+            rtqmdp_grid::GridError::TooLarge(_) => invalid(
+                format!("{field}.width"),
+                format!("a width giving at most {} cells (the grid is too large for 32-bit state indices)", u32::MAX),
+                self.width,
+            ),
+            _ => invalid(format!("{field}.width"), format!("a width dividing hi - lo = {} into whole cells", self.hi - self.lo), self.width),
         })
     }
 }
@@ -334,6 +339,65 @@ impl Default for ReturnConfig {
 
 pub(crate) fn check_finite(field: &str, v: f64) -> Result<f64, TaskError> {
     if v.is_finite() { Ok(v) } else { Err(invalid(field, "a finite number", v)) }
+}
+
+/// Largest magnitude of a reward or final value: V\* is stored as f32, whose resolution at
+/// 10⁶ is 0.06 — beyond it a step cost of 1 would be lost in rounding.
+pub const MAX_REWARD_MAGNITUDE: f64 = 1e6;
+
+/// A reward or final value: finite, with magnitude at most [`MAX_REWARD_MAGNITUDE`].
+pub(crate) fn check_reward(field: &str, v: f64) -> Result<f64, TaskError> {
+    if v.is_finite() && v.abs() <= MAX_REWARD_MAGNITUDE {
+        Ok(v)
+    } else {
+        Err(invalid(field, format!("a finite number in [-{MAX_REWARD_MAGNITUDE:e}, {MAX_REWARD_MAGNITUDE:e}] (V* is stored as f32)"), v))
+    }
+}
+
+/// A finite number `> 0`.
+pub(crate) fn check_positive(field: &str, v: f64) -> Result<f64, TaskError> {
+    if v.is_finite() && v > 0.0 { Ok(v) } else { Err(invalid(field, "a finite number > 0", v)) }
+}
+
+/// An angle threshold in degrees within `[0, 180]`.
+pub(crate) fn check_angle(field: &str, v: f64) -> Result<f64, TaskError> {
+    if (0.0..=180.0).contains(&v) { Ok(v) } else { Err(invalid(field, "an angle in [0, 180] degrees", v)) }
+}
+
+/// The conditions under which value iteration has a meaningful fixed point.
+///
+/// With γ = 1 (the paper's setting) the recurring `step` reward must be < 0 and every other
+/// per-transition reward ≤ 0: then every cycle costs, a policy that never finishes is worth
+/// −∞ and value iteration converges to the values of reaching a final state. Every final value
+/// must lie above the out-of-domain value, or leaving the domain would be worth at least as much
+/// as the final state and the task would be solved by walking into a wall.
+pub(crate) fn check_reward_structure(
+    discount: f64,
+    step: (&str, f64),
+    others: &[(&str, f64)],
+    finals: &[(&str, f64)],
+    out_of_domain: (&str, f64),
+) -> Result<(), TaskError> {
+    if discount == 1.0 {
+        if step.1 >= 0.0 {
+            return Err(invalid(step.0, "a negative reward when discount = 1 (otherwise a policy that never finishes costs nothing and value iteration does not converge)", step.1));
+        }
+        for &(k, v) in others {
+            if v > 0.0 {
+                return Err(invalid(k, "a reward <= 0 when discount = 1 (a positive reward could be collected forever in a cycle)", v));
+            }
+        }
+    }
+    for &(k, v) in finals {
+        if v <= out_of_domain.1 {
+            return Err(invalid(
+                k,
+                format!("a final value above {} = {} (otherwise leaving the domain is worth at least as much as finishing)", out_of_domain.0, out_of_domain.1),
+                v,
+            ));
+        }
+    }
+    Ok(())
 }
 
 pub(crate) fn check_discount(v: f64) -> Result<f64, TaskError> {

@@ -8,7 +8,10 @@
 //! P: for each pose row it first sums the pose stencil over whole ball rows (vectorised), then
 //! applies the ball transition to that sum.
 
-use crate::config::{KeeperConfig, check_discount, check_finite, check_theta, config_hash};
+use crate::config::{
+    KeeperConfig, check_angle, check_discount, check_finite, check_positive, check_reward, check_reward_structure, check_theta,
+    config_hash,
+};
 use crate::error::{TaskError, invalid};
 use crate::transitions::{BallTable, PoseStencils};
 use rand::RngExt;
@@ -136,33 +139,65 @@ impl KeeperTask {
             ("rewards.step", rw.step),
             ("rewards.ball_lost", rw.ball_lost),
             ("rewards.ball_unseen_off_goal", rw.ball_unseen_off_goal),
-            ("rewards.unseen_goal_bearing", rw.unseen_goal_bearing),
-            ("rewards.unseen_x_below", rw.unseen_x_below),
             ("rewards.out_of_domain", rw.out_of_domain),
         ] {
-            check_finite(k, v)?;
+            check_reward(k, v)?;
         }
+        check_angle("rewards.unseen_goal_bearing", rw.unseen_goal_bearing)?;
+        check_finite("rewards.unseen_x_below", rw.unseen_x_below)?;
         let f = &config.finals;
         for (k, v) in [
             ("finals.wait_in_goal.value", f.wait_in_goal.value),
-            ("finals.wait_in_goal.x", f.wait_in_goal.x),
-            ("finals.wait_in_goal.half_x", f.wait_in_goal.half_x),
-            ("finals.wait_in_goal.half_y", f.wait_in_goal.half_y),
-            ("finals.wait_in_goal.min_abs_theta", f.wait_in_goal.min_abs_theta),
             ("finals.close_post.value", f.close_post.value),
+            ("finals.secure_ball.value", f.secure_ball.value),
+        ] {
+            check_reward(k, v)?;
+        }
+        for (k, v) in [
+            ("finals.wait_in_goal.x", f.wait_in_goal.x),
             ("finals.close_post.x_min", f.close_post.x_min),
             ("finals.close_post.x_max", f.close_post.x_max),
-            ("finals.close_post.min_abs_theta", f.close_post.min_abs_theta),
-            ("finals.close_post.max_abs_phi", f.close_post.max_abs_phi),
             ("finals.close_post.y_offset", f.close_post.y_offset),
-            ("finals.secure_ball.value", f.secure_ball.value),
-            ("finals.secure_ball.max_abs_phi", f.secure_ball.max_abs_phi),
-            ("finals.secure_ball.max_r", f.secure_ball.max_r),
-            ("finals.secure_ball.min_abs_theta", f.secure_ball.min_abs_theta),
-            ("finals.secure_ball.min_abs_goal_bearing", f.secure_ball.min_abs_goal_bearing),
         ] {
             check_finite(k, v)?;
         }
+        for (k, v) in [
+            ("finals.wait_in_goal.half_x", f.wait_in_goal.half_x),
+            ("finals.wait_in_goal.half_y", f.wait_in_goal.half_y),
+            ("finals.close_post.max_abs_phi", f.close_post.max_abs_phi),
+            ("finals.secure_ball.max_abs_phi", f.secure_ball.max_abs_phi),
+            ("finals.secure_ball.max_r", f.secure_ball.max_r),
+        ] {
+            check_positive(k, v)?;
+        }
+        for (k, v) in [
+            ("finals.wait_in_goal.min_abs_theta", f.wait_in_goal.min_abs_theta),
+            ("finals.close_post.min_abs_theta", f.close_post.min_abs_theta),
+            ("finals.close_post.max_abs_phi", f.close_post.max_abs_phi),
+            ("finals.secure_ball.max_abs_phi", f.secure_ball.max_abs_phi),
+            ("finals.secure_ball.min_abs_theta", f.secure_ball.min_abs_theta),
+            ("finals.secure_ball.min_abs_goal_bearing", f.secure_ball.min_abs_goal_bearing),
+        ] {
+            check_angle(k, v)?;
+        }
+        if f.close_post.x_max <= f.close_post.x_min {
+            return Err(invalid(
+                "finals.close_post.x_max",
+                format!("a number greater than finals.close_post.x_min = {}", f.close_post.x_min),
+                f.close_post.x_max,
+            ));
+        }
+        check_reward_structure(
+            config.discount,
+            ("rewards.step", rw.step),
+            &[("rewards.ball_lost", rw.ball_lost), ("rewards.ball_unseen_off_goal", rw.ball_unseen_off_goal)],
+            &[
+                ("finals.wait_in_goal.value", f.wait_in_goal.value),
+                ("finals.close_post.value", f.close_post.value),
+                ("finals.secure_ball.value", f.secure_ball.value),
+            ],
+            ("rewards.out_of_domain", rw.out_of_domain),
+        )?;
         config.transitions.check("transitions")?;
         if world.actions.len() > rtqmdp_mdp::MAX_ACTIONS {
             return Err(invalid("world.actions", format!("at most {} actions", rtqmdp_mdp::MAX_ACTIONS), world.actions.len()));
@@ -203,6 +238,13 @@ impl KeeperTask {
             hash,
         };
         task.classify_cells();
+        if !task.kinds.iter().any(|&k| (1..=3).contains(&k)) {
+            return Err(invalid(
+                "finals",
+                "final regions that contain at least one cell centre of the grid (value iteration needs a final state to reach)",
+                "none",
+            ));
+        }
         Ok(task)
     }
 

@@ -1,7 +1,7 @@
 //! The return-to-goal task (paper §3.4; `keeper-world.md`): a pose-only MDP over the whole
 //! field whose final states are the free cells inside the goal mouth (x > 2100).
 
-use crate::config::{ReturnConfig, check_discount, check_finite, check_theta, config_hash};
+use crate::config::{ReturnConfig, check_discount, check_finite, check_reward, check_reward_structure, check_theta, config_hash};
 use crate::error::TaskError;
 use crate::transitions::PoseStencils;
 use rtqmdp_grid::{GridSpace, StateSpace};
@@ -30,10 +30,17 @@ impl ReturnTask {
         let ax = config.grid.x.to_axis("x", "grid.x", false)?;
         let ay = config.grid.y.to_axis("y", "grid.y", false)?;
         let at = config.grid.theta.to_axis("theta", "grid.theta", true)?;
-        let step = check_finite("step", config.step)? as f32;
-        let out_reward = check_finite("out_of_domain", config.out_of_domain)? as f32;
-        let final_value = check_finite("final_value", config.final_value)? as f32;
+        let step = check_reward("step", config.step)? as f32;
+        let out_reward = check_reward("out_of_domain", config.out_of_domain)? as f32;
+        let final_value = check_reward("final_value", config.final_value)? as f32;
         check_finite("final_x_above", config.final_x_above)?;
+        check_reward_structure(
+            config.discount,
+            ("step", config.step),
+            &[],
+            &[("final_value", config.final_value)],
+            ("out_of_domain", config.out_of_domain),
+        )?;
         config.transitions.check("transitions")?;
         let pose = GridSpace::new("pose", vec![ax.clone(), ay.clone(), at.clone()])?;
         let dims = [ax.count, ay.count, at.count];
@@ -49,7 +56,14 @@ impl ReturnTask {
                     CellKind::Regular
                 }
             })
-            .collect();
+            .collect::<Vec<_>>();
+        if !kinds.iter().any(|k| matches!(k, CellKind::Final(_))) {
+            return Err(crate::error::invalid(
+                "final_x_above",
+                "a threshold below the x of some free cell centre of the grid (value iteration needs a final state to reach)",
+                config.final_x_above,
+            ));
+        }
         let stencils = PoseStencils::sample(&world, ax.width, ay.width, &at, config.transitions.pose_samples, config.transitions.seed);
         let hash = config_hash(
             "return",
