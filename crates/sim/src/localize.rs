@@ -195,6 +195,9 @@ fn resolve_script(s: &LocalizeScenario, world: &World) -> Result<Vec<Option<usiz
         .collect()
 }
 
+/// Longest scenario [`run`] accepts \[s\]: one day, about 2 million rows of frames.
+pub const MAX_DURATION_S: f64 = 86_400.0;
+
 /// Runs the scenario with its script of actions.
 pub fn run(scenario: &LocalizeScenario, world: &World) -> Result<LocalizeRun, SimError> {
     let script = resolve_script(scenario, world)?;
@@ -210,12 +213,21 @@ pub fn run_with_policy<F>(scenario: &LocalizeScenario, world: &World, mut policy
 where
     F: FnMut(&PoseFilter, f64, usize) -> Option<usize>,
 {
-    if !(scenario.duration_s.is_finite() && scenario.duration_s >= 0.0) {
+    if !(scenario.duration_s.is_finite() && (0.0..=MAX_DURATION_S).contains(&scenario.duration_s)) {
         return Err(SimError::InvalidScenario {
             path: "duration_s".into(),
-            expected: "a finite number >= 0".into(),
+            expected: format!("a number in [0, {MAX_DURATION_S}] seconds (every frame is kept in memory)"),
             found: scenario.duration_s.to_string(),
         });
+    }
+    if let Some(b) = scenario.ball {
+        if !(b[0].is_finite() && b[1].is_finite()) {
+            return Err(SimError::InvalidScenario {
+                path: "ball".into(),
+                expected: "a finite field position [x, y] in mm".into(),
+                found: format!("[{}, {}]", b[0], b[1]),
+            });
+        }
     }
     let n = scenario.particles.unwrap_or(world.filter.particles);
     if n == 0 {

@@ -270,3 +270,19 @@ fn scenario_round_trips_through_toml_and_rejects_unknown_actions() {
     let err = localize::run(&s, &World::default()).unwrap_err();
     assert!(err.to_string().contains("script[1]"), "{err}");
 }
+
+#[test]
+fn bad_scenarios_are_refused_naming_the_field() {
+    let world = World::default();
+    for (s, field) in [
+        (LocalizeScenario { duration_s: 1e12, ..Default::default() }, "duration_s"),
+        (LocalizeScenario { duration_s: f64::NAN, ..Default::default() }, "duration_s"),
+        (LocalizeScenario { duration_s: -1.0, ..Default::default() }, "duration_s"),
+        (LocalizeScenario { ball: Some([f64::NAN, 0.0]), ..Default::default() }, "ball"),
+        (LocalizeScenario { particles: Some(0), ..Default::default() }, "particles"),
+        (LocalizeScenario { start: Some(PoseDeg { x: 0.0, y: 5000.0, theta: 0.0 }), ..Default::default() }, "free"),
+    ] {
+        let e = localize::run(&s, &world).err().expect("refused").to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
