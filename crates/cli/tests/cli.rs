@@ -92,13 +92,14 @@ fn the_keeper_export_is_refused_with_its_size() {
     assert!(!dir.path().join("k.npz").exists());
 }
 
-/// `reproduce --quick` end to end, twice with different thread counts: every data file and the
-/// policies must be identical.
+/// `reproduce --quick` end to end (it solves both tasks, then runs the experiments) with 1, 2
+/// and 4 threads: every solved value and policy array and every experiment data file must be
+/// identical bit for bit.
 #[test]
-fn reproduce_quick_is_complete_and_independent_of_the_thread_count() {
+fn reproduce_quick_is_complete_and_identical_with_1_2_and_4_threads() {
     let dir = tempfile::tempdir().unwrap();
-    let (one, two) = (dir.path().join("t1"), dir.path().join("t2"));
-    for (out, threads) in [(&one, "1"), (&two, "2")] {
+    let (one, two, four) = (dir.path().join("t1"), dir.path().join("t2"), dir.path().join("t4"));
+    for (out, threads) in [(&one, "1"), (&two, "2"), (&four, "4")] {
         let o = rtqmdp(&["reproduce", "--quick", "--out", out.to_str().unwrap(), "--seed", "3", "--threads", threads]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
@@ -120,8 +121,23 @@ fn reproduce_quick_is_complete_and_independent_of_the_thread_count() {
     ] {
         assert!(one.join(f).exists(), "{f} missing");
     }
-    for f in ["trials.csv", "trials_standstill.csv", "trials_uniform_half_jitter.csv", "fig6.csv", "rollouts.csv", "keeper/value_visible.npy", "return/value_pose.npy"] {
-        assert!(std::fs::read(one.join(f)).unwrap() == std::fs::read(two.join(f)).unwrap(), "{f} differs between 1 and 2 threads");
+    for f in [
+        "trials.csv",
+        "trials_standstill.csv",
+        "trials_uniform_half_jitter.csv",
+        "fig6.csv",
+        "rollouts.csv",
+        "keeper/value_visible.npy",
+        "keeper/value_invisible.npy",
+        "keeper/policy_visible.npy",
+        "keeper/policy_invisible.npy",
+        "return/value_pose.npy",
+        "return/policy_pose.npy",
+    ] {
+        let reference = std::fs::read(one.join(f)).unwrap();
+        for (other, threads) in [(&two, 2), (&four, 4)] {
+            assert!(reference == std::fs::read(other.join(f)).unwrap(), "{f} differs between 1 and {threads} threads");
+        }
     }
     let csv = std::fs::read_to_string(one.join("trials.csv")).unwrap();
     let mut lines = csv.lines();
