@@ -63,6 +63,53 @@ fn an_interrupted_solve_resumes_to_the_same_values() {
     assert!(a == b, "resumed values differ from an uninterrupted solve");
 }
 
+/// A solve killed with SIGKILL mid-run leaves no output file (only its last checkpoint, and at
+/// most a temporary file of a checkpoint being written), and `--resume` then reaches the same
+/// values as an uninterrupted solve.
+#[test]
+fn a_killed_solve_leaves_no_output_and_resumes_to_the_same_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let full = dir.path().join("full");
+    let killed = dir.path().join("killed");
+    let args = |out: &Path, every: &'static str| -> Vec<String> {
+        ["solve", "return", "--config", &cfg, "--out", out.to_str().unwrap(), "--mode", "jacobi", "--tolerance", "1e-9", "--checkpoint-every", every]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let o = Command::new(env!("CARGO_BIN_EXE_rtqmdp")).args(args(&full, "10")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rtqmdp"))
+        .args(args(&killed, "1"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let checkpoint = killed.join("checkpoint.rtqck");
+    let t0 = std::time::Instant::now();
+    while !checkpoint.exists() && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    child.kill().unwrap(); // SIGKILL: no handler runs
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "the solve finished before it could be killed; make it longer");
+    for entry in std::fs::read_dir(&killed).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().to_string();
+        assert!(name == "checkpoint.rtqck" || name.starts_with("checkpoint.rtqck.tmp"), "a killed solve left {name}");
+    }
+    let mut resume = args(&killed, "10");
+    resume.push("--resume".into());
+    let o = Command::new(env!("CARGO_BIN_EXE_rtqmdp")).args(&resume).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("resuming from"));
+    for f in ["value_pose.npy", "policy_pose.npy"] {
+        assert!(std::fs::read(full.join(f)).unwrap() == std::fs::read(killed.join(f)).unwrap(), "{f}: resumed differs from uninterrupted");
+    }
+}
+
 #[test]
 fn bad_configurations_exit_non_zero_naming_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
