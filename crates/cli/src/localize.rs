@@ -62,11 +62,18 @@ pub fn run_cmd(args: LocalizeArgs) -> Result<ExitCode> {
     let files = write_outputs(&result, &world, &args.out)?;
     if let Some(last) = result.rows.last() {
         eprintln!(
-            "after {:.1} s: position error {:.0} mm, {} collisions, {} filter resets",
+            "after {:.1} s: position error {:.0} mm, {} collisions, {} filter resets, {} detections used, \
+             {} refused (non-finite / out of range / unknown: {} / {} / {}), {} odometry readings refused",
             last.t_s,
             last.position_error(),
             last.collisions,
-            result.resets
+            result.resets,
+            result.filter.observations,
+            result.filter.rejected_observations.total(),
+            result.filter.rejected_observations.non_finite,
+            result.filter.rejected_observations.out_of_range,
+            result.filter.rejected_observations.unknown_target,
+            result.filter.rejected_controls.total(),
         );
     }
     eprintln!("wrote {} files to {}", files.len(), args.out.display());
