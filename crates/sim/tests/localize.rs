@@ -282,7 +282,10 @@ fn bad_scenarios_are_refused_naming_the_field() {
         (LocalizeScenario { particles: Some(0), ..Default::default() }, "particles"),
         (LocalizeScenario { start: Some(PoseDeg { x: 0.0, y: 5000.0, theta: 0.0 }), ..Default::default() }, "free"),
     ] {
-        let e = localize::run(&s, &world).err().expect("refused").to_string();
+        let e = match localize::run(&s, &world) {
+            Ok(_) => panic!("accepted a scenario with a bad {field}"),
+            Err(e) => e.to_string(),
+        };
         assert!(e.contains(field), "{e}");
     }
 }

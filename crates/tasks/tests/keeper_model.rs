@@ -53,8 +53,7 @@ fn is_invisible(t: &KeeperTask, s: usize) -> bool {
 #[test]
 fn table_1a_state_count_of_the_default_task() {
     // Building the full task samples its tables; the count is what Table 1(a) says.
-    let mut c = KeeperConfig::default();
-    c.transitions = TransitionConfig { pose_samples: 10, ball_samples: 10, seed: 1 };
+    let c = KeeperConfig { transitions: TransitionConfig { pose_samples: 10, ball_samples: 10, seed: 1 }, ..Default::default() };
     let t = KeeperTask::new(c).unwrap();
     assert_eq!(Model::space(&t).subspace(0).len(), 2_973_348);
     assert_eq!(Model::space(&t).subspace(1).len(), 6_804);
