@@ -134,6 +134,22 @@ pub fn effective_sample_size(weights: &[f64]) -> f64 {
     if s2 > 0.0 { 1.0 / s2 } else { 0.0 }
 }
 
+/// Divides `weights` by their `sum` (finite, > 0) so that they sum to 1: multiplies by
+/// `1 / sum`, or divides when the sum is so small (subnormal) that `1 / sum` overflows — a
+/// product with an infinite factor would turn every weight into ∞ or NaN.
+fn scale_to_unit_sum(weights: &mut [f64], sum: f64) {
+    let inv = 1.0 / sum;
+    if inv.is_finite() {
+        for w in weights {
+            *w *= inv;
+        }
+    } else {
+        for w in weights {
+            *w /= sum;
+        }
+    }
+}
+
 /// Systematic (low-variance) resampling, triggered when the effective sample size falls below
 /// `threshold × target`, or when the particle count differs from the target.
 ///
@@ -333,10 +349,7 @@ where
         if !(sum.is_finite() && sum > 0.0) {
             return false;
         }
-        let inv = 1.0 / sum;
-        for w in &mut self.weights {
-            *w *= inv;
-        }
+        scale_to_unit_sum(&mut self.weights, sum);
         true
     }
 
@@ -397,10 +410,7 @@ where
         }
         if sum.is_finite() && sum > 0.0 {
             if sum != 1.0 {
-                let inv = 1.0 / sum;
-                for w in &mut self.weights {
-                    *w *= inv;
-                }
+                scale_to_unit_sum(&mut self.weights, sum);
             }
         } else {
             self.stats.resets += 1;
@@ -465,5 +475,69 @@ where
             self.observe(o, rng);
         }
         self.resample(rng);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// States on a line; every finite state is valid.
+    struct Line;
+    impl Support<f64> for Line {
+        fn is_valid(&self, s: &f64) -> bool {
+            s.is_finite()
+        }
+        fn sample_uniform<R: rand::Rng + ?Sized>(&self, _rng: &mut R) -> f64 {
+            0.0
+        }
+    }
+    struct Shift;
+    impl Predict<f64, f64> for Shift {
+        fn predict<R: rand::Rng + ?Sized>(&self, s: &mut f64, u: &f64, _rng: &mut R) {
+            *s += u;
+        }
+    }
+    /// The same factor for every particle.
+    struct Constant(f64);
+    impl Reweight<f64, ()> for Constant {
+        fn factor(&self, _s: &f64, _o: &()) -> f64 {
+            self.0
+        }
+        fn sample_consistent<R: rand::Rng + ?Sized, P: Support<f64>>(&self, _o: &(), _support: &P, _rng: &mut R) -> Option<f64> {
+            None
+        }
+    }
+
+    fn filter(factor: f64) -> ParticleFilter<f64, Shift, Constant, Systematic, NoPostprocess, Line> {
+        let mut rng = rtqmdp_world::rng_from_seed(3, 0);
+        ParticleFilter::new(4, Shift, Constant(factor), Systematic { threshold: 0.5 }, NoPostprocess, Line, &mut rng)
+    }
+
+    // Found by the `filter_update` fuzz target: after observations left only subnormal weights
+    // on the particles that stayed valid, 1 / sum overflowed and every weight became ∞ or NaN.
+    #[test]
+    fn subnormal_weights_normalise_to_finite_weights() {
+        let mut rng = rtqmdp_world::rng_from_seed(4, 0);
+        let mut f = filter(1.0);
+        assert_eq!(f.set_weighted_particles(&[1.0, 2.0], &[1e-320, 3e-320], &mut rng), 2);
+        assert_eq!(f.weights(), &[0.25, 0.75]);
+        // every particle but one leaves the support: the survivor's weight alone is subnormal
+        f.set_weighted_particles(&[1.0, 2.0], &[1.0, 1e-320], &mut rng);
+        assert!(f.weights()[1] > 0.0 && f.weights()[1] < 1e-300);
+        f.particles.truncate(0);
+        f.particles.extend([f64::NAN, 2.0]);
+        f.predict(&0.0, &mut rng);
+        assert_eq!(f.particles()[1], 2.0);
+        assert_eq!(f.weights(), &[0.0, 1.0]);
+    }
+
+    #[test]
+    fn an_observation_with_a_subnormal_factor_keeps_the_weights_finite() {
+        let mut rng = rtqmdp_world::rng_from_seed(5, 0);
+        let mut f = filter(4e-320);
+        assert!(f.observe(&(), &mut rng));
+        assert_eq!(f.stats().resets, 0);
+        assert_eq!(f.weights(), &[0.25; 4]);
     }
 }
