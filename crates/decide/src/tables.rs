@@ -1,5 +1,6 @@
 //! The keeper's classification tables: which pose cells are far enough from every wall and
-//! every final region that a particle in them is regular whatever its exact pose.
+//! every final region that a particle in them is regular whatever its exact pose, and, for
+//! the cells near a wall, a fine raster of the positions that are certainly free.
 
 use crate::task::ParticleTask;
 use rtqmdp_tasks::KeeperTask;
@@ -18,12 +19,28 @@ const MAYBE_POST: u8 = 4;
 /// thresholds (far more than any rounding of a cell bound).
 const MARGIN: f64 = 1.0;
 
+/// Side \[mm\] of the squares of the free raster.
+const RASTER: f64 = 10.0;
+
 /// Per pose cell of the keeper: whether the continuous tests (walls, final states) can be
 /// skipped for a particle in it ([`ParticleTask::prepare_with`]). The tests are
 /// conservative, so a skipped test would have found the particle free and regular.
 #[derive(Debug, Clone, Default)]
 pub struct KeeperTables {
     bits: Vec<u8>,
+    /// The grid's box `[x0, x1) × [y0, y1)` (the domain test of `KeeperTask::classify`).
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+    /// Squares of side [`RASTER`] over the box, row by row (`nx` per row): bit set when every
+    /// point of the square is free (`Field::is_free`), by the same clearance argument as
+    /// [`DEEP`] (the clearance at the square's centre exceeds the robot radius by more than
+    /// half the square's diagonal). Set only where it matters: in pose cells that are not
+    /// [`DEEP`].
+    free: Vec<u64>,
+    nx: usize,
+    ny: usize,
 }
 
 impl KeeperTables {
@@ -53,20 +70,61 @@ impl KeeperTables {
                 let post = x1 > c.x_min - MARGIN && x0 < c.x_max + MARGIN && max_th > c.min_abs_theta - MARGIN;
                 (deep as u8 * DEEP) | (wait as u8 * MAYBE_WAIT) | (post as u8 * MAYBE_POST)
             })
-            .collect();
-        Self { bits }
+            .collect::<Vec<u8>>();
+        let g = &task.config().grid;
+        let (x0, x1, y0, y1) = (g.x.lo, g.x.hi, g.y.lo, g.y.hi);
+        let nx = ((x1 - x0) / RASTER).ceil() as usize;
+        let ny = ((y1 - y0) / RASTER).ceil() as usize;
+        let mut free = vec![0u64; (nx * ny).div_ceil(64)];
+        // (x, y) columns of pose cells where some heading's cell is not DEEP
+        let (sx, sy) = (grid.strides()[0], grid.strides()[1]);
+        let shallow = |ix: usize, iy: usize| (0..ax[2].count).any(|it| bits[ix * sx + iy * sy + it] & DEEP == 0);
+        let r = field.robot_radius();
+        // the necessary conditions `Field::is_free` tests before the clearance
+        let (bx, by) = (field.half_length() + field.goal_depth() - r, field.half_width() - r);
+        let half = 0.5 * RASTER * std::f64::consts::SQRT_2;
+        for j in 0..ny {
+            for i in 0..nx {
+                let (xa, ya) = (x0 + i as f64 * RASTER, y0 + j as f64 * RASTER);
+                let (xb, yb) = (xa + RASTER, ya + RASTER);
+                let (cx, cy) = (0.5 * (xa + xb), 0.5 * (ya + yb));
+                let (Some(ix), Some(iy)) = (ax[0].locate(cx), ax[1].locate(cy)) else { continue };
+                if !shallow(ix, iy) {
+                    continue;
+                }
+                let boxed = xa.abs().max(xb.abs()) <= bx - MARGIN && ya.abs().max(yb.abs()) <= by - MARGIN;
+                if boxed && field.inside_walls(cx, cy) && field.clearance(cx, cy) >= r + half + MARGIN {
+                    let k = j * nx + i;
+                    free[k / 64] |= 1 << (k % 64);
+                }
+            }
+        }
+        Self { bits, x0, x1, y0, y1, free, nx, ny }
     }
 
-    /// True when a particle with heading `theta` (rad) in pose cell `p` and ball `view` is
-    /// certainly free and not final ([`KeeperTask::classify`] would return regular).
+    /// True when `(x, y)` is certainly free: inside the grid's box and in a square of the
+    /// free raster.
     #[inline]
-    pub(crate) fn surely_regular(&self, task: &KeeperTask, p: usize, theta: f64, view: &BallView) -> bool {
+    fn surely_free(&self, x: f64, y: f64) -> bool {
+        if !(x >= self.x0 && x < self.x1 && y >= self.y0 && y < self.y1) {
+            return false;
+        }
+        let i = (((x - self.x0) * (1.0 / RASTER)) as usize).min(self.nx - 1);
+        let j = (((y - self.y0) * (1.0 / RASTER)) as usize).min(self.ny - 1);
+        let k = j * self.nx + i;
+        self.free[k / 64] >> (k % 64) & 1 != 0
+    }
+
+    /// True when a particle at `(x, y)` with heading `theta` (rad) in pose cell `p` and ball
+    /// `view` is certainly free and not final ([`KeeperTask::classify`] would return regular).
+    #[inline]
+    pub(crate) fn surely_regular(&self, task: &KeeperTask, p: usize, x: f64, y: f64, theta: f64, view: &BallView) -> bool {
         // An unwrapped heading is judged by its own |θ|, not by its cell.
         if !(-PI..PI).contains(&theta) {
             return false;
         }
         let b = self.bits[p];
-        if b & (DEEP | MAYBE_WAIT) != DEEP {
+        if b & MAYBE_WAIT != 0 || (b & DEEP == 0 && !self.surely_free(x, y)) {
             return false;
         }
         match *view {

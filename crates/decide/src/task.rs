@@ -513,7 +513,7 @@ fn keeper_prepare(task: &KeeperTask, pose: &Pose, ctx: &KeeperCtx, tables: Optio
     // reach of the cell, the continuous state is regular without testing it.
     let cell_p = pose_cell_exact(task.pose_grid(), pose.x, pose.y, pose.theta);
     let continuous = match (tables, cell_p) {
-        (Some(t), Some(p)) if t.surely_regular(task, p, pose.theta, &view) => KeeperClass::Regular,
+        (Some(t), Some(p)) if t.surely_regular(task, p, pose.x, pose.y, pose.theta, &view) => KeeperClass::Regular,
         _ => task.classify(pose, view),
     };
     if continuous == KeeperClass::OutOfDomain {

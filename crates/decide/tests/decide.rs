@@ -775,4 +775,23 @@ fn classification_tables_change_no_class() {
         in_domain_near_goal += (pose.x > 1900.0 && c1 != ParticleClass::OutOfDomain) as usize;
     }
     assert!(in_domain_near_goal > 1000);
+    // poses within a few mm of touching a wall (the free raster's edge)
+    let field = &k.world().field;
+    let r = field.robot_radius();
+    let (mut near, mut free) = (0, 0);
+    while near < 20_000 {
+        let pose = random_pose(&mut rng);
+        let c = field.clearance(pose.x, pose.y);
+        if !((c - r).abs() < 12.0) {
+            continue;
+        }
+        near += 1;
+        let ball = if near % 2 == 0 { BallEstimate::NotSeen } else { BallEstimate::RobotFrame { r: rng.random_range(300.0..800.0), phi: rng.random_range(-2.0..2.0) } };
+        let ctx = k.context(&ball);
+        let (c0, _) = k.prepare(&pose, &ctx);
+        let (c1, _) = k.prepare_with(&pose, &ctx, &tables);
+        assert_eq!(c0, c1, "{pose:?} {ball:?}");
+        free += field.is_free(pose.x, pose.y) as usize;
+    }
+    assert!(free > 5000 && free < 15_000, "{free}");
 }
