@@ -32,6 +32,16 @@ impl AxisConfig {
         if self.hi <= self.lo {
             return Err(invalid(format!("{field}.hi"), format!("a number greater than lo = {}", self.lo), self.hi));
         }
+        // Cells narrower than this are below the resolution of f64 at the axis' magnitude:
+        // their edges round together and a cell can be empty.
+        let min_width = MIN_RELATIVE_WIDTH * self.lo.abs().max(self.hi.abs());
+        if self.width < min_width {
+            return Err(invalid(
+                format!("{field}.width"),
+                format!("a width of at least 1e-12 × max(|lo|, |hi|) = {min_width:e} (narrower cells are below f64 resolution)"),
+                self.width,
+            ));
+        }
         Axis::new(name, self.lo, self.hi, self.width, periodic).map_err(|e| match e {
             rtqmdp_grid::GridError::TooLarge(_) => invalid(
                 format!("{field}.width"),
@@ -42,6 +52,9 @@ impl AxisConfig {
         })
     }
 }
+
+/// Smallest cell width relative to the largest magnitude of an axis' domain (about 4,500 ulp).
+const MIN_RELATIVE_WIDTH: f64 = 1e-12;
 
 fn ax(lo: f64, hi: f64, width: f64) -> AxisConfig {
     AxisConfig { lo, hi, width }

@@ -134,6 +134,14 @@ impl KeeperTask {
         if ap.lo < -180.0 || ap.hi > 180.0 {
             return Err(invalid("grid.phi", "a bearing range inside [-180, 180]", format!("[{}, {})", ap.lo, ap.hi)));
         }
+        // The ball table indexes ball cells with u16, `u16::MAX` being reserved (invisible).
+        if ar.count * ap.count >= u16::MAX as usize {
+            return Err(invalid(
+                "grid.phi",
+                format!("at most {} ball cells (grid.r cells × grid.phi cells)", u16::MAX - 1),
+                format!("{} × {} = {}", ar.count, ap.count, ar.count * ap.count),
+            ));
+        }
         let rw = &config.rewards;
         for (k, v) in [
             ("rewards.step", rw.step),

@@ -20,6 +20,11 @@ const KEEPER_CASES: &[(&str, &str, &str)] = &[
     ("grid.phi = { lo = -200, hi = 200, width = 50 }", "grid.phi", "[-180, 180]"),
     ("grid.x = { lo = 0, hi = 1e12, width = 1 }", "grid.x.width", "too large"),
     ("grid.x = { lo = 0, hi = 1e6, width = 1 }\ngrid.y = { lo = 0, hi = 1e6, width = 1 }", "grid", "too many cells"),
+    // inputs that crashed the `config` fuzz target (docs/fuzzing.md) while sampling the tables
+    ("grid.r = { lo = 1e17, hi = 100000000000000032.0, width = 8 }", "grid.r.width", "f64 resolution"),
+    ("grid.r = { lo = 120, hi = 520, width = 1 }\ngrid.phi = { lo = -92, hi = 92, width = 1 }", "grid.phi", "at most 65534 ball cells"),
+    ("world.motion_noise.scale_sigma = 1e308", "world.motion_noise.scale_sigma", "at most 1e6"),
+    ("world.motion_noise.add_sigma_theta = 1e300", "world.motion_noise.add_sigma_theta", "at most 1e6"),
     // discount
     ("discount = 0", "discount", "(0, 1]"),
     ("discount = 1.5", "discount", "(0, 1]"),
@@ -121,6 +126,8 @@ fn the_defaults_and_a_discounted_positive_reward_are_accepted() {
 const RETURN_CASES: &[(&str, &str, &str)] = &[
     ("step = 0", "step", "negative"),
     ("step = nan", "step", "finite"),
+    ("world.motion_noise.scale_sigma = 1e308", "world.motion_noise.scale_sigma", "at most 1e6"),
+    ("grid.y = { lo = 1e300, hi = 1.0000000000001e300, width = 1e287 }", "grid.y.width", "f64 resolution"),
     ("final_value = -250", "final_value", "above out_of_domain"),
     ("out_of_domain = inf", "out_of_domain", "finite"),
     ("final_x_above = 5000", "final_x_above", "below the x of some free cell"),

@@ -366,6 +366,10 @@ impl Default for WorldConfig {
     }
 }
 
+/// Largest accepted motion-noise σ (each of `scale_sigma`, `add_sigma_xy` \[mm\],
+/// `add_sigma_theta` \[deg\]).
+const MAX_NOISE_SIGMA: f64 = 1e6;
+
 fn invalid(path: impl Into<String>, expected: &str, found: impl std::fmt::Display) -> WorldError {
     WorldError::Invalid { path: path.into(), expected: expected.to_string(), found: found.to_string() }
 }
@@ -418,12 +422,19 @@ impl WorldConfig {
 
         let action_duration = positive("action_duration", self.action_duration)?;
 
-        // motion noise
+        // motion noise; bounded so that a sampled motion cannot overflow to ∞ (and θ to NaN)
         let n = &self.motion_noise;
+        let sigma = |path: &str, v: f64| -> Result<f64, WorldError> {
+            let v = non_negative(path, v)?;
+            if v > MAX_NOISE_SIGMA {
+                return Err(invalid(path, "at most 1e6 (larger noise overflows the sampled motions)", v));
+            }
+            Ok(v)
+        };
         let noise = MotionNoise {
-            scale_sigma: non_negative("motion_noise.scale_sigma", n.scale_sigma)?,
-            add_sigma_xy: non_negative("motion_noise.add_sigma_xy", n.add_sigma_xy)?,
-            add_sigma_theta: non_negative("motion_noise.add_sigma_theta", n.add_sigma_theta)?.to_radians(),
+            scale_sigma: sigma("motion_noise.scale_sigma", n.scale_sigma)?,
+            add_sigma_xy: sigma("motion_noise.add_sigma_xy", n.add_sigma_xy)?,
+            add_sigma_theta: sigma("motion_noise.add_sigma_theta", n.add_sigma_theta)?.to_radians(),
         };
 
         // camera

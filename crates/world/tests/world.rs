@@ -279,6 +279,13 @@ fn validation_errors_name_the_field() {
     let mut c = WorldConfig::default();
     c.motion_noise.add_sigma_theta = -2.0;
     assert_eq!(err_path(c), "motion_noise.add_sigma_theta");
+    // crashed the `config` fuzz target: σ = 1e308 overflowed sampled motions to ∞ and θ to NaN
+    let mut c = WorldConfig::default();
+    c.motion_noise.scale_sigma = 1e308;
+    assert_eq!(err_path(c), "motion_noise.scale_sigma");
+    let mut c = WorldConfig::default();
+    c.motion_noise.add_sigma_xy = 2e6;
+    assert_eq!(err_path(c), "motion_noise.add_sigma_xy");
     let c = WorldConfig { action_duration: 0.0, ..Default::default() };
     assert_eq!(err_path(c), "action_duration");
 
