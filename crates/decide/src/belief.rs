@@ -81,5 +81,6 @@ impl<'a> Belief<'a> {
 /// A weight as the decision makers use it: non-finite and negative weights are 0.
 #[inline]
 pub(crate) fn clean_weight(w: f64) -> f64 {
-    if w.is_finite() && w > 0.0 { w } else { 0.0 }
+    // (the same as `w.is_finite() && w > 0.0`: NaN fails both tests, ±∞ one of them)
+    if w > 0.0 && w < f64::INFINITY { w } else { 0.0 }
 }

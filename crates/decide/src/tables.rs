@@ -109,8 +109,10 @@ impl KeeperTables {
         if !(x >= self.x0 && x < self.x1 && y >= self.y0 && y < self.y1) {
             return false;
         }
-        let i = (((x - self.x0) * (1.0 / RASTER)) as usize).min(self.nx - 1);
-        let j = (((y - self.y0) * (1.0 / RASTER)) as usize).min(self.ny - 1);
+        // SAFETY: 0 ≤ (x − x0) / RASTER < nx + 1 (and likewise for y), far inside i64.
+        let (fi, fj) = unsafe { (((x - self.x0) * (1.0 / RASTER)).to_int_unchecked::<i64>(), ((y - self.y0) * (1.0 / RASTER)).to_int_unchecked::<i64>()) };
+        let i = (fi as usize).min(self.nx - 1);
+        let j = (fj as usize).min(self.ny - 1);
         let k = j * self.nx + i;
         self.free[k / 64] >> (k % 64) & 1 != 0
     }

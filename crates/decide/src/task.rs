@@ -296,7 +296,16 @@ pub fn keeper_ball_view(task: &KeeperTask, pose: &Pose, ball: &BallEstimate) -> 
 #[inline(always)]
 fn locate_exact(ax: &Axis, v: f64) -> Option<usize> {
     let t = (v - ax.lo) / ax.width;
-    if t >= 0.0 && t < ax.count as f64 { Some(t as usize) } else if ax.periodic { ax.locate(v) } else { None }
+    // (`count as i64 as f64` and the unchecked conversion are `count as f64` and `t as usize`
+    // here, cheaper: a grid has fewer than 2⁶³ cells and 0 ≤ t < count)
+    if t >= 0.0 && t < ax.count as i64 as f64 {
+        // SAFETY: 0 ≤ t < count ≤ i64::MAX, so t truncates to an i64 in range.
+        Some(unsafe { t.to_int_unchecked::<i64>() } as usize)
+    } else if ax.periodic {
+        ax.locate(v)
+    } else {
+        None
+    }
 }
 
 /// An axis for the successor loop: multiplies by the reciprocal width instead of dividing, so
