@@ -5,7 +5,8 @@
 //! over rounds is close to the quiet-machine time. Prints p50/p99/max of those minima and the
 //! slowest beliefs with their option counts. `perf_decide DIR SCENARIO 0` makes one pass
 //! without timing (for `valgrind --tool=callgrind`). Also prints a checksum of the decisions
-//! (choices and values), to compare variants. PERF_FAST_TASK=1 skips the transition sampling. A fourth argument B restricts the run to belief B.
+//! (choices and values), to compare variants. `perf_decide DIR SCENARIO kernelB` times the
+//! successor pass alone on belief B. PERF_FAST_TASK=1 skips the transition sampling. A fourth argument B restricts the run to belief B.
 use rtqmdp_decide::bench::{scenario_beliefs, wide_keeper_beliefs};
 use rtqmdp_decide::*;
 use rtqmdp_tasks::{KeeperConfig, KeeperTask};
@@ -19,7 +20,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let dir = a.first().cloned().unwrap_or("/tmp/keeper".into());
     let kind = a.get(1).cloned().unwrap_or("concentrated".into());
-    let rounds: usize = a.get(2).map(|s| s.parse()).transpose()?.unwrap_or(15);
+    let rounds: usize = a.get(2).filter(|s| !s.starts_with("kernel")).map(|s| s.parse()).transpose()?.unwrap_or(15);
     // optional: only this belief
     let only: Option<usize> = a.get(3).map(|s| s.parse()).transpose()?;
     // PERF_FAST_TASK=1: build the task with one transition sample (the decision makers do
@@ -38,6 +39,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "wide" => wide_keeper_beliefs(solved, 1000, 200, 1),
         k => scenario_beliefs(k, &task.world().field, 1000, 200, 1)?,
     };
+    if let Some(b) = a.get(2).and_then(|s| s.strip_prefix("kernel")) {
+        // `perf_decide DIR SCENARIO kernelB`: the fastest of 3000 `batch_values` calls on
+        // belief B's particles, per successor, for a few actions.
+        let b: usize = b.parse()?;
+        let belief = set.get(b);
+        let ctx = task.context(&belief.ball);
+        let mut batch = KeeperBatch::default();
+        let tables = task.tables();
+        let mut rng = rtqmdp_world::rng_from_seed(1, 1);
+        use rand_distr::Distribution;
+        for p in belief.particles {
+            let (c, prep) = task.prepare_with(p, &ctx, &tables);
+            if c != ParticleClass::OutOfDomain {
+                let z: [f64; 6] = std::array::from_fn(|_| rand_distr::StandardNormal.sample(&mut rng));
+                batch.push(&prep, &MotionFactors::new(&task.world().noise, &z));
+            }
+        }
+        let mut q = vec![0.0; 1000];
+        for a in [0usize, 5, 17, 33] {
+            let m = task.world().actions.get(a).motion;
+            let mut best = f64::INFINITY;
+            for _ in 0..3000 {
+                let t = Instant::now();
+                task.batch_values(&mut batch, &ctx, &m, &solved, &mut q);
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+            println!("belief {b} action {a}: {:.2} ns per successor ({} particles, ball {:?})", best * 1e9 / batch.len() as f64, batch.len(), belief.ball);
+        }
+        return Ok(());
+    }
     let mut rt = RealTimeQmdp::new(solved, RtConfig::default())?;
     let repeats = 5;
     let pairs = set.len() * repeats;

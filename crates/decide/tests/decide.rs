@@ -782,7 +782,7 @@ fn classification_tables_change_no_class() {
     while near < 20_000 {
         let pose = random_pose(&mut rng);
         let c = field.clearance(pose.x, pose.y);
-        if !((c - r).abs() < 12.0) {
+        if (c - r).abs() >= 12.0 || c.is_nan() {
             continue;
         }
         near += 1;
