@@ -9,9 +9,8 @@
 //! multiply-adds, branches turned into selects), so every value is the same bit for bit.
 //! What they do not handle — an angle more than one turn out of range, a heading at exactly
 //! +180° after rounding, NaN — is flagged and recomputed by `successor` itself, as are the
-//! last `n mod 4` particles, and every particle on a CPU without AVX2. The AVX-512 pass takes
-//! the whole blocks, the AVX2 pass the rest; the AVX-512 pass is compiled with Rust 1.89 or
-//! later (`cfg(rtqmdp_avx512)`, set by the build script).
+//! last `n mod 4` particles, and every particle on a CPU without AVX2. The AVX-512 pass (F, VL and
+//! DQ, detected at run time) takes the whole blocks, the AVX2 pass the rest.
 
 use crate::task::{FastAxis, KeeperCtx, KeeperPrep, MotionFactors, ParticleBatch};
 use crate::ParticleTask;
@@ -255,7 +254,7 @@ fn kernel_avx2<const BALL: bool>(b: &mut KeeperBatch, c: &Consts, v: &Values<'_>
 /// [`kernel_avx2`] eight particles (one block) at a time with AVX-512: the same operations
 /// lane by lane (selects by mask registers instead of sign-bit masks), so the same bits, for
 /// the first `n − n mod 8` particles.
-#[cfg(all(target_arch = "x86_64", rtqmdp_avx512))]
+#[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2")]
 #[clippy::msrv = "1.89"]
 fn kernel_avx512<const BALL: bool>(b: &mut KeeperBatch, c: &Consts, v: &Values<'_>, q_out: &mut [f64]) {
@@ -355,7 +354,7 @@ fn kernel_avx512<const BALL: bool>(b: &mut KeeperBatch, c: &Consts, v: &Values<'
 }
 
 /// The CPU has what [`kernel_avx512`] needs (AVX-512 F, VL and DQ).
-#[cfg(all(target_arch = "x86_64", rtqmdp_avx512))]
+#[cfg(target_arch = "x86_64")]
 #[clippy::msrv = "1.89"]
 fn has_avx512() -> bool {
     std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl") && std::arch::is_x86_feature_detected!("avx512dq")
@@ -422,9 +421,7 @@ impl KeeperBatch {
         {
             self.flags.resize(n / 4, 0);
             // whole blocks of eight with AVX-512 where the CPU has it, the rest with AVX2
-            #[allow(unused_mut)]
             let mut start = 0;
-            #[cfg(rtqmdp_avx512)]
             if has_avx512() {
                 // SAFETY: the CPU supports AVX-512 F, VL and DQ (checked above).
                 unsafe {
