@@ -47,6 +47,30 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// Soak: consecutive filter + decision steps of the keeper's closed loop (simulator,
+    /// uniform MCL, real-time Q_MDP), per window of steps the latency percentiles and the
+    /// resident memory; prints the summary as JSON, writes soak.csv and soak.json.
+    Soak {
+        /// Steps (one decision and the filter updates of its 0.5 s action each).
+        #[arg(long, default_value_t = 1_000_000)]
+        steps: u64,
+        /// Seed of the simulator, the filter, the episode starts and the decisions.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// A `solve keeper` output folder; without it the policy in results/keeper is used,
+        /// solved there first when missing or stale.
+        #[arg(long)]
+        policy: Option<std::path::PathBuf>,
+        /// Output folder for soak.csv and soak.json (created if needed).
+        #[arg(long, default_value = "results/soak")]
+        out: std::path::PathBuf,
+        /// Steps per window.
+        #[arg(long, default_value_t = 10_000)]
+        window: usize,
+        /// Particles N.
+        #[arg(long, default_value_t = 1000)]
+        particles: usize,
+    },
     /// Error of the keeper's factorised P against a brute-force per-cell Monte Carlo estimate
     /// with joint noise, on a random sample of regular ball-visible cells.
     ModelError {
@@ -96,7 +120,71 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
         BenchCommand::Vi { size, actions, sweeps, solve_size, threads, keeper } => vi(size, actions, sweeps, solve_size, threads, keeper),
         BenchCommand::ModelError { policy, config, cells, samples, seed } => model_error(&policy, config.as_deref(), cells, samples, seed),
         BenchCommand::Decide { json: _, policy, particles, seed } => decide(policy, particles, seed),
+        BenchCommand::Soak { steps, seed, policy, out, window, particles } => soak(steps, seed, policy, &out, window, particles),
     }
+}
+
+fn soak(steps: u64, seed: u64, policy: Option<std::path::PathBuf>, out: &std::path::Path, window: usize, particles: usize) -> Result<ExitCode> {
+    use anyhow::Context;
+    use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+    use rtqmdp_experiments::soak::{self, SoakConfig, SoakEvent};
+    use std::io::IsTerminal;
+    anyhow::ensure!(steps > 0, "--steps: expected at least 1, got 0");
+    anyhow::ensure!(window > 0, "--window: expected at least 1, got 0");
+    anyhow::ensure!(particles > 0, "--particles: expected at least 1, got 0");
+    let dir = policy.unwrap_or_else(|| "results/keeper".into());
+    let (task, file) = crate::solve::ensure_policy(crate::tasks::TaskName::Keeper, &dir, None, 0)?;
+    let crate::tasks::Task::Keeper(keeper) = &task else { unreachable!("asked for the keeper") };
+    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &file)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating output folder {}", out.display()))?;
+    let cfg = SoakConfig { steps, seed, particles, window, ..SoakConfig::default() };
+    let terminal = std::io::stderr().is_terminal();
+    let bar = ProgressBar::new(steps);
+    if !terminal {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>6} [{bar:40}] {pos}/{len} ({elapsed_precise}, eta {eta}) {msg}").expect("valid template").progress_chars("=> "),
+    );
+    bar.set_prefix("soak");
+    eprintln!("soak: {steps} steps, {particles} particles, windows of {window} steps, seed {seed}; load {}", loadavg());
+    let report = soak::run(solved, &cfg, &mut |e| match e {
+        SoakEvent::Step { step, .. } => {
+            if (step + 1) % 1000 == 0 {
+                bar.set_position(step + 1);
+            }
+        }
+        SoakEvent::Window(w) => {
+            let line = format!(
+                "steps {:>8}..{:<8} filter p50 {:7.1} p99 {:7.1} us  decision p50 {:7.1} p99 {:7.1} us  rss {:6.1} MiB  resets {:4}  load {:.2}  waited {:6.0} ms, {} preemptions",
+                w.first_step,
+                w.end_step,
+                w.filter.p50_us,
+                w.filter.p99_us,
+                w.decision.p50_us,
+                w.decision.p99_us,
+                w.rss_mib.unwrap_or(f64::NAN),
+                w.filter_resets,
+                w.load1.unwrap_or(f64::NAN),
+                w.runqueue_wait_ms.unwrap_or(f64::NAN),
+                w.preemptions.map_or_else(|| "?".to_string(), |p| p.to_string())
+            );
+            if terminal { bar.println(line) } else { eprintln!("{line}") }
+        }
+    })?;
+    bar.finish_and_clear();
+    let csv = soak::to_csv(&report);
+    rtqmdp_policy::write_atomically(&out.join("soak.csv"), |w| w.write_all(csv.as_bytes()))?;
+    let json = serde_json::to_vec_pretty(&report)?;
+    rtqmdp_policy::write_atomically(&out.join("soak.json"), |w| w.write_all(&json))?;
+    eprintln!("wrote {} and {}; load {}", out.join("soak.csv").display(), out.join("soak.json").display(), loadavg());
+    println!("{}", serde_json::to_string_pretty(&report.summary)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `/proc/loadavg` without the process counts, or "unknown".
+fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg").map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" ")).unwrap_or_else(|_| "unknown".into())
 }
 
 fn decide(policy: Option<std::path::PathBuf>, particles: usize, seed: u64) -> Result<ExitCode> {

@@ -6,6 +6,7 @@
 mod error;
 pub mod fig6;
 pub mod return_trials;
+pub mod soak;
 pub mod stats;
 
 pub use error::ExperimentError;
