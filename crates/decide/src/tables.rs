@@ -117,6 +117,13 @@ impl KeeperTables {
         self.free[k / 64] >> (k % 64) & 1 != 0
     }
 
+    /// True when a particle at `(x, y)` in pose cell `p` is certainly free and inside the
+    /// grid's box (the tests [`KeeperTask::classify_free`] may skip).
+    #[inline]
+    pub(crate) fn surely_free_in(&self, p: usize, x: f64, y: f64) -> bool {
+        self.bits[p] & DEEP != 0 || self.surely_free(x, y)
+    }
+
     /// True when a particle at `(x, y)` with heading `theta` (rad) in pose cell `p` and ball
     /// `view` is certainly free and not final ([`KeeperTask::classify`] would return regular).
     #[inline]

@@ -523,6 +523,8 @@ fn keeper_prepare(task: &KeeperTask, pose: &Pose, ctx: &KeeperCtx, tables: Optio
     let cell_p = pose_cell_exact(task.pose_grid(), pose.x, pose.y, pose.theta);
     let continuous = match (tables, cell_p) {
         (Some(t), Some(p)) if t.surely_regular(task, p, pose.x, pose.y, pose.theta, &view) => KeeperClass::Regular,
+        // certainly free, but near a final region: only the final-state tests
+        (Some(t), Some(p)) if t.surely_free_in(p, pose.x, pose.y) => task.classify_free(pose, view),
         _ => task.classify(pose, view),
     };
     if continuous == KeeperClass::OutOfDomain {

@@ -750,7 +750,7 @@ fn classification_tables_change_no_class() {
     let (k, _) = keeper();
     let tables = k.tables();
     let mut rng = rng_from_seed(7, 7);
-    let mut in_domain_near_goal = 0;
+    let (mut in_domain_near_goal, mut finals) = (0, 0);
     for i in 0..60_000 {
         // half of the poses in the goal area, where the final regions and walls are
         let mut pose = if i % 2 == 0 {
@@ -773,8 +773,10 @@ fn classification_tables_change_no_class() {
         assert_eq!(c0, c1, "{pose:?} {ball:?}");
         assert_eq!(p0.pose(), p1.pose());
         in_domain_near_goal += (pose.x > 1900.0 && c1 != ParticleClass::OutOfDomain) as usize;
+        finals += matches!(c1, ParticleClass::Final { .. }) as usize;
     }
     assert!(in_domain_near_goal > 1000);
+    assert!(finals > 300, "{finals} final particles: the final-region path is barely exercised");
     // poses within a few mm of touching a wall (the free raster's edge)
     let field = &k.world().field;
     let r = field.robot_radius();

@@ -386,6 +386,17 @@ impl KeeperTask {
     /// Classifies a continuous state: out of the domain, final (Table 1(c), the most valuable
     /// case when several hold), or regular.
     pub fn classify(&self, pose: &Pose, ball: BallView) -> KeeperClass {
+        if !self.in_free_domain(pose.x, pose.y) {
+            return KeeperClass::OutOfDomain;
+        }
+        self.classify_free(pose, ball)
+    }
+
+    /// [`classify`](Self::classify) for a pose the caller knows to be inside the grid's x–y
+    /// box and free for the robot disc ([`Field::is_free`](rtqmdp_world::Field::is_free)):
+    /// the same result, without those two tests (the expensive part near walls). For any
+    /// other pose the result is meaningless.
+    pub fn classify_free(&self, pose: &Pose, ball: BallView) -> KeeperClass {
         let ball_deg = match ball {
             BallView::Visible { r, phi } => match self.ball_view(r, phi) {
                 BallView::Visible { r, phi } => BallView::Visible { r, phi: phi.to_degrees() },
@@ -393,7 +404,13 @@ impl KeeperTask {
             },
             other => other,
         };
-        self.classify_deg(pose.x, pose.y, pose.theta.to_degrees(), ball_deg)
+        self.finals_deg(pose.x, pose.y, pose.theta.to_degrees(), ball_deg)
+    }
+
+    /// Inside the grid's x–y box and free for the robot disc (false for NaN).
+    fn in_free_domain(&self, x: f64, y: f64) -> bool {
+        let g = &self.config.grid;
+        x >= g.x.lo && x < g.x.hi && y >= g.y.lo && y < g.y.hi && self.world.field.is_free(x, y)
     }
 
     /// [`classify`](Self::classify) with θ and φ in degrees, so that cell centres lying exactly
@@ -403,14 +420,16 @@ impl KeeperTask {
     /// cell centre exactly on a threshold is outside on both sides of the mirror, whatever the
     /// rounding of the trigonometry.
     fn classify_deg(&self, x: f64, y: f64, theta_deg: f64, ball_deg: BallView) -> KeeperClass {
-        let gt = |a: f64, b: f64| a > b + BOUNDARY_EPS;
-        let lt = |a: f64, b: f64| a < b - BOUNDARY_EPS;
-        let g = &self.config.grid;
-        // Written as a negated conjunction so that NaN coordinates count as out of the domain.
-        #[allow(clippy::nonminimal_bool)]
-        if !(x >= g.x.lo && x < g.x.hi && y >= g.y.lo && y < g.y.hi) || !self.world.field.is_free(x, y) {
+        if !self.in_free_domain(x, y) {
             return KeeperClass::OutOfDomain;
         }
+        self.finals_deg(x, y, theta_deg, ball_deg)
+    }
+
+    /// The final-state part of [`classify_deg`](Self::classify_deg) (the pose is in the domain).
+    fn finals_deg(&self, x: f64, y: f64, theta_deg: f64, ball_deg: BallView) -> KeeperClass {
+        let gt = |a: f64, b: f64| a > b + BOUNDARY_EPS;
+        let lt = |a: f64, b: f64| a < b - BOUNDARY_EPS;
         let f = &self.config.finals;
         let th = theta_deg.abs();
         match ball_deg {
