@@ -224,7 +224,9 @@ fn model_error(dir: &std::path::Path, config: Option<&std::path::Path>, cells: u
     }
     let m = task.n_actions();
     eprintln!("comparing {cells} cells x {m} actions, {samples} joint samples each ...");
-    let rows: Vec<(Vec<f32>, Vec<(f64, f64)>)> = chosen
+    // per cell: the factorised Q per action, and the brute-force (mean, s.e.) per action
+    type CellRow = (Vec<f32>, Vec<(f64, f64)>);
+    let rows: Vec<CellRow> = chosen
         .par_iter()
         .map(|&s| {
             let mut q = vec![0.0f32; m];

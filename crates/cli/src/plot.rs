@@ -37,8 +37,11 @@ pub struct RolloutArgs {
     pub max_steps: usize,
 }
 
-/// Start poses (x mm, y mm, θ deg) and static balls (field x, y mm; `None`: no ball in sight).
-pub const FIG4_STARTS: [((f64, f64, f64), Option<(f64, f64)>); 6] = [
+/// A start pose (x mm, y mm, θ deg) and a static ball (field x, y mm; `None`: no ball in sight).
+pub type Fig4Start = ((f64, f64, f64), Option<(f64, f64)>);
+
+/// The six starts of Fig. 4.
+pub const FIG4_STARTS: [Fig4Start; 6] = [
     ((1300.0, 0.0, 180.0), None),
     ((1200.0, 900.0, 0.0), Some((1700.0, -700.0))),
     ((1900.0, -900.0, 90.0), Some((1300.0, 400.0))),

@@ -84,12 +84,11 @@ pub fn run(solved: Solved<'_, KeeperTask>, world: &World, spec: &Fig6Spec, parti
     let mut poses = vec![sim.pose()];
     let mut steps_to_goal = None;
     for step in 0..spec.max_steps {
-        if let Some(xs) = spec.stop_x_above {
-            if sim.pose().x > xs {
+        if let Some(xs) = spec.stop_x_above
+            && sim.pose().x > xs {
                 steps_to_goal = Some(step);
                 break;
             }
-        }
         scatter_square(&sim.pose(), spec.delta, particles, &world.field, &mut rng, &mut cloud);
         if cloud.is_empty() {
             cloud.push(sim.pose());
@@ -100,13 +99,11 @@ pub fn run(solved: Solved<'_, KeeperTask>, world: &World, spec: &Fig6Spec, parti
         sim.step(action, |_| {});
         poses.push(sim.pose());
     }
-    if steps_to_goal.is_none() {
-        if let Some(xs) = spec.stop_x_above {
-            if sim.pose().x > xs {
+    if steps_to_goal.is_none()
+        && let Some(xs) = spec.stop_x_above
+            && sim.pose().x > xs {
                 steps_to_goal = Some(spec.max_steps);
             }
-        }
-    }
     let r = world.field.robot_radius();
     let (gx, _) = world.field.own_goal_mouth();
     Ok(Fig6Run {

@@ -503,8 +503,8 @@ mod tests {
             let mut c = [0.0; 5];
             g.centre(flat, &mut c);
             prop_assert_eq!(g.locate(&c), Location::Inside(flat));
-            for k in 0..5 {
-                prop_assert_eq!(g.index_along(flat, k), multi[k]);
+            for (k, &m) in multi.iter().enumerate() {
+                prop_assert_eq!(g.index_along(flat, k), m);
             }
         }
 

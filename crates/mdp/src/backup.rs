@@ -140,11 +140,10 @@ impl<'m, M: Model + ?Sized> ExplicitBackup<'m, M> {
                     if problem.is_some() {
                         return;
                     }
-                    if let Successor::State(j) = succ {
-                        if j >= n {
+                    if let Successor::State(j) = succ
+                        && j >= n {
                             problem = Some(format!("successor {j} is not a state (n = {n})"));
                         }
-                    }
                     if !(0.0..=1.0).contains(&p) {
                         problem = Some(format!("probability {p} is outside [0, 1]"));
                     }

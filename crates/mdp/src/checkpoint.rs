@@ -115,7 +115,7 @@ impl Checkpointer {
 
 impl Observer for Checkpointer {
     fn on_sweep(&mut self, r: &SweepReport<'_>) -> Result<(), MdpError> {
-        if r.sweep % self.every == 0 {
+        if r.sweep.is_multiple_of(self.every) {
             Checkpoint { model_hash: self.model_hash, sweeps: r.sweep, values: r.values.to_vec() }.save(&self.path)?;
             self.last_saved = Some(r.sweep);
         }

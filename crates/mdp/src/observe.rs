@@ -46,7 +46,7 @@ impl<W: Write> LogObserver<W> {
 
 impl<W: Write> Observer for LogObserver<W> {
     fn on_sweep(&mut self, r: &SweepReport<'_>) -> Result<(), MdpError> {
-        if r.sweep % self.every == 0 {
+        if r.sweep.is_multiple_of(self.every) {
             // A failing log line must not stop a solve.
             let _ = writeln!(
                 self.out,

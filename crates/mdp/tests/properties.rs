@@ -52,6 +52,7 @@ proptest! {
         let sol = ValueIteration::default().tolerance(1e-4).max_sweeps(20_000).solve(&ExplicitBackup::new(&mdp).unwrap()).unwrap();
         let steps = min_steps(&mdp);
         let best_final = mdp.finals.iter().flatten().cloned().fold(f32::NEG_INFINITY, f32::max) as f64;
+        #[allow(clippy::needless_range_loop)] // s indexes three arrays
         for s in 0..300 {
             if mdp.finals[s].is_some() { continue; }
             // Every step earns at most -0.1 and the first d steps are certain; a final value

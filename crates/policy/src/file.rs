@@ -168,8 +168,8 @@ pub fn verify_bytes(bytes: &[u8], path: &Path, expected_config_hash: Option<&str
     if header.actions.is_empty() || header.actions.len() > rtqmdp_mdp::MAX_ACTIONS {
         return Err(PolicyError::Header { path: p, what: format!("{} actions", header.actions.len()) });
     }
-    if let Some(expected) = expected_config_hash {
-        if header.config_hash != expected {
+    if let Some(expected) = expected_config_hash
+        && header.config_hash != expected {
             return Err(PolicyError::ConfigMismatch {
                 path: p,
                 task: header.task.clone(),
@@ -177,7 +177,6 @@ pub fn verify_bytes(bytes: &[u8], path: &Path, expected_config_hash: Option<&str
                 expected: expected.to_string(),
             });
         }
-    }
     let header = PolicyHeader { space, ..header };
     Ok(VerifiedLayout { header, values_at, n })
 }

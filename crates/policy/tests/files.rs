@@ -178,8 +178,8 @@ fn explicit_export_solved_by_textbook_vi_matches_the_solver() {
         }
     }
     let textbook = export.textbook_value_iteration(1e-10, 100_000);
-    for s in 1..11 {
-        assert!((textbook[s] - ours.values[s] as f64).abs() < 1e-4, "s={s}: {} vs {}", textbook[s], ours.values[s]);
+    for (s, t) in textbook.iter().enumerate().take(11).skip(1) {
+        assert!((t - ours.values[s] as f64).abs() < 1e-4, "s={s}: {} vs {}", textbook[s], ours.values[s]);
     }
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.npz");

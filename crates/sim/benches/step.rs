@@ -15,7 +15,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("sim_step_walking_action", |b| {
         b.iter(|| {
             k += 1;
-            let a = if k % 2 == 0 { f100 } else { b100 };
+            let a = if k.is_multiple_of(2) { f100 } else { b100 };
             let mut n = 0;
             sim.step(Some(a), |fr| n += fr.detections.len());
             black_box(n)

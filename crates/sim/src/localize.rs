@@ -220,15 +220,14 @@ where
             found: scenario.duration_s.to_string(),
         });
     }
-    if let Some(b) = scenario.ball {
-        if !(b[0].is_finite() && b[1].is_finite()) {
+    if let Some(b) = scenario.ball
+        && !(b[0].is_finite() && b[1].is_finite()) {
             return Err(SimError::InvalidScenario {
                 path: "ball".into(),
                 expected: "a finite field position [x, y] in mm".into(),
                 found: format!("[{}, {}]", b[0], b[1]),
             });
         }
-    }
     let n = scenario.particles.unwrap_or(world.filter.particles);
     if n == 0 {
         return Err(SimError::InvalidScenario { path: "particles".into(), expected: "at least 1".into(), found: "0".into() });
@@ -277,22 +276,20 @@ where
     take(0.0, start, &filter, &mut snapshots, &mut next_snap);
 
     for step in 0..steps {
-        if let (Some(k), Some(to), false) = (scenario.kidnap, kidnap_to, kidnapped) {
-            if sim.time() + 1e-9 >= k.at_s {
+        if let (Some(k), Some(to), false) = (scenario.kidnap, kidnap_to, kidnapped)
+            && sim.time() + 1e-9 >= k.at_s {
                 sim.kidnap(to)?;
                 kidnapped = true;
             }
-        }
         let action = policy(&filter, sim.time(), step);
-        if let Some(a) = action {
-            if a >= world.actions.len() {
+        if let Some(a) = action
+            && a >= world.actions.len() {
                 return Err(SimError::InvalidScenario {
                     path: format!("policy action at step {step}"),
                     expected: format!("an action index < {}", world.actions.len()),
                     found: a.to_string(),
                 });
             }
-        }
         sim.step(action, |fr| {
             filter.update(Some(&fr.odometry), fr.detections, &mut frng);
             rows.push(LocalizeRow { t_s: fr.t_s, truth: fr.true_pose, estimate: filter.estimate(), collisions: fr.collisions });

@@ -69,11 +69,10 @@ fn reward_1_every_action_costs_one() {
     let succ = successors(t, s, action(t, "F25"));
     assert!(!succ.is_empty());
     for (to, _, r) in succ {
-        if let Successor::State(j) = to {
-            if !is_invisible(t, j) {
+        if let Successor::State(j) = to
+            && !is_invisible(t, j) {
                 assert_eq!(r, -1.0);
             }
-        }
     }
 }
 
@@ -105,11 +104,10 @@ fn reward_2_losing_the_ball_from_sight() {
     }
     // The ball-visible successors pay only (1).
     for (to, _, r) in &succ {
-        if let Successor::State(j) = to {
-            if !is_invisible(t, *j) {
+        if let Successor::State(j) = to
+            && !is_invisible(t, *j) {
                 assert_eq!(*r, -1.0);
             }
-        }
     }
 }
 
