@@ -491,15 +491,26 @@ fn report(
     // Timing
     writeln!(r, "## §3.3 Decision time\n")?;
     writeln!(r, "Keeper policy, {} particles, one thread of this machine (the paper: at most 63 ms on a 192 MHz MIPS). Data: `decide.json`.\n", timing.particles)?;
-    writeln!(r, "| belief | real-time Q_MDP p50 / p99 / max [µs] | exact Q_MDP p50 / p99 / max [µs] | candidates (mean) |")?;
-    writeln!(r, "|---|---|---|---|")?;
+    writeln!(r, "| belief | real-time Q_MDP p50 / p99 / max [µs] | same, fastest of the rounds per decision | exact Q_MDP p50 / p99 / max [µs] | candidates (mean) |")?;
+    writeln!(r, "|---|---|---|---|---|")?;
     for s in &timing.scenarios {
+        let f = &s.rtqmdp_min_of_rounds_us;
         writeln!(
             r,
-            "| {} | {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} | {:.1} |",
-            s.name, s.rtqmdp_us.p50, s.rtqmdp_us.p99, s.rtqmdp_us.max, s.exact_us.p50, s.exact_us.p99, s.exact_us.max, s.candidates_mean
+            "| {} | {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} | {:.1} |",
+            s.name, s.rtqmdp_us.p50, s.rtqmdp_us.p99, s.rtqmdp_us.max, f.p50, f.p99, f.max, s.exact_us.p50, s.exact_us.p99, s.exact_us.max, s.candidates_mean
         )?;
     }
+    let m = &timing.machine;
+    writeln!(
+        r,
+        "\nWhile spinning, the benchmark thread was stalled {:.0} times per second for more than {} µs (mean {:.1} µs, longest {:.0} µs): a decision of t µs is hit with probability ≈ t × {:.0} / 10⁶, which is what separates the wall-clock p99 from the fastest-round p99.",
+        m.stalls_per_s,
+        rtqmdp_decide::bench::MachineStalls::THRESHOLD_US,
+        m.stall_mean_us,
+        m.stall_max_us,
+        m.stalls_per_s
+    )?;
     writeln!(r, "\nReal-time and exact Q_MDP pick the same option for {:.1} % of {} random beliefs.", 100.0 * timing.agreement, timing.agreement_beliefs)?;
     Ok(r)
 }

@@ -61,6 +61,10 @@ pub struct BenchOptions {
     pub beliefs: usize,
     /// Timed real-time decisions per belief (each with its own seed).
     pub repeats: usize,
+    /// Passes over every (belief, repeat) pair: the same seeded decisions timed again, so
+    /// that each decision's fastest time (its cost without interruptions) can be told apart
+    /// from the machine's stalls.
+    pub rounds: usize,
     /// Beliefs per scenario timed with exact Q_MDP.
     pub exact_beliefs: usize,
     /// Random beliefs for the agreement between real-time and exact Q_MDP.
@@ -79,6 +83,7 @@ impl Default for BenchOptions {
             particles: 1000,
             beliefs: 200,
             repeats: 5,
+            rounds: 5,
             exact_beliefs: 50,
             agreement_beliefs: 1000,
             anytime_budget_us: 100.0,
@@ -117,8 +122,11 @@ impl Percentiles {
 pub struct ScenarioReport {
     /// `"concentrated"`, `"wide"` or `"uniform"`.
     pub name: String,
-    /// Real-time Q_MDP per decision \[µs\].
+    /// Real-time Q_MDP per decision \[µs\], wall clock: every timed call of every round.
     pub rtqmdp_us: Percentiles,
+    /// Real-time Q_MDP per decision \[µs\], the fastest of the rounds for each (belief,
+    /// repeat) pair: the decision's own cost, without the machine's interruptions.
+    pub rtqmdp_min_of_rounds_us: Percentiles,
     /// Exact Q_MDP per decision \[µs\].
     pub exact_us: Percentiles,
     /// Mean number of options the Q stage evaluated.
@@ -129,7 +137,7 @@ pub struct ScenarioReport {
     pub voted_actions_min: usize,
     /// Mean distinct cells of a belief (exact Q_MDP's histogram).
     pub cells_mean: f64,
-    /// Timed real-time decisions.
+    /// Timed real-time decisions: distinct (belief, repeat) pairs, each timed once per round.
     pub decisions: usize,
     /// Timed exact decisions.
     pub exact_decisions: usize,
@@ -173,8 +181,58 @@ pub struct BenchReport {
     pub agreement_within_1: f64,
     /// Mean of (exact Q of the exact choice − exact Q of the real-time choice).
     pub regret_mean: f64,
+    /// The machine's stalls seen by the benchmark thread while it spins, for reading the
+    /// wall-clock p99: a decision of t µs is hit with probability ≈ t × `stalls_per_s` / 10⁶.
+    pub machine: MachineStalls,
     /// How the beliefs were made, for the record.
     pub setup: serde_json::Value,
+}
+
+/// Interruptions of a spinning thread (timer ticks, other processes, the hypervisor), measured
+/// as gaps of more than [`MachineStalls::THRESHOLD_US`] between consecutive clock reads.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MachineStalls {
+    /// How long the thread spun \[s\].
+    pub probe_s: f64,
+    /// Gaps longer than the threshold, per second.
+    pub stalls_per_s: f64,
+    /// Their mean length \[µs\].
+    pub stall_mean_us: f64,
+    /// The longest \[µs\].
+    pub stall_max_us: f64,
+}
+
+impl MachineStalls {
+    /// A gap between two clock reads longer than this \[µs\] counts as a stall.
+    pub const THRESHOLD_US: f64 = 5.0;
+
+    /// Spins for `seconds` reading the clock.
+    pub fn measure(seconds: f64) -> Self {
+        let t0 = Instant::now();
+        let mut prev = t0;
+        let (mut count, mut sum, mut max) = (0u64, 0.0f64, 0.0f64);
+        let limit = Duration::from_secs_f64(seconds.max(0.0));
+        loop {
+            let now = Instant::now();
+            let gap = (now - prev).as_secs_f64() * 1e6;
+            if gap > Self::THRESHOLD_US {
+                count += 1;
+                sum += gap;
+                max = max.max(gap);
+            }
+            prev = now;
+            if now - t0 >= limit {
+                break;
+            }
+        }
+        let probe_s = t0.elapsed().as_secs_f64();
+        MachineStalls {
+            probe_s,
+            stalls_per_s: count as f64 / probe_s,
+            stall_mean_us: if count > 0 { sum / count as f64 } else { 0.0 },
+            stall_max_us: max,
+        }
+    }
 }
 
 /// A set of beliefs with a shared uniform weight vector.
@@ -400,9 +458,10 @@ where
 /// and exact Q_MDP on concentrated, wide and uniform beliefs (single thread), the anytime
 /// decision change, and the agreement on random beliefs.
 pub fn bench_decide(solved: Solved<'_, KeeperTask>, opts: &BenchOptions) -> Result<BenchReport, DecideError> {
-    if opts.particles == 0 || opts.beliefs == 0 || opts.repeats == 0 {
-        return Err(bad_config("bench", "particles, beliefs and repeats of at least 1", format!("{opts:?}")));
+    if opts.particles == 0 || opts.beliefs == 0 || opts.repeats == 0 || opts.rounds == 0 {
+        return Err(bad_config("bench", "particles, beliefs, repeats and rounds of at least 1", format!("{opts:?}")));
     }
+    let machine = MachineStalls::measure(1.0);
     let field = &rtqmdp_tasks::KeeperTask::world(solved.task()).field;
     let n = opts.particles;
     let m = rtqmdp_mdp::Model::n_actions(solved.task());
@@ -418,20 +477,28 @@ pub fn bench_decide(solved: Solved<'_, KeeperTask>, opts: &BenchOptions) -> Resu
         for b in 0..set.len().min(20) {
             rt.decide(&set.get(b))?;
         }
-        let mut times = Vec::with_capacity(set.len() * opts.repeats);
+        let pairs = set.len() * opts.repeats;
+        let mut times = Vec::with_capacity(pairs * opts.rounds);
+        let mut fastest = vec![f64::INFINITY; pairs];
         let (mut cand, mut voted, mut voted_min) = (0usize, 0usize, usize::MAX);
-        for r in 0..opts.repeats {
-            for b in 0..set.len() {
-                let belief = set.get(b);
-                rt.reseed(per_decision_seed(opts.seed, b, r + 1));
-                let t = Instant::now();
-                let d = rt.decide(&belief)?;
-                let us = t.elapsed().as_secs_f64() * 1e6;
-                times.push(us);
-                cand += d.options.len();
-                let v = d.voted_actions();
-                voted += v;
-                voted_min = voted_min.min(v);
+        for round in 0..opts.rounds {
+            for r in 0..opts.repeats {
+                for b in 0..set.len() {
+                    let belief = set.get(b);
+                    rt.reseed(per_decision_seed(opts.seed, b, r + 1));
+                    let t = Instant::now();
+                    let d = rt.decide(&belief)?;
+                    let us = t.elapsed().as_secs_f64() * 1e6;
+                    times.push(us);
+                    let k = r * set.len() + b;
+                    fastest[k] = fastest[k].min(us);
+                    if round == 0 {
+                        cand += d.options.len();
+                        let v = d.voted_actions();
+                        voted += v;
+                        voted_min = voted_min.min(v);
+                    }
+                }
             }
         }
         let mut ex_times = Vec::new();
@@ -451,16 +518,17 @@ pub fn bench_decide(solved: Solved<'_, KeeperTask>, opts: &BenchOptions) -> Resu
         } else {
             None
         };
-        let k = times.len() as f64;
+        let k = pairs as f64;
         scenarios.push(ScenarioReport {
             name: name.to_string(),
             rtqmdp_us: Percentiles::of(&times),
+            rtqmdp_min_of_rounds_us: Percentiles::of(&fastest),
             exact_us: Percentiles::of(&ex_times),
             candidates_mean: cand as f64 / k,
             voted_actions_mean: voted as f64 / k,
             voted_actions_min: voted_min,
             cells_mean: cells as f64 / ne.max(1) as f64,
-            decisions: times.len(),
+            decisions: pairs,
             exact_decisions: ne,
             agreement: agree as f64 / ne.max(1) as f64,
             anytime,
@@ -475,6 +543,7 @@ pub fn bench_decide(solved: Solved<'_, KeeperTask>, opts: &BenchOptions) -> Resu
         agreement_beliefs: set.len(),
         agreement_within_1: within,
         regret_mean: regret,
+        machine,
         setup: serde_json::json!({
             "actions": m,
             "concentrated": "N(centre, 50 mm, 5 deg) about random free centres x in [1100, 2050), |y| < 1100",
@@ -482,7 +551,8 @@ pub fn bench_decide(solved: Solved<'_, KeeperTask>, opts: &BenchOptions) -> Resu
             "uniform": "uniform over free poses x in [1000, 2100), |y| < 1250, theta uniform",
             "random": "N(centre, s_xy in [10, 600) mm, s_theta in [1, 60) deg) about random centres",
             "ball": "half not seen, half robot-frame r in [200, 1900) mm, phi in [-85, 85) deg",
-            "timing": "single thread, wall clock per decide() call, after 20 warm-up calls",
+            "timing": "single thread, wall clock per decide() call, after 20 warm-up calls; rtqmdp_us over every call of every round, rtqmdp_min_of_rounds_us the fastest round of each (belief, repeat) pair",
+            "rounds": opts.rounds,
             "rt_config": opts.config,
             "beliefs": opts.beliefs,
             "repeats": opts.repeats,
