@@ -138,11 +138,13 @@ impl LandmarkSensor {
         }
     }
 
-    /// The landmark position of a usable detection (see [`screen`](Self::screen)).
+    /// The landmark position of a detection with finite numbers and a known index. The
+    /// filter has already [`screen`](Self::screen)ed every detection it passes on, so the
+    /// per-particle factors only guard against direct calls.
     #[inline]
     fn landmark_of(&self, o: &Detection) -> Option<(f64, f64)> {
         match o.target {
-            Target::Landmark(i) if self.screen(o) == Screening::Use => Some(self.landmarks[i]),
+            Target::Landmark(i) if o.bearing.is_finite() && o.distance.is_finite() => self.landmarks.get(i).copied(),
             _ => None,
         }
     }
