@@ -14,6 +14,26 @@ use std::time::{Duration, Instant};
 
 /// Name of the policy file inside a solve output folder.
 pub const POLICY_FILE: &str = "policy.rtqp";
+/// Removes the temporary files (`NAME.tmpPID`, see `rtqmdp_policy::write_atomically`) that a
+/// killed run left in `dir`, when process PID no longer exists. Where `/proc` is not there to
+/// tell, nothing is removed.
+fn remove_stale_temporaries(dir: &Path) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().to_string();
+        let Some((_, pid)) = name.rsplit_once(".tmp") else { continue };
+        if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) || pid == std::process::id().to_string() {
+            continue;
+        }
+        if !Path::new("/proc").join(pid).exists() && std::fs::remove_file(entry.path()).is_ok() {
+            eprintln!("removed {}, left by a run that was killed while writing it", entry.path().display());
+        }
+    }
+}
+
 /// Name of the checkpoint file inside a solve output folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.rtqck";
 
@@ -143,6 +163,7 @@ fn solve_with<B: Backup + ?Sized, M: Model + ?Sized>(
     vi: &ValueIteration,
 ) -> Result<Solution> {
     let hash = u64::from_str_radix(task.config_hash(), 16).expect("hash is hex");
+    remove_stale_temporaries(&args.out);
     let ckpt = args.out.join(CHECKPOINT_FILE);
     let resume = if args.resume && ckpt.exists() {
         let c = Checkpoint::load(&ckpt, hash, backup.n_states())?;

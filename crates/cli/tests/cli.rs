@@ -100,6 +100,8 @@ fn a_killed_solve_leaves_no_output_and_resumes_to_the_same_values() {
         let name = entry.unwrap().file_name().to_string_lossy().to_string();
         assert!(name == "checkpoint.rtqck" || name.starts_with("checkpoint.rtqck.tmp"), "a killed solve left {name}");
     }
+    // a temporary file of a long-gone process, as a kill during a write leaves it
+    std::fs::write(killed.join("policy.rtqp.tmp4294967"), b"half").unwrap();
     let mut resume = args(&killed, "10");
     resume.push("--resume".into());
     let o = Command::new(env!("CARGO_BIN_EXE_rtqmdp")).args(&resume).output().unwrap();
@@ -107,6 +109,10 @@ fn a_killed_solve_leaves_no_output_and_resumes_to_the_same_values() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("resuming from"));
     for f in ["value_pose.npy", "policy_pose.npy"] {
         assert!(std::fs::read(full.join(f)).unwrap() == std::fs::read(killed.join(f)).unwrap(), "{f}: resumed differs from uninterrupted");
+    }
+    for entry in std::fs::read_dir(&killed).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().to_string();
+        assert!(!name.contains(".tmp"), "the resumed solve left {name}");
     }
 }
 
