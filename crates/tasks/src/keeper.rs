@@ -218,9 +218,6 @@ impl KeeperTask {
         let n_pose = pose.len();
         let n_ball = ar.count * ap.count;
 
-        let stencils = PoseStencils::sample(&world, ax.width, ay.width, &at, config.transitions.pose_samples, config.transitions.seed);
-        let ball = BallTable::sample(&world, &ar, &ap, config.transitions.ball_samples, config.transitions.seed);
-
         let hash = config_hash(
             "keeper",
             &(&config.discount, &config.grid, &config.rewards, &config.finals, &config.transitions, &config.world.field, &config.world.actions, &config.world.motion_noise),
@@ -240,8 +237,9 @@ impl KeeperTask {
             pose_free: Vec::new(),
             r3: Vec::new(),
             kinds: Vec::new(),
-            stencils,
-            ball,
+            // sampled below, once the cells are known to include a final one
+            stencils: PoseStencils::default(),
+            ball: BallTable::default(),
             discount,
             hash,
         };
@@ -253,6 +251,9 @@ impl KeeperTask {
                 "none",
             ));
         }
+        let t = &task.config.transitions;
+        task.stencils = PoseStencils::sample(&task.world, ax.width, ay.width, &at, t.pose_samples, t.seed);
+        task.ball = BallTable::sample(&task.world, &ar, &ap, t.ball_samples, t.seed);
         Ok(task)
     }
 

@@ -33,7 +33,7 @@ pub struct PoseStep {
 }
 
 /// Pose stencils for every (heading cell, action), stored flat (CSR).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct PoseStencils {
     n_actions: usize,
     offsets: Vec<u32>,
@@ -103,7 +103,7 @@ impl PoseStencils {
 /// Ball transitions for every (action, ball cell), stored flat (CSR). Targets are ball cell
 /// indices `0..n_ball`, or `n_ball` for *invisible*; the probability of touching the ball
 /// (out of the domain) is kept apart.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct BallTable {
     n_ball: usize,
     offsets: Vec<u32>,
