@@ -267,12 +267,12 @@ fn decide(policy: Option<std::path::PathBuf>, particles: usize, seed: u64) -> Re
     };
     let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &file)?;
     eprintln!("timing decisions on one thread ...");
-    let opts = rtqmdp_decide::bench::BenchOptions {
+    let opts = rtqmdp_experiments::decide_bench::BenchOptions {
         particles,
         seed,
         ..Default::default()
     };
-    let report = rtqmdp_decide::bench::bench_decide(solved, &opts)?;
+    let report = rtqmdp_experiments::decide_bench::bench_decide(solved, &opts)?;
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(ExitCode::SUCCESS)
 }

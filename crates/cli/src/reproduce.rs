@@ -8,7 +8,7 @@ use crate::{mechanism, sensitivity};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use rtqmdp_decide::Solved;
-use rtqmdp_decide::bench::{BenchOptions, BenchReport, bench_decide};
+use rtqmdp_experiments::decide_bench::{BenchOptions, BenchReport, bench_decide};
 use rtqmdp_experiments::fig6::{self, Fig6Run};
 use rtqmdp_experiments::return_trials::{
     self, Method, PAPER_STARTS, TrialConfig, TrialResult, filter_name,
@@ -918,7 +918,7 @@ fn report(
         r,
         "\nWhile spinning, the benchmark thread was stalled {:.0} times per second for more than {} µs (mean {:.1} µs, longest {:.0} µs): a decision of t µs is hit with probability ≈ t × {:.0} / 10⁶, which is what separates the wall-clock p99 from the fastest-round p99.",
         m.stalls_per_s,
-        rtqmdp_decide::bench::MachineStalls::THRESHOLD_US,
+        rtqmdp_experiments::decide_bench::MachineStalls::THRESHOLD_US,
         m.stall_mean_us,
         m.stall_max_us,
         m.stalls_per_s

@@ -121,7 +121,10 @@ impl<'p, T: ParticleTask> MeanPosePolicy<'p, T> {
     }
 
     /// Decides for `belief`.
-    pub fn decide(&mut self, belief: &Belief<'_>) -> Result<Decision<'_>, DecideError> {
+    pub fn decide(
+        &mut self,
+        belief: &Belief<'_, T::Observation>,
+    ) -> Result<Decision<'_>, DecideError> {
         let t0 = Instant::now();
         belief.check()?;
         let e = PoseEstimate::from_particles(belief.particles, belief.weights)
@@ -129,7 +132,7 @@ impl<'p, T: ParticleTask> MeanPosePolicy<'p, T> {
         self.estimate = Some(e);
         let task = self.solved.task();
         let m = Model::n_actions(task);
-        let class = task.classify_particle(&e.mean, &belief.ball);
+        let class = task.classify_particle(&e.mean, &belief.observation);
         let (choice, value) = match class {
             ParticleClass::OutOfDomain => (Choice::StandStill, task.out_of_domain_reward()),
             ParticleClass::Final { value, .. } => (Choice::StandStill, value),
@@ -177,7 +180,7 @@ fn placeholder() -> OptionValue {
     }
 }
 
-impl<T: ParticleTask> BeliefPolicy for MeanPosePolicy<'_, T> {
+impl<T: ParticleTask> BeliefPolicy<T::Observation> for MeanPosePolicy<'_, T> {
     fn name(&self) -> &'static str {
         if self.stop.is_some() {
             "impl2"
@@ -185,7 +188,7 @@ impl<T: ParticleTask> BeliefPolicy for MeanPosePolicy<'_, T> {
             "impl1"
         }
     }
-    fn decide(&mut self, belief: &Belief<'_>) -> Result<Decision<'_>, DecideError> {
+    fn decide(&mut self, belief: &Belief<'_, T::Observation>) -> Result<Decision<'_>, DecideError> {
         MeanPosePolicy::decide(self, belief)
     }
 }

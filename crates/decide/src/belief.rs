@@ -1,66 +1,58 @@
-//! What a decision maker is given: weighted particles of the pose and an estimate of the ball.
+//! What a decision maker is given: weighted particles of the pose and the task's own
+//! observation (the keeper's ball estimate, say).
 
 use crate::error::{DecideError, bad_belief};
 use rtqmdp_world::Pose;
 
-/// The ball as the robot currently estimates it.
-///
-/// The keeper task's state holds the ball in the robot frame, so the natural estimate is
-/// [`BallEstimate::RobotFrame`]: the same (r, φ) for every particle (the camera measures the
-/// ball relative to the robot, whatever its pose). [`BallEstimate::Field`] gives a field
-/// position instead, which each particle sees from its own pose. Tasks without a ball (the
-/// return-to-goal task) ignore it.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case", tag = "kind")]
-pub enum BallEstimate {
-    /// Not seen (or no ball in the task): *ball invisible*.
-    #[default]
-    NotSeen,
-    /// Seen at robot-frame distance `r` \[mm\] and bearing `phi` \[rad\], common to all particles.
-    RobotFrame {
-        /// Distance \[mm\].
-        r: f64,
-        /// Bearing \[rad\], positive to the left.
-        phi: f64,
-    },
-    /// Estimated at field position (`x`, `y`) \[mm\]; each particle sees it from its own pose.
-    Field {
-        /// x \[mm\].
-        x: f64,
-        /// y \[mm\].
-        y: f64,
-    },
-}
-
-/// A particle belief: poses with weights (not necessarily normalised) and the ball estimate.
+/// A particle belief: poses with weights (not necessarily normalised) and an observation `O`
+/// that is the same for every particle — the task's
+/// [`Observation`](crate::ParticleTask::Observation) (the keeper's ball estimate; `()` for a
+/// task without one).
 ///
 /// Non-finite or negative weights count as 0, as in the filter.
+///
+/// # Examples
+///
+/// ```
+/// use rtqmdp_decide::Belief;
+/// use rtqmdp_world::Pose;
+/// let poses = [Pose { x: 0.0, y: 0.0, theta: 0.0 }];
+/// let belief = Belief::poses(&poses, &[1.0]);
+/// assert!(belief.check().is_ok());
+/// ```
 #[derive(Debug, Clone, Copy)]
-pub struct Belief<'a> {
+pub struct Belief<'a, O = ()> {
     /// Particle poses.
     pub particles: &'a [Pose],
     /// One weight per particle.
     pub weights: &'a [f64],
-    /// The ball.
-    pub ball: BallEstimate,
+    /// The task's observation, common to all particles.
+    pub observation: O,
 }
 
-impl<'a> Belief<'a> {
-    /// A belief from particles, weights and a ball estimate.
-    pub fn new(particles: &'a [Pose], weights: &'a [f64], ball: BallEstimate) -> Self {
+impl<'a> Belief<'a, ()> {
+    /// A belief of poses alone, for a task without an observation.
+    pub fn poses(particles: &'a [Pose], weights: &'a [f64]) -> Self {
+        Self::new(particles, weights, ())
+    }
+}
+
+impl<'a, O> Belief<'a, O> {
+    /// A belief from particles, weights and the task's observation.
+    pub fn new(particles: &'a [Pose], weights: &'a [f64], observation: O) -> Self {
         Self {
             particles,
             weights,
-            ball,
+            observation,
         }
     }
 
-    /// The current particles of a pose filter with a ball estimate.
-    pub fn from_filter(filter: &'a rtqmdp_filter::PoseFilter, ball: BallEstimate) -> Self {
+    /// The current particles of a pose filter with the task's observation.
+    pub fn from_filter(filter: &'a rtqmdp_filter::PoseFilter, observation: O) -> Self {
         Self {
             particles: filter.particles(),
             weights: filter.weights(),
-            ball,
+            observation,
         }
     }
 

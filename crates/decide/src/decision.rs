@@ -134,16 +134,20 @@ pub struct OwnedDecision {
 /// A decision maker over particle beliefs (the `action(policy, b)` of POMDPs.jl): real-time
 /// Q_MDP, exact Q_MDP, the mean-pose baselines. Implementations reuse their own buffers, so a
 /// call does not allocate once they have seen a belief of the same size.
-pub trait BeliefPolicy {
+///
+/// `O` is the belief's observation (the task's
+/// [`Observation`](crate::ParticleTask::Observation): the keeper's ball estimate, `()` for the
+/// return task).
+pub trait BeliefPolicy<O = ()> {
     /// Short name for logs (`"rtqmdp"`, `"exact"`, `"impl1"`, `"impl2"`).
     fn name(&self) -> &'static str;
 
     /// Decides for `belief`.
-    fn decide(&mut self, belief: &Belief<'_>) -> Result<Decision<'_>, DecideError>;
+    fn decide(&mut self, belief: &Belief<'_, O>) -> Result<Decision<'_>, DecideError>;
 
     /// Decides and returns only the action for the simulator (`None` = stand still); a bad
     /// belief also stands still.
-    fn act(&mut self, belief: &Belief<'_>) -> Option<usize> {
+    fn act(&mut self, belief: &Belief<'_, O>) -> Option<usize> {
         self.decide(belief).ok().and_then(|d| d.choice.action())
     }
 }

@@ -69,7 +69,10 @@ impl<'p, T: ParticleTask> ExactQmdp<'p, T> {
     }
 
     /// Decides for `belief`.
-    pub fn decide(&mut self, belief: &Belief<'_>) -> Result<Decision<'_>, DecideError> {
+    pub fn decide(
+        &mut self,
+        belief: &Belief<'_, T::Observation>,
+    ) -> Result<Decision<'_>, DecideError> {
         let t0 = Instant::now();
         belief.check()?;
         let m = self.m;
@@ -78,7 +81,7 @@ impl<'p, T: ParticleTask> ExactQmdp<'p, T> {
         self.hist.clear();
         self.votes.fill(0.0);
         self.q.fill(0.0);
-        let ctx = task.context(&belief.ball);
+        let ctx = task.context(&belief.observation);
         let (mut total, mut out_mass, mut stand) = (0.0, 0.0, 0.0);
         for (pose, &w) in belief.particles.iter().zip(belief.weights) {
             let w = clean_weight(w);
@@ -161,11 +164,11 @@ impl<'p, T: ParticleTask> ExactQmdp<'p, T> {
     }
 }
 
-impl<T: ParticleTask> BeliefPolicy for ExactQmdp<'_, T> {
+impl<T: ParticleTask> BeliefPolicy<T::Observation> for ExactQmdp<'_, T> {
     fn name(&self) -> &'static str {
         "exact"
     }
-    fn decide(&mut self, belief: &Belief<'_>) -> Result<Decision<'_>, DecideError> {
+    fn decide(&mut self, belief: &Belief<'_, T::Observation>) -> Result<Decision<'_>, DecideError> {
         ExactQmdp::decide(self, belief)
     }
 }

@@ -1,14 +1,18 @@
 //! Decision making under uncertainty of state estimation: policies over particle beliefs.
 //!
 //! The online half of the real-time Q_MDP method (paper §3; POMDPs.jl's `action(policy, b)`):
-//! given the particles of a pose filter (and, for the keeper, a ball estimate), choose a
-//! walking action or standing still from a solved MDP's V\* and π\*.
+//! given the particles of a pose filter (and the task's own observation, such as the keeper's
+//! ball estimate), choose a walking action or standing still from a solved MDP's V\* and π\*.
+//! This crate knows no concrete task: the paper's tasks implement [`ParticleTask`] in
+//! `rtqmdp-tasks` (`rtqmdp_tasks::particle`).
 //!
 //! * [`ParticleTask`] — what a task must offer: classify a particle ([`ParticleClass`]: out of
 //!   the domain, final, regular with its cell) and draw a continuous successor with its reward
-//!   and cell ([`Landing`]). Implemented for [`KeeperTask`](rtqmdp_tasks::KeeperTask) and
-//!   [`ReturnTask`](rtqmdp_tasks::ReturnTask).
-//! * [`Solved`] — a task with its V\* and π\* (from a memory-mapped policy file: [`open_policy`]).
+//!   and cell ([`Landing`]); its [`Observation`](ParticleTask::Observation) is what a belief
+//!   carries besides the poses.
+//! * [`ValueTable`] — the task-free view of V\*, π\* and γ the successor kernels read;
+//!   [`Solved`] — a task with its value table (from a memory-mapped policy file:
+//!   [`open_policy`]).
 //! * [`BeliefPolicy`] — the interface: `decide(&mut self, &Belief) -> Decision` (choice, value
 //!   of every option considered, votes g, elapsed time), no allocation per call.
 //! * [`RealTimeQmdp`] — eqs. 4 and 5: voting, then Q from one successor per particle and
@@ -16,8 +20,7 @@
 //!   ([`RealTimeQmdp::decide_within`]).
 //! * [`ExactQmdp`] — eq. 1 on the particle histogram with the discrete P and R.
 //! * [`MeanPosePolicy`] — the §3.4 baselines impl 1 and impl 2 ([`StopRule`]).
-//! * [`bench`](mod@bench) — the `rtqmdp bench decide` measurement, belief generators for experiments, and
-//!   [`bench::anytime_changes`].
+//! * [`FastPoseGrid`] — locating successors on an (x, y, θ) grid fast, for tasks' kernels.
 //!
 //! # Final states at decision time
 //!
@@ -44,48 +47,35 @@
 //! * **Ties** go to standing still, then to the lowest action index. With no candidate at all
 //!   (every particle out of the domain) the decision is to stand still.
 //! * **Weights** need not be normalised; non-finite or negative weights count as 0.
-//! * **Speed over the last ulp** in the successor loop: reciprocal cell widths, a rational
-//!   `atan2` (a few ulps) and the ball's bearing as `atan2 − dθ` (the rotation of
-//!   `ball_after_motion` folded in), a polynomial `sin_cos` (3e-9) for the particle heading. A
-//!   successor within a rounding error of a cell boundary may land in the neighbour; a test
-//!   finds no difference from the tasks' own functions on 30,000 random successors. The
-//!   particle's *own* cell is located exactly as `cell_of` does.
-//! * **The successor loop** runs per candidate over the walking particles in
-//!   structure-of-arrays form ([`ParticleTask::batch_values`]; the keeper's with AVX2 when the
-//!   CPU has it, four particles at a time, the pose-cell table and V\* gathered). It does the
-//!   operations of `successor` and `value_of` in the same order (no fused multiply-adds), so
-//!   every successor value, every sum (still in particle order) and every decision is the same
-//!   bit for bit as the per-particle loop; cases it does not handle go to `successor`.
-//! * **Classification tables** ([`KeeperTables`]): a particle in a pose cell far from every
-//!   wall and final region (margins of 1 mm or 1°) is regular without the continuous tests;
-//!   elsewhere `KeeperTask::classify` decides, as before.
+//! * **The successor loop** runs per candidate over the walking particles in the task's own
+//!   batch form ([`ParticleTask::batch_values`]), which must give every successor value bit
+//!   for bit as [`ParticleTask::successor`] does (the keeper's kernels and their choices are
+//!   described in `rtqmdp_tasks::particle`).
 //! * **Noise draws**: one stream per decision, `rng_from_seed(seed, k)` for decision k, six
 //!   standard normals per usable particle in particle order, drawn while voting (so they do not
 //!   depend on the candidates or on the anytime order).
 
 pub mod baseline;
-mod batch;
 pub mod belief;
-pub mod bench;
 pub mod decision;
 mod error;
 pub mod exact;
-mod fastmath;
 mod normals;
+pub mod pose_grid;
 pub mod realtime;
 pub mod solved;
-mod tables;
 pub mod task;
+pub mod values;
 
 pub use baseline::{MeanPosePolicy, StopRule};
-pub use belief::{BallEstimate, Belief};
+pub use belief::Belief;
 pub use decision::{BeliefPolicy, Choice, Decision, OptionValue, OwnedDecision};
 pub use error::DecideError;
 pub use exact::ExactQmdp;
+pub use pose_grid::{FastAxis, FastPoseGrid};
 pub use realtime::{Candidates, RealTimeQmdp, RtConfig, StandStillRule};
 pub use solved::{POLICY_FILE, Solved, open_policy};
 pub use task::{
-    FastAxis, FastPoseGrid, KeeperBall, KeeperBatch, KeeperCtx, KeeperPrep, KeeperTables, Landing,
-    MotionFactors, ParticleBatch, ParticleClass, ParticleTask, PrepBatch, ReturnCtx, ReturnPrep,
-    keeper_ball_view, realise_motion,
+    Landing, MotionFactors, ParticleBatch, ParticleClass, ParticleTask, PrepBatch, realise_motion,
 };
+pub use values::ValueTable;

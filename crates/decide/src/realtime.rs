@@ -194,7 +194,10 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
     }
 
     /// Decides with the configured deadline (if any).
-    pub fn decide(&mut self, belief: &Belief<'_>) -> Result<Decision<'_>, DecideError> {
+    pub fn decide(
+        &mut self,
+        belief: &Belief<'_, T::Observation>,
+    ) -> Result<Decision<'_>, DecideError> {
         let d = self.config.deadline;
         self.run(belief, d, Instant::now())
     }
@@ -205,7 +208,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
     /// evaluated). The value and standard error are those of the evaluated particles.
     pub fn decide_within(
         &mut self,
-        belief: &Belief<'_>,
+        belief: &Belief<'_, T::Observation>,
         budget: Duration,
     ) -> Result<Decision<'_>, DecideError> {
         self.run(belief, Some(budget), Instant::now())
@@ -213,7 +216,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
 
     fn run(
         &mut self,
-        belief: &Belief<'_>,
+        belief: &Belief<'_, T::Observation>,
         deadline: Option<Duration>,
         t0: Instant,
     ) -> Result<Decision<'_>, DecideError> {
@@ -230,7 +233,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         // go straight into the batch in particle order (the full computation), or are kept
         // per particle for the anytime order.
         let anytime = deadline.is_some();
-        let ctx = task.context(&belief.ball);
+        let ctx = task.context(&belief.observation);
         self.preps.clear();
         self.factors.clear();
         self.weights.clear();
@@ -381,7 +384,7 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
                         &mut self.batch,
                         &ctx,
                         &self.nominal[o],
-                        &solved,
+                        solved.table(),
                         &mut q[g * len..(g + 1) * len],
                     );
                 }
@@ -481,11 +484,11 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
     }
 }
 
-impl<T: ParticleTask> BeliefPolicy for RealTimeQmdp<'_, T> {
+impl<T: ParticleTask> BeliefPolicy<T::Observation> for RealTimeQmdp<'_, T> {
     fn name(&self) -> &'static str {
         "rtqmdp"
     }
-    fn decide(&mut self, belief: &Belief<'_>) -> Result<Decision<'_>, DecideError> {
+    fn decide(&mut self, belief: &Belief<'_, T::Observation>) -> Result<Decision<'_>, DecideError> {
         RealTimeQmdp::decide(self, belief)
     }
 }

@@ -2,6 +2,7 @@
 
 use crate::error::DecideError;
 use crate::task::{Landing, ParticleTask};
+use crate::values::ValueTable;
 use rtqmdp_mdp::{FINAL_CODE, Model, OUT_OF_DOMAIN_CODE};
 use rtqmdp_policy::PolicyFile;
 use std::path::Path;
@@ -13,10 +14,7 @@ pub const POLICY_FILE: &str = "policy.rtqp";
 /// from a memory-mapped [`PolicyFile`].
 pub struct Solved<'p, T: ParticleTask> {
     task: &'p T,
-    values: &'p [f32],
-    policy: &'p [u8],
-    discount: f64,
-    out_value: f64,
+    table: ValueTable<'p>,
 }
 
 impl<T: ParticleTask> Clone for Solved<'_, T> {
@@ -30,7 +28,7 @@ impl<T: ParticleTask> std::fmt::Debug for Solved<'_, T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Solved")
             .field("task", &T::NAME)
-            .field("states", &self.values.len())
+            .field("states", &self.table.values().len())
             .finish()
     }
 }
@@ -61,10 +59,12 @@ impl<'p, T: ParticleTask> Solved<'p, T> {
         }
         Ok(Self {
             task,
-            values,
-            policy,
-            discount: Model::discount(task),
-            out_value: Model::out_of_domain_value(task) as f64,
+            table: ValueTable::new(
+                values,
+                policy,
+                Model::discount(task),
+                Model::out_of_domain_value(task) as f64,
+            ),
         })
     }
 
@@ -92,42 +92,43 @@ impl<'p, T: ParticleTask> Solved<'p, T> {
         self.task
     }
 
+    /// The value view (V\*, π\*, γ, out-of-domain value) the successor kernels read.
+    #[inline]
+    pub fn table(&self) -> &ValueTable<'p> {
+        &self.table
+    }
+
     /// V\* by global cell.
     pub fn values(&self) -> &'p [f32] {
-        self.values
+        self.table.values()
     }
 
     /// π\* codes by global cell.
     pub fn policy(&self) -> &'p [u8] {
-        self.policy
+        self.table.policy()
     }
 
     /// The discount γ of the task.
     pub fn discount(&self) -> f64 {
-        self.discount
+        self.table.discount()
     }
 
     /// V\* of the out-of-domain successor (the model's out-of-domain value).
     #[inline]
     pub fn out_value(&self) -> f64 {
-        self.out_value
+        self.table.out_value()
     }
 
     /// `R + γ V*(s')` of a sampled successor.
     #[inline]
     pub fn value_of(&self, l: &Landing) -> f64 {
-        l.reward
-            + self.discount
-                * match l.cell {
-                    Some(c) => self.values[c] as f64,
-                    None => self.out_value,
-                }
+        self.table.value_of(l)
     }
 
     /// V\* of a cell.
     #[inline]
     pub fn value(&self, cell: usize) -> f64 {
-        self.values[cell] as f64
+        self.table.value(cell)
     }
 }
 

@@ -1,16 +1,9 @@
 //! Tasks as seen by a particle decision maker: classify a particle, find its cell, and draw a
 //! continuous successor with its reward and the cell it lands in.
 
-pub use crate::batch::KeeperBatch;
-use crate::belief::BallEstimate;
-use crate::solved::Solved;
-pub use crate::tables::KeeperTables;
-use rtqmdp_grid::Axis;
-use rtqmdp_mdp::{CellKind, Model};
-use rtqmdp_tasks::keeper::{BallView, KeeperClass};
-use rtqmdp_tasks::snap::free_pose_cell;
-use rtqmdp_tasks::{KeeperTask, ReturnTask};
-use rtqmdp_world::{Motion, MotionNoise, Pose, World, wrap_angle};
+use crate::values::ValueTable;
+use rtqmdp_mdp::Model;
+use rtqmdp_world::{Motion, MotionNoise, Pose, World};
 
 /// What one particle is at decision time (`docs/world.md`, "Final states at decision time").
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -184,12 +177,16 @@ pub trait ParticleTask: Model {
     /// What an out-of-domain particle contributes to every option (−250).
     fn out_of_domain_reward(&self) -> f64;
 
-    /// What a decision prepares once: the belief's ball estimate (its trigonometry, say) and
+    /// What the belief carries besides the pose particles, the same for every particle: the
+    /// task's own observation (the keeper's ball estimate; `()` for a task without one).
+    type Observation: Copy + Default + Send + Sync + std::fmt::Debug;
+
+    /// What a decision prepares once: the belief's observation (its trigonometry, say) and
     /// the grid constants of the successor loop.
     type Ctx: Copy + Send + Sync + std::fmt::Debug;
 
-    /// The context of a decision on a belief with ball estimate `ball`.
-    fn context(&self, ball: &BallEstimate) -> Self::Ctx;
+    /// The context of a decision on a belief with observation `observation`.
+    fn context(&self, observation: &Self::Observation) -> Self::Ctx;
 
     /// Classifies a particle at `pose` and prepares it for successor sampling.
     fn prepare(&self, pose: &Pose, ctx: &Self::Ctx) -> (ParticleClass, Self::Prep);
@@ -212,9 +209,9 @@ pub trait ParticleTask: Model {
         tables: &Self::Tables,
     ) -> (ParticleClass, Self::Prep);
 
-    /// Classifies a particle at `pose` with the ball estimate `ball` (convenience).
-    fn classify_particle(&self, pose: &Pose, ball: &BallEstimate) -> ParticleClass {
-        self.prepare(pose, &self.context(ball)).0
+    /// Classifies a particle at `pose` with the observation `observation` (convenience).
+    fn classify_particle(&self, pose: &Pose, observation: &Self::Observation) -> ParticleClass {
+        self.prepare(pose, &self.context(observation)).0
     }
 
     /// The successor of a prepared particle under the realised displacement `motion` (from
@@ -226,587 +223,31 @@ pub trait ParticleTask: Model {
 
     /// The values of the successors of every particle of `batch` (in push order) under one
     /// action with nominal displacement `nominal`, each realised with the particle's own
-    /// factors: `q[j]` is exactly `solved.value_of(&self.successor(prep_j, ctx,
+    /// factors: `q[j]` is exactly `values.value_of(&self.successor(prep_j, ctx,
     /// &factors_j.realise(nominal)))`, bit for bit. `q` has at least `batch.len()` entries;
-    /// `solved` is this task's.
+    /// `values` are this task's solved values.
     fn batch_values(
         &self,
         batch: &mut Self::Batch,
         ctx: &Self::Ctx,
         nominal: &Motion,
-        solved: &Solved<'_, Self>,
+        values: &ValueTable<'_>,
         q: &mut [f64],
-    ) where
-        Self: Sized;
+    );
 
     /// Draws one successor of the particle at `pose` under action `a` from the continuous
     /// motion model (convenience; the decision makers use `prepare` and `successor`).
     fn sample_successor<R: rand::Rng + ?Sized>(
         &self,
         pose: &Pose,
-        ball: &BallEstimate,
+        observation: &Self::Observation,
         a: usize,
         rng: &mut R,
     ) -> (ParticleClass, Landing) {
-        let ctx = self.context(ball);
+        let ctx = self.context(observation);
         let (class, prep) = self.prepare(pose, &ctx);
         let w = ParticleTask::world(self);
         let m = w.noise.sample(&w.actions.get(a).motion, rng);
         (class, self.successor(&prep, &ctx, &m))
-    }
-}
-
-/// Per-particle data of the keeper: pose with its trigonometry, the ball in robot-frame
-/// Cartesian coordinates.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct KeeperPrep {
-    pub(crate) x: f64,
-    pub(crate) y: f64,
-    pub(crate) theta: f64,
-    pub(crate) cos_t: f64,
-    pub(crate) sin_t: f64,
-    /// Ball visible: (r cos φ, r sin φ).
-    pub(crate) ball: Option<(f64, f64)>,
-}
-
-impl KeeperPrep {
-    /// The particle's pose.
-    pub fn pose(&self) -> Pose {
-        Pose {
-            x: self.x,
-            y: self.y,
-            theta: self.theta,
-        }
-    }
-}
-
-/// The keeper's ball estimate prepared for one decision.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum KeeperBall {
-    /// Out of sight for every particle.
-    Invisible,
-    /// Touched (closer than the grid's r) for every particle.
-    Touched,
-    /// Visible in the robot frame, the same for every particle.
-    Visible {
-        /// Distance \[mm\].
-        r: f64,
-        /// Bearing \[rad\].
-        phi: f64,
-        /// Ball cell (r, φ index), `None` at a rounding edge of the grid.
-        cell: Option<usize>,
-        /// r cos φ.
-        bx: f64,
-        /// r sin φ.
-        by: f64,
-    },
-    /// A field position each particle sees from its own pose.
-    Field {
-        /// x \[mm\].
-        x: f64,
-        /// y \[mm\].
-        y: f64,
-    },
-}
-
-/// The keeper's view of the ball from one particle.
-#[inline]
-pub fn keeper_ball_view(task: &KeeperTask, pose: &Pose, ball: &BallEstimate) -> BallView {
-    match *ball {
-        BallEstimate::NotSeen => BallView::Invisible,
-        BallEstimate::RobotFrame { r, phi } => task.ball_view(r, phi),
-        BallEstimate::Field { x, y } => task.ball_from_field(pose, Some((x, y))),
-    }
-}
-
-/// [`Axis::locate`] with a fast path for a periodic axis: a value already inside `[lo, hi)`
-/// needs no `rem_euclid`; the result is the same.
-#[inline(always)]
-fn locate_exact(ax: &Axis, v: f64) -> Option<usize> {
-    let t = (v - ax.lo) / ax.width;
-    // (`count as i64 as f64` and the unchecked conversion are `count as f64` and `t as usize`
-    // here, cheaper: a grid has fewer than 2⁶³ cells and 0 ≤ t < count)
-    if t >= 0.0 && t < ax.count as i64 as f64 {
-        // SAFETY: 0 ≤ t < count ≤ i64::MAX, so t truncates to an i64 in range.
-        Some(unsafe { t.to_int_unchecked::<i64>() } as usize)
-    } else if ax.periodic {
-        ax.locate(v)
-    } else {
-        None
-    }
-}
-
-/// An axis for the successor loop: multiplies by the reciprocal width instead of dividing, so
-/// a point within a rounding error of a cell boundary may land in the neighbouring cell.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct FastAxis {
-    pub(crate) lo: f64,
-    pub(crate) inv_width: f64,
-    pub(crate) count_f: f64,
-    count: usize,
-    span: f64,
-    pub(crate) periodic: bool,
-}
-
-impl FastAxis {
-    fn new(a: &Axis) -> Self {
-        Self {
-            lo: a.lo,
-            inv_width: 1.0 / a.width,
-            count_f: a.count as f64,
-            count: a.count,
-            span: a.hi - a.lo,
-            periodic: a.periodic,
-        }
-    }
-
-    #[inline(always)]
-    fn locate(&self, v: f64) -> Option<usize> {
-        let t = (v - self.lo) * self.inv_width;
-        if t >= 0.0 && t < self.count_f {
-            Some(t as usize)
-        } else if self.periodic && v.is_finite() {
-            let t = (v - self.lo).rem_euclid(self.span) * self.inv_width;
-            Some((t as usize).min(self.count - 1))
-        } else {
-            None
-        }
-    }
-}
-
-/// Pose cell of (x, y, θ) on a pose grid, as `GridSpace::locate` finds it.
-#[inline(always)]
-fn pose_cell_exact(grid: &rtqmdp_grid::GridSpace, x: f64, y: f64, theta: f64) -> Option<usize> {
-    let (ax, st) = (grid.axes(), grid.strides());
-    Some(
-        locate_exact(&ax[0], x)? * st[0]
-            + locate_exact(&ax[1], y)? * st[1]
-            + locate_exact(&ax[2], theta.to_degrees())? * st[2],
-    )
-}
-
-/// Grid constants of a pose grid for the successor loop.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct FastPoseGrid {
-    pub(crate) x: FastAxis,
-    pub(crate) y: FastAxis,
-    pub(crate) theta: FastAxis,
-    pub(crate) sx: usize,
-    pub(crate) sy: usize,
-}
-
-impl FastPoseGrid {
-    fn new(grid: &rtqmdp_grid::GridSpace) -> Self {
-        let (ax, st) = (grid.axes(), grid.strides());
-        debug_assert_eq!(st[2], 1);
-        Self {
-            x: FastAxis::new(&ax[0]),
-            y: FastAxis::new(&ax[1]),
-            theta: FastAxis::new(&ax[2]),
-            sx: st[0],
-            sy: st[1],
-        }
-    }
-
-    #[inline(always)]
-    fn cell(&self, x: f64, y: f64, theta: f64) -> Option<usize> {
-        Some(
-            self.x.locate(x)? * self.sx
-                + self.y.locate(y)? * self.sy
-                + self.theta.locate(theta.to_degrees())?,
-        )
-    }
-}
-
-/// Ball cell (index within the r × φ grid) of a visible ball, φ in radians.
-#[inline]
-fn keeper_ball_cell(task: &KeeperTask, r: f64, phi: f64) -> Option<usize> {
-    let vis = Model::space(task).subspace(0).axes();
-    let (ar, ap) = (&vis[3], &vis[4]);
-    Some(locate_exact(ar, r)? * ap.count + locate_exact(ap, phi.to_degrees())?)
-}
-
-/// What a keeper decision prepares once: the ball and the grid and reward constants.
-#[derive(Debug, Clone, Copy)]
-pub struct KeeperCtx {
-    /// The ball estimate.
-    pub ball: KeeperBall,
-    pub(crate) pose: FastPoseGrid,
-    pub(crate) r: FastAxis,
-    pub(crate) phi: FastAxis,
-    pub(crate) r_lo2: f64,
-    pub(crate) n_ball: usize,
-    pub(crate) n_phi: usize,
-    pub(crate) inv_base: usize,
-    pub(crate) step: f64,
-    pub(crate) out: f64,
-    pub(crate) ball_lost: f64,
-}
-
-impl ParticleTask for KeeperTask {
-    type Prep = KeeperPrep;
-    type Ctx = KeeperCtx;
-    type Batch = KeeperBatch;
-
-    fn batch_values(
-        &self,
-        batch: &mut KeeperBatch,
-        ctx: &KeeperCtx,
-        nominal: &Motion,
-        solved: &Solved<'_, Self>,
-        q: &mut [f64],
-    ) {
-        debug_assert!(std::ptr::eq(solved.task(), self));
-        batch.values(solved, ctx, nominal, q);
-    }
-    const NAME: &'static str = "keeper";
-
-    fn config_hash(&self) -> &str {
-        KeeperTask::config_hash(self)
-    }
-    fn world(&self) -> &World {
-        KeeperTask::world(self)
-    }
-    fn step_reward(&self) -> f64 {
-        self.config().rewards.step
-    }
-    fn stand_still_reward(&self, cell: usize) -> f64 {
-        let inv_base = self.pose_grid().len() * self.n_ball();
-        let unseen = if cell >= inv_base {
-            self.unseen_reward(cell - inv_base) as f64
-        } else {
-            0.0
-        };
-        self.config().rewards.step + unseen
-    }
-    fn out_of_domain_reward(&self) -> f64 {
-        self.config().rewards.out_of_domain
-    }
-
-    fn context(&self, ball: &BallEstimate) -> KeeperCtx {
-        let ball = match *ball {
-            BallEstimate::NotSeen => KeeperBall::Invisible,
-            BallEstimate::Field { x, y } => KeeperBall::Field { x, y },
-            BallEstimate::RobotFrame { r, phi } => match self.ball_view(r, phi) {
-                BallView::Invisible => KeeperBall::Invisible,
-                BallView::Touched => KeeperBall::Touched,
-                BallView::Visible { r, phi } => {
-                    let (s, c) = phi.sin_cos();
-                    KeeperBall::Visible {
-                        r,
-                        phi,
-                        cell: keeper_ball_cell(self, r, phi),
-                        bx: r * c,
-                        by: r * s,
-                    }
-                }
-            },
-        };
-        let vis = Model::space(self).subspace(0).axes();
-        let rw = &self.config().rewards;
-        KeeperCtx {
-            ball,
-            pose: FastPoseGrid::new(self.pose_grid()),
-            r: FastAxis::new(&vis[3]),
-            phi: FastAxis::new(&vis[4]),
-            r_lo2: vis[3].lo * vis[3].lo,
-            n_ball: self.n_ball(),
-            n_phi: vis[4].count,
-            inv_base: self.pose_grid().len() * self.n_ball(),
-            step: rw.step,
-            out: rw.out_of_domain,
-            ball_lost: rw.ball_lost,
-        }
-    }
-
-    #[inline]
-    fn prepare(&self, pose: &Pose, ctx: &KeeperCtx) -> (ParticleClass, KeeperPrep) {
-        keeper_prepare(self, pose, ctx, None)
-    }
-
-    type Tables = KeeperTables;
-
-    fn tables(&self) -> KeeperTables {
-        KeeperTables::new(self)
-    }
-
-    #[inline]
-    fn prepare_with(
-        &self,
-        pose: &Pose,
-        ctx: &KeeperCtx,
-        tables: &KeeperTables,
-    ) -> (ParticleClass, KeeperPrep) {
-        keeper_prepare(self, pose, ctx, Some(tables))
-    }
-
-    #[inline]
-    fn successor(&self, p: &KeeperPrep, c: &KeeperCtx, m: &Motion) -> Landing {
-        let out = Landing {
-            reward: c.step + c.out,
-            cell: None,
-        };
-        let x = p.x + m.dx * p.cos_t - m.dy * p.sin_t;
-        let y = p.y + m.dx * p.sin_t + m.dy * p.cos_t;
-        let theta = wrap_angle(p.theta + m.dtheta);
-        let Some(pc) = c.pose.cell(x, y, theta) else {
-            return out;
-        };
-        if !self.pose_cell_free(pc) {
-            return out;
-        }
-        let inv = c.inv_base + pc;
-        let unseen = self.unseen_reward(pc) as f64;
-        let Some((bx, by)) = p.ball else {
-            return Landing {
-                reward: c.step + unseen,
-                cell: Some(inv),
-            };
-        };
-        // `ball_after_motion` rotates (r cos φ − dx, r sin φ − dy) by −dθ: the distance does
-        // not change under the rotation and the bearing drops by dθ.
-        let (px, py) = (bx - m.dx, by - m.dy);
-        let r2 = px * px + py * py;
-        if r2 < c.r_lo2 {
-            return out;
-        }
-        match (
-            c.r.locate(r2.sqrt()),
-            c.phi
-                .locate((crate::fastmath::atan2(py, px) - m.dtheta).to_degrees()),
-        ) {
-            (Some(ir), Some(ip)) => Landing {
-                reward: c.step,
-                cell: Some(pc * c.n_ball + ir * c.n_phi + ip),
-            },
-            _ => Landing {
-                reward: c.step + c.ball_lost + unseen,
-                cell: Some(inv),
-            },
-        }
-    }
-}
-
-/// The keeper's [`ParticleTask::prepare`] (without tables) and
-/// [`ParticleTask::prepare_with`] (with them).
-#[inline(always)]
-fn keeper_prepare(
-    task: &KeeperTask,
-    pose: &Pose,
-    ctx: &KeeperCtx,
-    tables: Option<&KeeperTables>,
-) -> (ParticleClass, KeeperPrep) {
-    let (view, xy, bcell) = match ctx.ball {
-        KeeperBall::Invisible => (BallView::Invisible, None, None),
-        KeeperBall::Touched => (BallView::Touched, None, None),
-        KeeperBall::Visible {
-            r,
-            phi,
-            cell,
-            bx,
-            by,
-        } => (BallView::Visible { r, phi }, Some((bx, by)), cell),
-        KeeperBall::Field { x, y } => match task.ball_from_field(pose, Some((x, y))) {
-            BallView::Visible { r, phi } => {
-                let (s, c) = phi.sin_cos();
-                (
-                    BallView::Visible { r, phi },
-                    Some((r * c, r * s)),
-                    keeper_ball_cell(task, r, phi),
-                )
-            }
-            other => (other, None, None),
-        },
-    };
-    // With tables (a decision maker's batch computes the trigonometry itself), none here.
-    let (sin_t, cos_t) = if tables.is_some() {
-        (0.0, 0.0)
-    } else {
-        crate::fastmath::sin_cos(pose.theta)
-    };
-    let prep = KeeperPrep {
-        x: pose.x,
-        y: pose.y,
-        theta: pose.theta,
-        cos_t,
-        sin_t,
-        ball: xy,
-    };
-    // The pose cell first: where the tables show that no final state and no wall is within
-    // reach of the cell, the continuous state is regular without testing it.
-    let cell_p = pose_cell_exact(task.pose_grid(), pose.x, pose.y, pose.theta);
-    let continuous = match (tables, cell_p) {
-        (Some(t), Some(p)) if t.surely_regular(task, p, pose.x, pose.y, pose.theta, &view) => {
-            KeeperClass::Regular
-        }
-        // certainly free, but near a final region: only the final-state tests
-        (Some(t), Some(p)) if t.surely_free_in(p, pose.x, pose.y) => task.classify_free(pose, view),
-        _ => task.classify(pose, view),
-    };
-    if continuous == KeeperClass::OutOfDomain {
-        return (ParticleClass::OutOfDomain, prep);
-    }
-    let Some(p) = cell_p else {
-        return (ParticleClass::OutOfDomain, prep);
-    };
-    // A free pose in a cell whose centre is not free (touching a wall) uses the nearest
-    // free cell (rtqmdp_tasks::snap).
-    let p = if task.pose_cell_free(p) {
-        p
-    } else {
-        match free_pose_cell(
-            task.pose_grid(),
-            &|q| task.pose_cell_free(q),
-            p,
-            pose.x,
-            pose.y,
-        ) {
-            Some(q) => q,
-            None => return (ParticleClass::OutOfDomain, prep),
-        }
-    };
-    let cell = match (view, bcell) {
-        (BallView::Visible { .. }, Some(b)) => p * ctx.n_ball + b,
-        (BallView::Invisible, _) => ctx.inv_base + p,
-        _ => return (ParticleClass::OutOfDomain, prep),
-    };
-    let class = match (continuous, Model::cell_kind(task, cell)) {
-        (KeeperClass::Final(_, value), _) => ParticleClass::Final { value, cell },
-        (_, CellKind::Final(value)) => ParticleClass::Final {
-            value: value as f64,
-            cell,
-        },
-        (_, CellKind::OutOfDomain) => ParticleClass::OutOfDomain,
-        (_, CellKind::Regular) => ParticleClass::Regular { cell },
-    };
-    (class, prep)
-}
-
-/// Per-particle data of the return-to-goal task: the pose with its trigonometry.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ReturnPrep {
-    x: f64,
-    y: f64,
-    theta: f64,
-    cos_t: f64,
-    sin_t: f64,
-}
-
-/// What a return-task decision prepares once: grid and reward constants.
-#[derive(Debug, Clone, Copy)]
-pub struct ReturnCtx {
-    pose: FastPoseGrid,
-    step: f64,
-    out: f64,
-}
-
-impl ParticleTask for ReturnTask {
-    type Prep = ReturnPrep;
-    type Ctx = ReturnCtx;
-    type Batch = PrepBatch<ReturnPrep>;
-
-    fn batch_values(
-        &self,
-        batch: &mut PrepBatch<ReturnPrep>,
-        ctx: &ReturnCtx,
-        nominal: &Motion,
-        solved: &Solved<'_, Self>,
-        q: &mut [f64],
-    ) {
-        for ((p, f), q) in batch.preps.iter().zip(&batch.factors).zip(q.iter_mut()) {
-            *q = solved.value_of(&self.successor(p, ctx, &f.realise(nominal)));
-        }
-    }
-    const NAME: &'static str = "return";
-
-    fn config_hash(&self) -> &str {
-        ReturnTask::config_hash(self)
-    }
-    fn world(&self) -> &World {
-        ReturnTask::world(self)
-    }
-    fn step_reward(&self) -> f64 {
-        self.config().step
-    }
-    fn out_of_domain_reward(&self) -> f64 {
-        self.config().out_of_domain
-    }
-
-    fn context(&self, _ball: &BallEstimate) -> ReturnCtx {
-        ReturnCtx {
-            pose: FastPoseGrid::new(self.grid()),
-            step: self.config().step,
-            out: self.config().out_of_domain,
-        }
-    }
-
-    type Tables = ();
-
-    fn tables(&self) {}
-
-    #[inline]
-    fn prepare_with(
-        &self,
-        pose: &Pose,
-        ctx: &ReturnCtx,
-        _tables: &(),
-    ) -> (ParticleClass, ReturnPrep) {
-        self.prepare(pose, ctx)
-    }
-
-    #[inline]
-    fn prepare(&self, pose: &Pose, _ctx: &ReturnCtx) -> (ParticleClass, ReturnPrep) {
-        let (sin_t, cos_t) = crate::fastmath::sin_cos(pose.theta);
-        let prep = ReturnPrep {
-            x: pose.x,
-            y: pose.y,
-            theta: pose.theta,
-            cos_t,
-            sin_t,
-        };
-        if !ReturnTask::world(self).field.is_pose_free(pose) {
-            return (ParticleClass::OutOfDomain, prep);
-        }
-        let Some(cell) = pose_cell_exact(self.grid(), pose.x, pose.y, pose.theta) else {
-            return (ParticleClass::OutOfDomain, prep);
-        };
-        let free = |q: usize| Model::cell_kind(self, q) != CellKind::OutOfDomain;
-        let Some(cell) = free_pose_cell(self.grid(), &free, cell, pose.x, pose.y) else {
-            return (ParticleClass::OutOfDomain, prep);
-        };
-        let class = match Model::cell_kind(self, cell) {
-            _ if self.is_final(pose) => ParticleClass::Final {
-                value: self.config().final_value,
-                cell,
-            },
-            CellKind::Final(value) => ParticleClass::Final {
-                value: value as f64,
-                cell,
-            },
-            CellKind::OutOfDomain => ParticleClass::OutOfDomain,
-            CellKind::Regular => ParticleClass::Regular { cell },
-        };
-        (class, prep)
-    }
-
-    #[inline]
-    fn successor(&self, p: &ReturnPrep, c: &ReturnCtx, m: &Motion) -> Landing {
-        let out = Landing {
-            reward: c.step + c.out,
-            cell: None,
-        };
-        let x = p.x + m.dx * p.cos_t - m.dy * p.sin_t;
-        let y = p.y + m.dx * p.sin_t + m.dy * p.cos_t;
-        let theta = wrap_angle(p.theta + m.dtheta);
-        let Some(cell) = c.pose.cell(x, y, theta) else {
-            return out;
-        };
-        if Model::cell_kind(self, cell) == CellKind::OutOfDomain {
-            return out;
-        }
-        Landing {
-            reward: c.step,
-            cell: Some(cell),
-        }
     }
 }

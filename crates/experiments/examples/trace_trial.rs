@@ -1,9 +1,7 @@
 //! Prints a return-to-goal trial step by step (true pose, estimate, decision):
 //! `cargo run --release -p rtqmdp-experiments --example trace_trial -- DIR START SEED METHOD FILTER`
 //! with DIR a `solve return` output folder.
-use rtqmdp_decide::{
-    BallEstimate, Belief, BeliefPolicy, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved,
-};
+use rtqmdp_decide::{Belief, BeliefPolicy, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved};
 use rtqmdp_filter::pose_filter;
 use rtqmdp_sim::Simulator;
 use rtqmdp_tasks::{ReturnConfig, ReturnTask};
@@ -60,7 +58,7 @@ fn main() {
         }
         let e = filter.estimate();
         let d = policy
-            .decide(&Belief::from_filter(&filter, BallEstimate::NotSeen))
+            .decide(&Belief::from_filter(&filter, ()))
             .unwrap()
             .to_owned();
         if step % 5 == 0 || step < 20 {

@@ -4,11 +4,10 @@
 
 use crate::ExperimentError;
 use rayon::prelude::*;
-use rtqmdp_decide::{
-    BallEstimate, Belief, Decision, RealTimeQmdp, RtConfig, Solved, StandStillRule,
-};
+use rtqmdp_decide::{Belief, Decision, RealTimeQmdp, RtConfig, Solved, StandStillRule};
 use rtqmdp_filter::scatter_square;
 use rtqmdp_sim::Simulator;
+use rtqmdp_tasks::BallEstimate;
 use rtqmdp_tasks::KeeperTask;
 use rtqmdp_world::{Field, Pose, World, rng_from_seed};
 use serde::Serialize;

@@ -6,7 +6,7 @@
 use crate::ExperimentError;
 use crate::fig6::{self, Fig6Spec};
 use crate::return_trials::{self, Method, TrialConfig, TrialSpec};
-use rtqmdp_decide::{BallEstimate, Belief, Choice, Decision, MeanPosePolicy, ParticleTask, Solved};
+use rtqmdp_decide::{Belief, Choice, Decision, MeanPosePolicy, ParticleTask, Solved};
 use rtqmdp_filter::PoseEstimate;
 use rtqmdp_tasks::{KeeperTask, ReturnTask};
 use rtqmdp_world::{Pose, World};
@@ -83,7 +83,7 @@ fn row<T: ParticleTask>(
         .decide(&Belief::new(
             std::slice::from_ref(truth),
             &[1.0],
-            BallEstimate::NotSeen,
+            T::Observation::default(),
         ))
         .ok()
         .map(|d| d.choice);

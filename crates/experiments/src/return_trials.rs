@@ -4,8 +4,7 @@
 use crate::ExperimentError;
 use rayon::prelude::*;
 use rtqmdp_decide::{
-    BallEstimate, Belief, BeliefPolicy, Decision, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved,
-    StandStillRule,
+    Belief, BeliefPolicy, Decision, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved, StandStillRule,
 };
 use rtqmdp_filter::pose_filter;
 use rtqmdp_sim::Simulator;
@@ -216,9 +215,7 @@ pub fn run_trial_observed(
     while steps < cfg.max_steps && !task.is_final(&sim.pose()) {
         // as `BeliefPolicy::act`: a refused belief stands still
         let action = {
-            let decision = policy
-                .decide(&Belief::from_filter(&filter, BallEstimate::NotSeen))
-                .ok();
+            let decision = policy.decide(&Belief::from_filter(&filter, ())).ok();
             observe(&StepRecord {
                 step: steps,
                 t_s: sim.time(),

@@ -23,9 +23,10 @@
 //! per-step loop grows.
 
 use crate::ExperimentError;
-use rtqmdp_decide::{BallEstimate, Belief, RealTimeQmdp, RtConfig, Solved, StandStillRule};
+use rtqmdp_decide::{Belief, RealTimeQmdp, RtConfig, Solved, StandStillRule};
 use rtqmdp_filter::{FilterKind, Target, pose_filter};
 use rtqmdp_sim::{HeadMode, Simulator};
+use rtqmdp_tasks::BallEstimate;
 use rtqmdp_tasks::KeeperTask;
 use rtqmdp_tasks::keeper::KeeperClass;
 use rtqmdp_world::{Pose, Rng64, rng_from_seed, splitmix64};
@@ -311,10 +312,6 @@ fn random_start(task: &KeeperTask, rng: &mut Rng64) -> Result<(Pose, (f64, f64))
     })
 }
 
-fn fnv1a(h: u64, byte: u8) -> u64 {
-    (h ^ byte as u64).wrapping_mul(0x0000_0100_0000_01b3)
-}
-
 /// Runs the soak: `cfg.steps` consecutive decision cycles of the keeper on `solved`, calling
 /// `on_event` after every step and every window.
 ///
@@ -376,7 +373,7 @@ pub fn run(
     let mut episode_steps = 0usize;
     let mut episodes = 1u64;
     let (mut finals, mut outs, mut capped, mut stand) = (0u64, 0u64, 0u64, 0u64);
-    let mut digest = 0xcbf2_9ce4_8422_2325u64;
+    let mut digest = rtqmdp_world::FNV1A64_OFFSET;
     let mut window_first = 0u64;
     let mut decision_max_ns = 0u64;
     let mut resets_before = filter.stats().resets;
@@ -437,7 +434,7 @@ pub fn run(
         ball_estimate = seen.unwrap_or(BallEstimate::NotSeen);
         episode_steps += 1;
         stand += action.is_none() as u64;
-        digest = fnv1a(digest, action.map_or(255, |a| a as u8));
+        digest = rtqmdp_world::fnv1a64_step(digest, action.map_or(255, |a| a as u8));
         decision_max_ns = decision_max_ns.max(d_ns);
         filter_ns.push(f_ns);
         decision_ns.push(d_ns);

@@ -24,20 +24,3 @@ pub use export::{GridJson, export_numpy};
 pub use file::{
     FORMAT_VERSION, PolicyFile, PolicyHeader, VerifiedLayout, verify_bytes, write_policy,
 };
-
-/// A stable 64-bit FNV-1a hash, used for model-configuration hashes (not cryptographic).
-///
-/// # Examples
-///
-/// ```
-/// assert_eq!(rtqmdp_policy::fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
-/// assert_ne!(rtqmdp_policy::fnv1a64(b"a"), rtqmdp_policy::fnv1a64(b"b"));
-/// ```
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}

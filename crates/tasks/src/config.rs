@@ -505,5 +505,5 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(
 /// A stable hash of the parts of a configuration that change the MDP, as 16 hex digits.
 pub(crate) fn config_hash<T: Serialize>(task: &str, parts: &T) -> String {
     let json = serde_json::to_vec(&(task, parts)).expect("configurations serialise");
-    format!("{:016x}", rtqmdp_policy::fnv1a64(&json))
+    format!("{:016x}", rtqmdp_world::fnv1a64(&json))
 }

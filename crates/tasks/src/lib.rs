@@ -14,6 +14,7 @@
 pub mod config;
 mod error;
 pub mod keeper;
+pub mod particle;
 pub mod return_goal;
 pub mod snap;
 pub mod transitions;
@@ -21,6 +22,7 @@ pub mod transitions;
 pub use config::{KeeperConfig, ReturnConfig, parse_toml};
 pub use error::TaskError;
 pub use keeper::KeeperTask;
+pub use particle::BallEstimate;
 pub use return_goal::ReturnTask;
 
 /// The description of walking action `a` of `world` for policy files and exports: its name and

@@ -23,4 +23,4 @@ pub use model::{
     Action, ActionSet, Ball, Camera, FilterParams, Jitter, Landmark, MotionNoise, World,
     goal_bearing,
 };
-pub use rng::{Rng64, rng_from_seed, splitmix64};
+pub use rng::{FNV1A64_OFFSET, Rng64, fnv1a64, fnv1a64_step, rng_from_seed, splitmix64};

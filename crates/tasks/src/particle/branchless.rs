@@ -1,11 +1,11 @@
-//! Fast `atan2` and `sin_cos` for the per-successor loop, from `rtqmdp-filter` (`atan2` within a
-//! few ulps of `f64::atan2`, `sin_cos` within 3e-9), and the branch-free model of the AVX2
-//! bearing.
+//! The branch-free model of the AVX2 kernel's bearing ([`keeper_batch`](super::keeper_batch)), tested to equal
+//! `rtqmdp_filter::fastmath::atan2` bit for bit.
 
-pub(crate) use rtqmdp_filter::fastmath::{atan2, sin_cos};
+#[cfg(test)]
+use rtqmdp_filter::fastmath::{atan2, sin_cos};
 
 /// [`atan2`] without branches (every path computed, the result selected): the scalar model
-/// of the AVX2 successor kernel's bearing (`batch.rs`), tested to equal `atan2` bit for bit
+/// of the AVX2 successor kernel's bearing (`keeper_batch.rs`), tested to equal `atan2` bit for bit
 /// (NaN in, NaN out).
 #[cfg(test)]
 pub(crate) fn atan2_branchless(y: f64, x: f64) -> f64 {

@@ -5,17 +5,16 @@
 //! gathered, and `R + γ V*(s')` — without a branch.
 //!
 //! Both passes do exactly the operations of [`KeeperTask`]'s
-//! [`successor`](crate::ParticleTask::successor) and [`Solved::value_of`] (`f64`, no fused
+//! [`successor`](rtqmdp_decide::ParticleTask::successor) and [`ValueTable::value_of`] (`f64`, no fused
 //! multiply-adds, branches turned into selects), so every value is the same bit for bit.
 //! What they do not handle — an angle more than one turn out of range, a heading at exactly
 //! +180° after rounding, NaN — is flagged and recomputed by `successor` itself, as are the
 //! last `n mod 4` particles, and every particle on a CPU without AVX2. The AVX-512 pass (F, VL and
 //! DQ, detected at run time) takes the whole blocks, the AVX2 pass the rest.
 
-use crate::ParticleTask;
-use crate::solved::Solved;
-use crate::task::{FastAxis, KeeperCtx, KeeperPrep, MotionFactors, ParticleBatch};
-use rtqmdp_tasks::KeeperTask;
+use super::keeper::{KeeperCtx, KeeperPrep};
+use crate::KeeperTask;
+use rtqmdp_decide::{FastAxis, MotionFactors, ParticleBatch, ParticleTask, ValueTable};
 use rtqmdp_world::Motion;
 use std::f64::consts::{PI, TAU};
 
@@ -549,12 +548,12 @@ impl KeeperBatch {
     /// [`ParticleTask::batch_values`] of the keeper.
     pub(crate) fn values(
         &mut self,
-        solved: &Solved<'_, KeeperTask>,
+        task: &KeeperTask,
+        solved: &ValueTable<'_>,
         ctx: &KeeperCtx,
         nominal: &Motion,
         q: &mut [f64],
     ) {
-        let task = solved.task();
         let n = self.len;
         let q = &mut q[..n];
         let n_pose = task.pose_grid().len();
@@ -660,7 +659,7 @@ impl KeeperBatch {
                 done = unsafe { trig_avx2(&b.theta[..lanes], &mut b.sin_t, &mut b.cos_t) };
             }
             for l in done..lanes {
-                (b.sin_t[l], b.cos_t[l]) = crate::fastmath::sin_cos(b.theta[l]);
+                (b.sin_t[l], b.cos_t[l]) = rtqmdp_filter::fastmath::sin_cos(b.theta[l]);
             }
         }
         self.trig_ready = true;
@@ -694,7 +693,7 @@ fn trig_avx2(theta: &[f64], sin: &mut [f64], cos: &mut [f64]) -> usize {
             );
             if _mm256_movemask_pd(bad) != 0 {
                 for l in j..j + 4 {
-                    (sin[l], cos[l]) = crate::fastmath::sin_cos(theta[l]);
+                    (sin[l], cos[l]) = rtqmdp_filter::fastmath::sin_cos(theta[l]);
                 }
                 continue;
             }

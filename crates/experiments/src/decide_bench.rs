@@ -6,13 +6,19 @@
 //! and anytime-free parts may use rayon, and their results do not depend on the thread count
 //! (every belief has its own seed and results are kept in belief order).
 
-use crate::belief::{BallEstimate, Belief};
-use crate::decision::Choice;
-use crate::error::{DecideError, bad_config};
-use crate::exact::ExactQmdp;
-use crate::realtime::{RealTimeQmdp, RtConfig};
-use crate::solved::Solved;
-use crate::task::ParticleTask;
+use rtqmdp_decide::{
+    Belief, Choice, DecideError, ExactQmdp, ParticleTask, RealTimeQmdp, RtConfig, Solved,
+};
+use rtqmdp_tasks::BallEstimate;
+
+/// A refused benchmark option, as the decision makers report theirs.
+fn bad_config(field: &str, expected: impl Into<String>, found: impl ToString) -> DecideError {
+    DecideError::Config {
+        field: field.into(),
+        expected: expected.into(),
+        found: found.to_string(),
+    }
+}
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
@@ -286,7 +292,7 @@ impl BeliefSet {
         self.particles.is_empty()
     }
     /// Belief `i`.
-    pub fn get(&self, i: usize) -> Belief<'_> {
+    pub fn get(&self, i: usize) -> Belief<'_, BallEstimate> {
         Belief::new(
             &self.particles[i],
             &self.weights[..self.particles[i].len()],
@@ -470,7 +476,7 @@ fn per_decision_seed(seed: u64, belief: usize, repeat: usize) -> u64 {
 /// Measures how often deciding within `budget` changes the decision against the full
 /// computation, on every belief of `set` (single thread; the same seed for both, so the
 /// particles the anytime run evaluates have exactly the successors of the full run).
-pub fn anytime_changes<T: ParticleTask>(
+pub fn anytime_changes<T: ParticleTask<Observation = BallEstimate>>(
     solved: Solved<'_, T>,
     config: RtConfig,
     set: &BeliefSet,
@@ -511,7 +517,7 @@ pub fn anytime_changes<T: ParticleTask>(
 
 /// Agreement of real-time and exact Q_MDP on every belief of `set` (parallel over beliefs,
 /// deterministic): (agreement share, share within 1 of the exact best, mean regret).
-pub fn agreement<T: ParticleTask>(
+pub fn agreement<T: ParticleTask<Observation = BallEstimate>>(
     solved: Solved<'_, T>,
     config: RtConfig,
     set: &BeliefSet,

@@ -2,9 +2,9 @@
 //! every final region that a particle in them is regular whatever its exact pose, and, for
 //! the cells near a wall, a fine raster of the positions that are certainly free.
 
-use crate::task::ParticleTask;
-use rtqmdp_tasks::KeeperTask;
-use rtqmdp_tasks::keeper::BallView;
+use crate::KeeperTask;
+use crate::keeper::BallView;
+use rtqmdp_decide::ParticleTask;
 use std::f64::consts::PI;
 
 /// Every point of the cell is free (the cell centre's clearance exceeds the robot radius by

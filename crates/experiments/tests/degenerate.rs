@@ -5,10 +5,13 @@ mod common;
 
 use common::{keeper_solved, ret_solved};
 use rtqmdp_decide::*;
+use rtqmdp_tasks::BallEstimate;
 use rtqmdp_world::Pose;
 
 /// The four decision makers of the paper over one solved task.
-fn makers<T: ParticleTask>(solved: Solved<'_, T>) -> Vec<Box<dyn BeliefPolicy + '_>> {
+fn makers<T: ParticleTask>(
+    solved: Solved<'_, T>,
+) -> Vec<Box<dyn BeliefPolicy<T::Observation> + '_>> {
     vec![
         Box::new(RealTimeQmdp::new(solved, RtConfig::default()).unwrap()),
         Box::new(
@@ -29,25 +32,20 @@ fn makers<T: ParticleTask>(solved: Solved<'_, T>) -> Vec<Box<dyn BeliefPolicy + 
 
 /// Beliefs that carry no usable information: each must be refused with `DecideError::Belief`
 /// by `decide` and make `act` stand still.
-fn check_refused(policies: &mut [Box<dyn BeliefPolicy + '_>]) {
+fn check_refused<O: Copy + Default>(policies: &mut [Box<dyn BeliefPolicy<O> + '_>]) {
     let p = [Pose::new(0.0, 0.0, 0.0), Pose::new(100.0, 0.0, 0.0)];
-    let cases: Vec<(&str, Belief<'_>)> = vec![
-        ("empty", Belief::new(&[], &[], BallEstimate::NotSeen)),
-        (
-            "weights shorter",
-            Belief::new(&p, &[1.0], BallEstimate::NotSeen),
-        ),
-        (
-            "all weights zero",
-            Belief::new(&p, &[0.0, 0.0], BallEstimate::NotSeen),
-        ),
+    let none = O::default();
+    let cases: Vec<(&str, Belief<'_, O>)> = vec![
+        ("empty", Belief::new(&[], &[], none)),
+        ("weights shorter", Belief::new(&p, &[1.0], none)),
+        ("all weights zero", Belief::new(&p, &[0.0, 0.0], none)),
         (
             "all weights NaN",
-            Belief::new(&p, &[f64::NAN, f64::NAN], BallEstimate::NotSeen),
+            Belief::new(&p, &[f64::NAN, f64::NAN], none),
         ),
         (
             "all weights negative or infinite",
-            Belief::new(&p, &[-1.0, f64::INFINITY], BallEstimate::NotSeen),
+            Belief::new(&p, &[-1.0, f64::INFINITY], none),
         ),
     ];
     for pol in policies.iter_mut() {
@@ -73,7 +71,11 @@ fn check_refused(policies: &mut [Box<dyn BeliefPolicy + '_>]) {
 
 /// Beliefs that are usable but odd: each must give `Ok` with a choice among the options and a
 /// finite value (or a refusal naming the belief), never a panic or a NaN value.
-fn check_defined(policies: &mut [Box<dyn BeliefPolicy + '_>], m: usize, balls: &[BallEstimate]) {
+fn check_defined<O: Copy + std::fmt::Debug>(
+    policies: &mut [Box<dyn BeliefPolicy<O> + '_>],
+    m: usize,
+    balls: &[O],
+) {
     let far = [
         Pose::new(1e30, -1e30, 0.0),
         Pose::new(-1e300, 0.0, 1e300),
@@ -181,7 +183,7 @@ fn unusable_beliefs_are_refused_and_stand_still_on_the_keeper() {
 fn odd_beliefs_give_a_defined_decision_on_the_return_task() {
     let s = ret_solved();
     let m = rtqmdp_mdp::Model::n_actions(s.task());
-    check_defined(&mut makers(s), m, &[BallEstimate::NotSeen]);
+    check_defined(&mut makers(s), m, &[()]);
 }
 
 #[test]

@@ -8,8 +8,11 @@ use common::{keeper, keeper_solved, ret, ret_solved};
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
 use rtqmdp_decide::*;
+use rtqmdp_experiments::decide_bench as bench;
 use rtqmdp_mdp::{CellKind, Model};
+use rtqmdp_tasks::BallEstimate;
 use rtqmdp_tasks::keeper::{BallView, KeeperClass};
+use rtqmdp_tasks::particle::keeper_ball_view;
 use rtqmdp_world::ball_after_motion;
 use rtqmdp_world::{Pose, rng_from_seed};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -89,7 +92,7 @@ fn voting_matches_a_hand_computation() {
     expected[s.policy[c3] as usize] += 0.2 / total;
     expected[m] += 0.1 / total;
 
-    let belief = Belief::new(&particles, &weights, BallEstimate::NotSeen);
+    let belief = Belief::new(&particles, &weights, ());
     let mut rt = RealTimeQmdp::new(
         ret_solved(),
         RtConfig {
@@ -143,9 +146,7 @@ fn voting_matches_a_hand_computation() {
     })
     .unwrap();
     let w2 = vec![0.5, 0.25, 0.3, 0.2, 0.0, 0.4, 0.0];
-    let d = rt
-        .decide(&Belief::new(&particles, &w2, BallEstimate::NotSeen))
-        .unwrap();
+    let d = rt.decide(&Belief::new(&particles, &w2, ())).unwrap();
     assert!(d.options.iter().all(|o| o.choice != Choice::StandStill));
     assert_eq!(d.votes[m], 0.0);
 }
@@ -159,7 +160,7 @@ fn final_and_out_of_domain_particles_as_the_spec_says() {
         Pose::from_degrees(0.0, 1340.0, 0.0),
     ];
     let weights = [1.0, 1.0];
-    let belief = Belief::new(&particles, &weights, BallEstimate::NotSeen);
+    let belief = Belief::new(&particles, &weights, ());
     let fv = t.config().final_value;
     let out = t.config().out_of_domain;
     for d in [
@@ -263,7 +264,7 @@ fn every_particle_in_one_cell_gives_pi_star_of_that_cell() {
         p.clear();
         uniform_in(grid, c, 1000, 3, &mut p);
         let w = vec![1.0; p.len()];
-        let b = Belief::new(&p, &w, BallEstimate::NotSeen);
+        let b = Belief::new(&p, &w, ());
         let want = Choice::Walk(s.policy[c] as usize);
         let d = rt.decide(&b).unwrap();
         assert_eq!(d.choice, want, "cell {c}: {:?}", d.options);
@@ -338,7 +339,7 @@ fn check_convergence<T: ParticleTask>(
     grid: &rtqmdp_grid::GridSpace,
     cells: &[usize],
     cell_ids: &[usize],
-    ball: BallEstimate,
+    ball: T::Observation,
     n_per_cell: usize,
     samples: usize,
 ) {
@@ -428,7 +429,7 @@ fn real_time_converges_to_exact_on_the_return_task() {
             grid,
             &cells,
             &cells,
-            BallEstimate::NotSeen,
+            (),
             4000,
             t.config().transitions.pose_samples,
         );
@@ -471,7 +472,7 @@ fn anytime_with_time_to_spare_is_the_full_computation() {
         uniform_in(t.grid(), c, 250, 1, &mut p);
     }
     let w = vec![1.0; p.len()];
-    let b = Belief::new(&p, &w, BallEstimate::NotSeen);
+    let b = Belief::new(&p, &w, ());
     let mut rt = RealTimeQmdp::new(
         ret_solved(),
         RtConfig {
@@ -552,7 +553,7 @@ fn the_stop_rule_triggers_exactly_beyond_its_thresholds() {
     for (d, stands) in [(1000.0, false), (1_000.000_001, true)] {
         for (px, py) in [((d, 0.0), (-d, 0.0)), ((0.0, d), (0.0, -d))] {
             let p = [Pose::new(px.0, px.1, 0.0), Pose::new(py.0, py.1, 0.0)];
-            let b = Belief::new(&p, &[0.5, 0.5], BallEstimate::NotSeen);
+            let b = Belief::new(&p, &[0.5, 0.5], ());
             assert_eq!(i1.decide(&b).unwrap().choice, pi);
             assert_eq!(
                 i2.decide(&b).unwrap().choice,
@@ -570,7 +571,7 @@ fn the_stop_rule_triggers_exactly_beyond_its_thresholds() {
     ];
     for (side, stands) in [(9.0 - 1e-6, false), (9.0 + 1e-6, true)] {
         let w = [14.0, side, side];
-        let b = Belief::new(&p, &w, BallEstimate::NotSeen);
+        let b = Belief::new(&p, &w, ());
         let d = i2.decide(&b).unwrap().choice;
         let e = i2.last_estimate().unwrap();
         assert!((e.std_theta.to_degrees() - 90.0).abs() < 1e-4);
@@ -595,7 +596,7 @@ fn baselines_act_on_the_mean_pose() {
         Pose::new(mean.x + 300.0, mean.y, mean.theta),
     ];
     let d = MeanPosePolicy::impl1(ret_solved())
-        .decide(&Belief::new(&p, &[1.0, 1.0], BallEstimate::NotSeen))
+        .decide(&Belief::new(&p, &[1.0, 1.0], ()))
         .unwrap()
         .to_owned();
     assert_eq!(d.choice, Choice::Walk(s.policy[c] as usize));
@@ -606,7 +607,7 @@ fn baselines_act_on_the_mean_pose() {
         Pose::from_degrees(2200.0, 50.0, 0.0),
     ];
     let d = MeanPosePolicy::impl1(ret_solved())
-        .decide(&Belief::new(&p, &[1.0, 1.0], BallEstimate::NotSeen))
+        .decide(&Belief::new(&p, &[1.0, 1.0], ()))
         .unwrap()
         .choice;
     assert_eq!(d, Choice::StandStill);
@@ -617,19 +618,19 @@ fn bad_beliefs_and_configurations_are_refused() {
     let mut rt = RealTimeQmdp::new(ret_solved(), RtConfig::default()).unwrap();
     let p = [Pose::new(0.0, 0.0, 0.0)];
     assert!(matches!(
-        rt.decide(&Belief::new(&[], &[], BallEstimate::NotSeen)),
+        rt.decide(&Belief::new(&[], &[], ())),
         Err(DecideError::Belief { .. })
     ));
     assert!(matches!(
-        rt.decide(&Belief::new(&p, &[1.0, 2.0], BallEstimate::NotSeen)),
+        rt.decide(&Belief::new(&p, &[1.0, 2.0], ())),
         Err(DecideError::Belief { .. })
     ));
     assert!(matches!(
-        rt.decide(&Belief::new(&p, &[0.0], BallEstimate::NotSeen)),
+        rt.decide(&Belief::new(&p, &[0.0], ())),
         Err(DecideError::Belief { .. })
     ));
     assert!(matches!(
-        rt.decide(&Belief::new(&p, &[f64::NAN], BallEstimate::NotSeen)),
+        rt.decide(&Belief::new(&p, &[f64::NAN], ())),
         Err(DecideError::Belief { .. })
     ));
     assert!(matches!(
@@ -667,7 +668,7 @@ fn real_time_votes_count_weights_per_action() {
         let mut by_hand: BTreeMap<usize, f64> = BTreeMap::new();
         let m = Model::n_actions(k);
         for p in b.particles {
-            match k.classify_particle(p, &b.ball) {
+            match k.classify_particle(p, &b.observation) {
                 ParticleClass::OutOfDomain => {}
                 ParticleClass::Final { .. } => *by_hand.entry(m).or_default() += 1.0,
                 ParticleClass::Regular { cell } => {
@@ -877,7 +878,7 @@ fn return_successors_match_the_world_functions() {
             rng.random_range(-1300.0..1300.0),
             rng.random_range(-4.0..4.0),
         );
-        let ctx = t.context(&BallEstimate::NotSeen);
+        let ctx = t.context(&());
         let (_, prep) = t.prepare(&pose, &ctx);
         let a = rng.random_range(0..w.actions.len());
         let mut r2 = rng.clone();
@@ -950,7 +951,7 @@ fn a_simulated_run_driven_by_real_time_qmdp_heads_for_the_goal() {
     .unwrap();
     let mut walked = 0;
     let run = rtqmdp_sim::localize::run_with_policy(&scenario, t.world(), |filter, _t, _step| {
-        let a = rt.act(&Belief::from_filter(filter, BallEstimate::NotSeen));
+        let a = rt.act(&Belief::from_filter(filter, ()));
         walked += a.is_some() as usize;
         a
     })
@@ -1032,7 +1033,7 @@ fn standing_still_pays_the_cost_of_staying_where_reward_3_applies() {
 fn check_batch<T: ParticleTask>(
     solved: Solved<'_, T>,
     poses: &[Pose],
-    ball: &BallEstimate,
+    ball: &T::Observation,
     rng: &mut rtqmdp_world::Rng64,
 ) -> usize {
     let t = solved.task();
@@ -1060,7 +1061,7 @@ fn check_batch<T: ParticleTask>(
     let mut q = vec![0.0; n];
     for a in 0..w.actions.len() {
         let nominal = w.actions.get(a).motion;
-        t.batch_values(&mut batch, &ctx, &nominal, &solved, &mut q);
+        t.batch_values(&mut batch, &ctx, &nominal, solved.table(), &mut q);
         for j in 0..n {
             let l = t.successor(&preps[j], &ctx, &factors[j].realise(&nominal));
             assert_eq!(
@@ -1114,7 +1115,7 @@ fn batched_successors_are_the_per_particle_successors_bit_for_bit() {
                 )
             })
             .collect();
-        checked += check_batch(ret_solved(), &poses, &BallEstimate::NotSeen, &mut rng);
+        checked += check_batch(ret_solved(), &poses, &(), &mut rng);
     }
     assert!(checked > 100_000, "{checked}");
 }

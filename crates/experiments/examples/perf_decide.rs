@@ -7,8 +7,9 @@
 //! without timing (for `valgrind --tool=callgrind`). Also prints a checksum of the decisions
 //! (choices and values), to compare variants. `perf_decide DIR SCENARIO kernelB` times the
 //! successor pass alone on belief B. PERF_FAST_TASK=1 skips the transition sampling. A fourth argument B restricts the run to belief B.
-use rtqmdp_decide::bench::{scenario_beliefs, wide_keeper_beliefs};
 use rtqmdp_decide::*;
+use rtqmdp_experiments::decide_bench::{scenario_beliefs, wide_keeper_beliefs};
+use rtqmdp_tasks::particle::KeeperBatch;
 use rtqmdp_tasks::{KeeperConfig, KeeperTask};
 use std::time::Instant;
 
@@ -56,7 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // belief B's particles, per successor, for a few actions.
         let b: usize = b.parse()?;
         let belief = set.get(b);
-        let ctx = task.context(&belief.ball);
+        let ctx = task.context(&belief.observation);
         let mut batch = KeeperBatch::default();
         let tables = task.tables();
         let mut rng = rtqmdp_world::rng_from_seed(1, 1);
@@ -75,14 +76,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut best = f64::INFINITY;
             for _ in 0..3000 {
                 let t = Instant::now();
-                task.batch_values(&mut batch, &ctx, &m, &solved, &mut q);
+                task.batch_values(&mut batch, &ctx, &m, solved.table(), &mut q);
                 best = best.min(t.elapsed().as_secs_f64());
             }
             println!(
                 "belief {b} action {a}: {:.2} ns per successor ({} particles, ball {:?})",
                 best * 1e9 / batch.len() as f64,
                 batch.len(),
-                belief.ball
+                belief.observation
             );
         }
         return Ok(());
