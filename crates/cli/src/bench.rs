@@ -92,16 +92,6 @@ pub enum BenchCommand {
     },
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 fn time_sweeps<B: Backup + ?Sized>(
     b: &B,
     mode: SweepMode,
@@ -121,7 +111,7 @@ fn time_sweeps<B: Backup + ?Sized>(
         times.push(t.elapsed().as_secs_f64());
         std::mem::swap(&mut v, &mut v_next);
     }
-    let med = median(times);
+    let med = rtqmdp_experiments::stats::median(&mut times);
     (med, (n * b.n_actions()) as f64 / med)
 }
 

@@ -1,8 +1,8 @@
 //! `rtqmdp localize`: a seeded localisation scenario written as CSV and particle snapshots.
 
 use anyhow::{Context, Result};
-use rtqmdp_sim::localize::{LocalizeScenario, run, write_outputs};
-use rtqmdp_world::FilterKind;
+use rtqmdp_experiments::localize::{LocalizeScenario, run, write_outputs};
+use rtqmdp_filter::FilterKind;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -20,21 +20,18 @@ pub struct LocalizeArgs {
     /// still for 10 s.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Filter kind, overriding the scenario's.
-    #[arg(long, value_enum)]
-    pub filter: Option<FilterArg>,
+    /// Filter kind, overriding the scenario's: a name registered in `rtqmdp_filter::FilterKind::ALL`
+    /// (uniform, standard).
+    #[arg(long, value_parser = filter_kind)]
+    pub filter: Option<FilterKind>,
     /// Particle count, overriding the scenario's.
     #[arg(long)]
     pub particles: Option<usize>,
 }
 
-/// The filter kinds.
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum FilterArg {
-    /// Uniform Monte Carlo localisation.
-    Uniform,
-    /// Standard MCL.
-    Standard,
+/// Parses `--filter NAME` against the filter registry.
+pub fn filter_kind(name: &str) -> Result<FilterKind, String> {
+    FilterKind::named(name).map_err(|e| e.to_string())
 }
 
 /// `rtqmdp localize`.
@@ -49,10 +46,7 @@ pub fn run_cmd(args: LocalizeArgs) -> Result<ExitCode> {
     };
     scenario.seed = args.seed;
     if let Some(k) = args.filter {
-        scenario.filter = match k {
-            FilterArg::Uniform => FilterKind::Uniform,
-            FilterArg::Standard => FilterKind::Standard,
-        };
+        scenario.filter = k;
     }
     if let Some(n) = args.particles {
         anyhow::ensure!(n > 0, "--particles: expected at least 1, got 0");

@@ -6,10 +6,11 @@ use rtqmdp_decide::Solved;
 use rtqmdp_experiments::fig6::Fig6Spec;
 use rtqmdp_experiments::mechanism::{self, TraceRow};
 use rtqmdp_experiments::return_trials::{Method, TrialConfig, TrialResult, TrialSpec};
+use rtqmdp_filter::FilterKind;
 use rtqmdp_plot::LineChart;
 use rtqmdp_policy::write_atomically;
 use rtqmdp_tasks::{KeeperTask, ReturnTask};
-use rtqmdp_world::{FilterKind, World};
+use rtqmdp_world::World;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -52,7 +53,7 @@ pub fn trace(
         let mut q: Vec<&TrialResult> = src
             .results
             .iter()
-            .filter(|t| t.spec.method == Method::Rtqmdp && t.spec.filter == FilterKind::Uniform)
+            .filter(|t| t.spec.method == Method::Rtqmdp && t.spec.filter == FilterKind::UNIFORM)
             .collect();
         // failures first (in plan order), then the slowest
         q.sort_by(|a, b| {
@@ -70,7 +71,7 @@ pub fn trace(
             for method in Method::ALL {
                 let spec = TrialSpec {
                     method,
-                    filter: FilterKind::Uniform,
+                    filter: FilterKind::UNIFORM,
                     ..t.spec
                 };
                 rows.extend(mechanism::trace_trial(

@@ -14,9 +14,9 @@ use rtqmdp_experiments::return_trials::{
     self, Method, PAPER_STARTS, TrialConfig, TrialResult, filter_name,
 };
 use rtqmdp_experiments::stats::{Summary, summarize};
+use rtqmdp_filter::FilterKind;
 use rtqmdp_plot::FieldPlot;
 use rtqmdp_policy::write_atomically;
-use rtqmdp_world::FilterKind;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -166,7 +166,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     // 2. Return to the goal (§3.4) with both filters.
     let specs = return_trials::plan(
         &Method::ALL,
-        &[FilterKind::Uniform, FilterKind::Standard],
+        &[FilterKind::UNIFORM, FilterKind::STANDARD],
         &plan.starts,
         plan.repetitions,
         args.seed,
@@ -247,7 +247,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
                     .iter()
                     .filter(|t| {
                         t.spec.method == Method::Rtqmdp
-                            && t.spec.filter == FilterKind::Uniform
+                            && t.spec.filter == FilterKind::UNIFORM
                             && !t.reached
                     })
                     .count();
@@ -375,7 +375,7 @@ fn trial_table(r: &mut String, results: &[TrialResult], with_paper: bool) -> Res
         Method::Impl1 => "76 s without the failures; some still out after 180 s",
     };
     let mut means = Means::new();
-    for filter in [FilterKind::Uniform, FilterKind::Standard] {
+    for filter in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         for m in Method::ALL {
             let rows: Vec<&TrialResult> = results
                 .iter()
@@ -417,7 +417,7 @@ fn trial_table(r: &mut String, results: &[TrialResult], with_paper: bool) -> Res
                 )),
                 fmt(s.map(|x| x.median)),
                 coll,
-                if with_paper && filter == FilterKind::Uniform {
+                if with_paper && filter == FilterKind::UNIFORM {
                     paper(m)
                 } else {
                     "–"
@@ -600,9 +600,9 @@ fn report(
 
     // Verdicts
     writeln!(r, "## What this reproduction says, claim by claim\n")?;
-    let [sq, si1, si2] = summaries(results, FilterKind::Uniform);
+    let [sq, si1, si2] = summaries(results, FilterKind::UNIFORM);
     if let (Some(q), Some(i1), Some(i2)) = (sq, si1, si2) {
-        let (v, d1, d2) = s34_verdict(results, FilterKind::Uniform);
+        let (v, d1, d2) = s34_verdict(results, FilterKind::UNIFORM);
         let word = match v {
             Some(true) => "**Reproduced**",
             Some(false) => "**Not reproduced**",
@@ -636,7 +636,7 @@ fn report(
             {
                 match s34_verdict(
                     &variant_trials(st, var.name, &st.defaults_trials),
-                    FilterKind::Uniform,
+                    FilterKind::UNIFORM,
                 )
                 .0
                 {
@@ -963,7 +963,7 @@ fn sensitivity_section(r: &mut String, st: &sensitivity::Study, starts: usize) -
         } else {
             variant_trials(st, v.name, &st.defaults_trials)
         };
-        let (verdict, d1, d2) = s34_verdict(&trials, FilterKind::Uniform);
+        let (verdict, d1, d2) = s34_verdict(&trials, FilterKind::UNIFORM);
         let verdict = format!(
             "{}; {} / {}",
             verdict_word(verdict),

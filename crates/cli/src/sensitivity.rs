@@ -176,7 +176,7 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
     let mut shared_k = BTreeMap::new();
     let seeds_of_defaults: BTreeSet<u64> = return_trials::plan(
         &[return_trials::Method::Rtqmdp],
-        &[rtqmdp_world::FilterKind::Uniform],
+        &[rtqmdp_filter::FilterKind::UNIFORM],
         inp.starts,
         inp.repetitions,
         inp.seed,

@@ -47,8 +47,11 @@ impl<'a, O> Belief<'a, O> {
         }
     }
 
-    /// The current particles of a pose filter with the task's observation.
-    pub fn from_filter(filter: &'a rtqmdp_filter::PoseFilter, observation: O) -> Self {
+    /// The current particles of a localiser (any filter kind) with the task's observation.
+    pub fn from_filter<L: rtqmdp_filter::Localiser + ?Sized>(
+        filter: &'a L,
+        observation: O,
+    ) -> Self {
         Self {
             particles: filter.particles(),
             weights: filter.weights(),

@@ -2,10 +2,10 @@
 //! `cargo run --release -p rtqmdp-experiments --example trace_trial -- DIR START SEED METHOD FILTER`
 //! with DIR a `solve return` output folder.
 use rtqmdp_decide::{Belief, BeliefPolicy, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved};
-use rtqmdp_filter::pose_filter;
+use rtqmdp_filter::FilterKind;
 use rtqmdp_sim::Simulator;
 use rtqmdp_tasks::{ReturnConfig, ReturnTask};
-use rtqmdp_world::{FilterKind, Pose, rng_from_seed};
+use rtqmdp_world::{Pose, rng_from_seed};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
@@ -17,14 +17,14 @@ fn main() {
     let solved = Solved::from_file(&task, &file).unwrap();
     let world = task.world();
     let kind = if a[5] == "standard" {
-        FilterKind::Standard
+        FilterKind::STANDARD
     } else {
-        FilterKind::Uniform
+        FilterKind::UNIFORM
     };
     let mut sim =
         Simulator::new(world, Pose::from_degrees(start.0, start.1, start.2), seed).unwrap();
     let mut frng = rng_from_seed(seed, 2);
-    let mut filter = pose_filter(world, kind, 1000, &mut frng);
+    let mut filter = kind.build(world, 1000, &mut frng);
     let mut policy: Box<dyn BeliefPolicy> = match a[4].as_str() {
         "rtqmdp" => Box::new(
             RealTimeQmdp::new(
@@ -58,7 +58,7 @@ fn main() {
         }
         let e = filter.estimate();
         let d = policy
-            .decide(&Belief::from_filter(&filter, ()))
+            .decide(&Belief::from_filter(filter.as_ref(), ()))
             .unwrap()
             .to_owned();
         if step % 5 == 0 || step < 20 {

@@ -145,7 +145,7 @@ impl Percentiles {
         }
         let mut v = samples.to_vec();
         v.sort_by(f64::total_cmp);
-        let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        let rank = |q: f64| crate::stats::nearest_rank(&v, q);
         Self {
             p50: rank(0.5),
             p99: rank(0.99),

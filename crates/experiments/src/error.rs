@@ -4,6 +4,12 @@ pub enum ExperimentError {
     /// The simulator refused a start pose or scenario.
     #[error("simulator: {0}")]
     Sim(#[from] rtqmdp_sim::SimError),
+    /// Drawing a figure failed.
+    #[error(transparent)]
+    Plot(#[from] rtqmdp_plot::PlotError),
+    /// A filter name that is not registered.
+    #[error(transparent)]
+    UnknownFilter(#[from] rtqmdp_filter::UnknownFilter),
     /// A decision maker could not be built or failed.
     #[error("decision maker: {0}")]
     Decide(#[from] rtqmdp_decide::DecideError),

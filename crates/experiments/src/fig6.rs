@@ -4,9 +4,11 @@
 
 use crate::ExperimentError;
 use rayon::prelude::*;
-use rtqmdp_decide::{Belief, Decision, RealTimeQmdp, RtConfig, Solved, StandStillRule};
-use rtqmdp_filter::scatter_square;
+use rtqmdp_decide::{Decision, RealTimeQmdp, RtConfig, Solved, StandStillRule};
 use rtqmdp_sim::Simulator;
+use rtqmdp_sim::closed_loop::{
+    BeliefSource, DecisionView, Fixed, Flow, LoopObserver, LoopParts, ScatterAroundTruth, simulate,
+};
 use rtqmdp_tasks::BallEstimate;
 use rtqmdp_tasks::KeeperTask;
 use rtqmdp_world::{Field, Pose, World, rng_from_seed};
@@ -151,47 +153,23 @@ pub fn run_observed(
             ..RtConfig::default()
         },
     )?;
-    let mut cloud = Vec::with_capacity(particles);
-    let mut weights = Vec::with_capacity(particles);
-    let mut poses = vec![sim.pose()];
-    let mut steps_to_goal = None;
-    for step in 0..spec.max_steps {
-        if let Some(xs) = spec.stop_x_above
-            && sim.pose().x > xs
-        {
-            steps_to_goal = Some(step);
-            break;
-        }
-        scatter_square(
-            &sim.pose(),
-            spec.delta,
-            particles,
-            &world.field,
-            &mut rng,
-            &mut cloud,
-        );
-        if cloud.is_empty() {
-            cloud.push(sim.pose());
-        }
-        weights.clear();
-        weights.resize(cloud.len(), 1.0 / cloud.len() as f64);
-        // as `BeliefPolicy::act`: a refused belief stands still
-        let action = {
-            let decision = policy
-                .decide(&Belief::new(&cloud, &weights, BallEstimate::NotSeen))
-                .ok();
-            observe(&Fig6Step {
-                step,
-                true_pose: sim.pose(),
-                particles: &cloud,
-                decision: decision.as_ref(),
-                collisions: sim.collisions(),
-            });
-            decision.and_then(|d| d.choice.action())
-        };
-        sim.step(action, |_| {});
-        poses.push(sim.pose());
-    }
+    let mut belief = ScatterAroundTruth::new(spec.delta, particles, &world.field);
+    let mut track = Fig6Track {
+        observe,
+        stop_x_above: spec.stop_x_above,
+        steps_to_goal: None,
+        poses: vec![sim.pose()],
+    };
+    simulate(
+        &mut sim,
+        &mut belief,
+        &mut Fixed(BallEstimate::NotSeen),
+        &mut policy,
+        &mut rng,
+        spec.max_steps as u64,
+        &mut [&mut track],
+    )?;
+    let (poses, mut steps_to_goal) = (track.poses, track.steps_to_goal);
     if steps_to_goal.is_none()
         && let Some(xs) = spec.stop_x_above
         && sim.pose().x > xs
@@ -216,6 +194,48 @@ pub fn run_observed(
             .fold(0.0, f64::max),
         poses,
     })
+}
+
+/// The Fig. 6 protocol's observer: stops once past `stop_x_above`, keeps the true path and
+/// hands every decision to the caller's callback.
+struct Fig6Track<'o, 'r> {
+    observe: &'o mut (dyn FnMut(&Fig6Step<'_>) + 'r),
+    stop_x_above: Option<f64>,
+    steps_to_goal: Option<usize>,
+    poses: Vec<Pose>,
+}
+
+impl LoopObserver<BallEstimate> for Fig6Track<'_, '_> {
+    fn before_step(
+        &mut self,
+        parts: &mut LoopParts<'_, BallEstimate>,
+    ) -> Result<Flow, rtqmdp_sim::SimError> {
+        if let Some(xs) = self.stop_x_above
+            && parts.sim.pose().x > xs
+        {
+            self.steps_to_goal = Some(parts.step as usize);
+            return Ok(Flow::Stop);
+        }
+        Ok(Flow::Continue)
+    }
+    fn on_decision(&mut self, v: &DecisionView<'_, BallEstimate>) {
+        (self.observe)(&Fig6Step {
+            step: v.step as usize,
+            true_pose: v.truth,
+            particles: v.particles,
+            decision: v.decision.ok(),
+            collisions: v.collisions,
+        });
+    }
+    fn after_step(
+        &mut self,
+        _step: u64,
+        _action: Option<usize>,
+        sim: &Simulator,
+        _belief: &dyn BeliefSource,
+    ) {
+        self.poses.push(sim.pose());
+    }
 }
 
 /// Runs `specs` in parallel, results in order.

@@ -6,6 +6,7 @@
 pub mod decide_bench;
 mod error;
 pub mod fig6;
+pub mod localize;
 pub mod mechanism;
 pub mod return_trials;
 pub mod sensitivity;

@@ -4,12 +4,13 @@
 use crate::ExperimentError;
 use rayon::prelude::*;
 use rtqmdp_decide::{
-    Belief, BeliefPolicy, Decision, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved, StandStillRule,
+    BeliefPolicy, Decision, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved, StandStillRule,
 };
-use rtqmdp_filter::pose_filter;
+use rtqmdp_filter::{FilterKind, Localiser};
 use rtqmdp_sim::Simulator;
+use rtqmdp_sim::closed_loop::{DecisionView, Fixed, LoopObserver, StopWhen, simulate};
 use rtqmdp_tasks::ReturnTask;
-use rtqmdp_world::{FilterKind, Pose, World, rng_from_seed, splitmix64};
+use rtqmdp_world::{Pose, World, rng_from_seed, splitmix64};
 use serde::{Deserialize, Serialize};
 
 /// The paper's start poses (x mm, y mm, θ deg).
@@ -52,12 +53,9 @@ impl Method {
     }
 }
 
-/// The name of a filter kind in `trials.csv`.
+/// The name of a filter kind in `trials.csv` (its registered name).
 pub fn filter_name(k: FilterKind) -> &'static str {
-    match k {
-        FilterKind::Uniform => "uniform",
-        FilterKind::Standard => "standard",
-    }
+    k.name()
 }
 
 /// One trial to run.
@@ -197,7 +195,7 @@ pub fn run_trial_observed(
     let (x, y, t) = spec.start;
     let mut sim = Simulator::new(world, Pose::from_degrees(x, y, t), spec.seed)?;
     let mut frng = rng_from_seed(spec.seed, 2);
-    let mut filter = pose_filter(world, spec.filter, cfg.particles, &mut frng);
+    let mut filter: Box<dyn Localiser> = spec.filter.build(world, cfg.particles, &mut frng);
     let mut policy: Box<dyn BeliefPolicy + '_> = match spec.method {
         Method::Rtqmdp => Box::new(RealTimeQmdp::new(
             solved,
@@ -211,34 +209,43 @@ pub fn run_trial_observed(
         Method::Impl2 => Box::new(MeanPosePolicy::impl2(solved)),
     };
     let task = solved.task();
-    let mut steps = 0;
-    while steps < cfg.max_steps && !task.is_final(&sim.pose()) {
-        // as `BeliefPolicy::act`: a refused belief stands still
-        let action = {
-            let decision = policy.decide(&Belief::from_filter(&filter, ())).ok();
-            observe(&StepRecord {
-                step: steps,
-                t_s: sim.time(),
-                true_pose: sim.pose(),
-                particles: filter.particles(),
-                weights: filter.weights(),
-                decision: decision.as_ref(),
-            });
-            decision.and_then(|d| d.choice.action())
-        };
-        sim.step(action, |frame| {
-            filter.update(Some(&frame.odometry), frame.detections, &mut frng)
-        });
-        steps += 1;
-    }
+    let mut records = Records(observe);
+    let end = simulate(
+        &mut sim,
+        &mut filter,
+        &mut Fixed(()),
+        policy.as_mut(),
+        &mut frng,
+        cfg.max_steps as u64,
+        &mut [
+            &mut StopWhen(|sim: &Simulator| task.is_final(&sim.pose())),
+            &mut records,
+        ],
+    )?;
     let reached = task.is_final(&sim.pose());
     Ok(TrialResult {
         spec: *spec,
         time_s: sim.time(),
         reached,
         collisions: sim.collisions(),
-        steps,
+        steps: end.steps as usize,
     })
+}
+
+/// Hands every decision to a [`StepRecord`] callback.
+struct Records<'o, 'r>(&'o mut (dyn FnMut(&StepRecord<'_>) + 'r));
+
+impl LoopObserver<()> for Records<'_, '_> {
+    fn on_decision(&mut self, v: &DecisionView<'_, ()>) {
+        (self.0)(&StepRecord {
+            step: v.step as usize,
+            t_s: v.t_s,
+            true_pose: v.truth,
+            particles: v.particles,
+            weights: v.weights,
+            decision: v.decision.ok(),
+        });
+    }
 }
 
 /// Runs `specs` in parallel (results in the order of `specs`), calling `done` after each.

@@ -7,7 +7,8 @@
 use crate::return_trials::{Method, TrialResult};
 use crate::stats::summarize;
 use rtqmdp_decide::StandStillRule;
-use rtqmdp_world::{CollisionModel, FilterKind, WorldConfig};
+use rtqmdp_filter::FilterKind;
+use rtqmdp_world::{CollisionModel, WorldConfig};
 use serde::Serialize;
 
 /// One variant of the study.
@@ -40,7 +41,7 @@ pub const DEFAULTS: &str = "defaults";
 /// The variants, each changing one choice of `docs/world.md` from `base`; the first is the
 /// base itself ([`DEFAULTS`]).
 pub fn variants(base: &WorldConfig) -> Vec<Variant> {
-    let all = vec![FilterKind::Uniform, FilterKind::Standard];
+    let all = vec![FilterKind::UNIFORM, FilterKind::STANDARD];
     let v = |name, parameter, value: String, world: WorldConfig| Variant {
         name,
         parameter,
@@ -79,7 +80,7 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
         w.filter.uniform_jitter.theta = theta;
         w.filter.uniform_jitter.duplicates_only = true;
         out.push(Variant {
-            filters: vec![FilterKind::Uniform],
+            filters: vec![FilterKind::UNIFORM],
             ..v(
                 name,
                 "filter.uniform_jitter",
@@ -93,7 +94,7 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
         w.filter.uniform_jitter.spread_factor = 0.36;
         w.filter.uniform_jitter.duplicates_only = true;
         out.push(Variant {
-            filters: vec![FilterKind::Uniform],
+            filters: vec![FilterKind::UNIFORM],
             ..v(
                 "jitter-spread-0.36",
                 "filter.uniform_jitter.spread_factor",
@@ -212,7 +213,7 @@ pub struct SensitivityRow {
 /// method order, uniform MCL first.
 pub fn rows(variant: &Variant, results: &[TrialResult]) -> Vec<SensitivityRow> {
     let mut out = Vec::new();
-    for filter in [FilterKind::Uniform, FilterKind::Standard] {
+    for filter in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         for m in Method::ALL {
             let r: Vec<&TrialResult> = results
                 .iter()

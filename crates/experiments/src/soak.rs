@@ -23,13 +23,16 @@
 //! per-step loop grows.
 
 use crate::ExperimentError;
-use rtqmdp_decide::{Belief, RealTimeQmdp, RtConfig, Solved, StandStillRule};
-use rtqmdp_filter::{FilterKind, Target, pose_filter};
-use rtqmdp_sim::{HeadMode, Simulator};
+use rtqmdp_decide::{RealTimeQmdp, RtConfig, Solved, StandStillRule};
+use rtqmdp_filter::{FilterKind, Localiser};
+use rtqmdp_sim::closed_loop::{
+    BeliefSource, DecisionView, Flow, LoopObserver, LoopParts, ObservationTracker, simulate,
+};
+use rtqmdp_sim::{Frame, HeadMode, SimError, Simulator};
 use rtqmdp_tasks::BallEstimate;
 use rtqmdp_tasks::KeeperTask;
 use rtqmdp_tasks::keeper::KeeperClass;
-use rtqmdp_world::{Pose, Rng64, rng_from_seed, splitmix64};
+use rtqmdp_world::{Pose, Rng64, Target, rng_from_seed, splitmix64};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -47,12 +50,7 @@ pub struct SoakConfig {
     /// An episode ends after this many steps if nothing else ended it.
     pub max_episode_steps: usize,
     /// The filter (uniform MCL by default).
-    #[serde(serialize_with = "filter_name")]
     pub filter: FilterKind,
-}
-
-fn filter_name<S: serde::Serializer>(k: &FilterKind, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(crate::return_trials::filter_name(*k))
 }
 
 impl Default for SoakConfig {
@@ -63,7 +61,7 @@ impl Default for SoakConfig {
             particles: 1000,
             window: 10_000,
             max_episode_steps: 200,
-            filter: FilterKind::Uniform,
+            filter: FilterKind::UNIFORM,
         }
     }
 }
@@ -94,7 +92,7 @@ impl Latency {
         }
         ns.sort_unstable();
         let n = ns.len();
-        let rank = |q: f64| ns[((q * n as f64).ceil() as usize).clamp(1, n) - 1] as f64 * 1e-3;
+        let rank = |q: f64| crate::stats::nearest_rank(ns, q) as f64 * 1e-3;
         let mean = ns.iter().map(|&x| x as f64).sum::<f64>() / n as f64 * 1e-3;
         Self {
             p50_us: rank(0.5),
@@ -359,134 +357,232 @@ pub fn run(
     let mut sim = Simulator::new(world, start, cfg.seed)?;
     sim.set_head(HeadMode::TrackBall);
     sim.set_ball(Some(ball));
-    let mut filter = pose_filter(world, cfg.filter, cfg.particles, &mut frng);
+    let mut filter: Box<dyn Localiser> = cfg.filter.build(world, cfg.particles, &mut frng);
     let mut policy = keeper_policy(solved, splitmix64(cfg.seed ^ 0x50a4))?;
 
     let window = cfg
         .window
         .min(usize::try_from(cfg.steps).unwrap_or(usize::MAX));
-    let mut filter_ns: Vec<u64> = Vec::with_capacity(window);
-    let mut decision_ns: Vec<u64> = Vec::with_capacity(window);
     let n_windows = cfg.steps.div_ceil(window as u64);
-    let mut windows: Vec<SoakWindow> = Vec::with_capacity(usize::try_from(n_windows).unwrap_or(0));
-    let mut ball_estimate = BallEstimate::NotSeen;
-    let mut episode_steps = 0usize;
-    let mut episodes = 1u64;
-    let (mut finals, mut outs, mut capped, mut stand) = (0u64, 0u64, 0u64, 0u64);
-    let mut digest = rtqmdp_world::FNV1A64_OFFSET;
-    let mut window_first = 0u64;
-    let mut decision_max_ns = 0u64;
-    let mut resets_before = filter.stats().resets;
-    let mut wait_before = runqueue_wait_ns();
-    let mut preempt_before = preemptions();
+    let mut probe = SoakProbe {
+        task,
+        cfg,
+        window,
+        start_rng,
+        on_event,
+        error: None,
+        filter_ns: Vec::with_capacity(window),
+        decision_ns: Vec::with_capacity(window),
+        windows: Vec::with_capacity(usize::try_from(n_windows).unwrap_or(0)),
+        step_filter_ns: 0,
+        episode_steps: 0,
+        episodes: 1,
+        counts: (0, 0, 0, 0),
+        digest: rtqmdp_world::FNV1A64_OFFSET,
+        window_first: 0,
+        decision_max_ns: 0,
+        resets_before: filter.stats().resets,
+        wait_before: runqueue_wait_ns(),
+        preempt_before: preemptions(),
+        t0: Instant::now(),
+    };
     let rss_before = rss_mib();
-    let t0 = Instant::now();
+    probe.t0 = Instant::now();
+    simulate(
+        &mut sim,
+        &mut filter,
+        &mut LastBallSeen::default(),
+        &mut policy,
+        &mut frng,
+        cfg.steps,
+        &mut [&mut probe],
+    )?;
+    if let Some(e) = probe.error {
+        return Err(e);
+    }
+    let wall_s = probe.t0.elapsed().as_secs_f64();
+    let summary = summarize(
+        cfg,
+        &probe.windows,
+        probe.episodes,
+        wall_s,
+        probe.decision_max_ns,
+        rss_before,
+        probe.digest,
+    );
+    Ok(SoakReport {
+        config: *cfg,
+        windows: probe.windows,
+        summary,
+    })
+}
 
-    for step in 0..cfg.steps {
+/// The keeper's ball estimate from the camera: the last ball detection of the previous action
+/// (robot frame), or *not seen* when that action saw none.
+#[derive(Debug, Default)]
+struct LastBallSeen {
+    current: BallEstimate,
+    seen: Option<BallEstimate>,
+}
+
+impl ObservationTracker<BallEstimate> for LastBallSeen {
+    fn observation(&self) -> BallEstimate {
+        self.current
+    }
+    fn frame(&mut self, frame: &Frame<'_>) {
+        if let Some(d) = frame
+            .detections
+            .iter()
+            .rev()
+            .find(|d| d.target == Target::Ball)
+        {
+            self.seen = Some(BallEstimate::RobotFrame {
+                r: d.distance,
+                phi: d.bearing,
+            });
+        }
+    }
+    fn end_action(&mut self) {
+        self.current = self.seen.take().unwrap_or(BallEstimate::NotSeen);
+    }
+    fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// The soak's observer: restarts episodes, times decisions and filter updates, keeps the
+/// action digest and emits a [`SoakWindow`] every `window` steps.
+struct SoakProbe<'t, 'e, 'f> {
+    task: &'t KeeperTask,
+    cfg: &'t SoakConfig,
+    window: usize,
+    start_rng: Rng64,
+    on_event: &'e mut (dyn FnMut(SoakEvent<'_>) + 'f),
+    error: Option<ExperimentError>,
+    filter_ns: Vec<u64>,
+    decision_ns: Vec<u64>,
+    windows: Vec<SoakWindow>,
+    step_filter_ns: u64,
+    episode_steps: usize,
+    episodes: u64,
+    /// (finals, out of domain, capped, stood still) in the current window.
+    counts: (u64, u64, u64, u64),
+    digest: u64,
+    window_first: u64,
+    decision_max_ns: u64,
+    resets_before: u64,
+    wait_before: Option<u64>,
+    preempt_before: Option<u64>,
+    t0: Instant,
+}
+
+impl LoopObserver<BallEstimate> for SoakProbe<'_, '_, '_> {
+    fn before_step(&mut self, parts: &mut LoopParts<'_, BallEstimate>) -> Result<Flow, SimError> {
+        if self.error.is_some() {
+            return Ok(Flow::Stop);
+        }
         // Episode end on the true state, then a new start with the same objects.
-        let pose = sim.pose();
-        let end = match task.classify(&pose, task.ball_from_field(&pose, sim.ball())) {
+        let task = self.task;
+        let pose = parts.sim.pose();
+        let end = match task.classify(&pose, task.ball_from_field(&pose, parts.sim.ball())) {
             KeeperClass::Final(..) => Some(End::Final),
             KeeperClass::OutOfDomain => Some(End::Out),
-            KeeperClass::Regular if episode_steps >= cfg.max_episode_steps => Some(End::Cap),
+            KeeperClass::Regular if self.episode_steps >= self.cfg.max_episode_steps => {
+                Some(End::Cap)
+            }
             KeeperClass::Regular => None,
         };
         if let Some(end) = end {
             match end {
-                End::Final => finals += 1,
-                End::Out => outs += 1,
-                End::Cap => capped += 1,
+                End::Final => self.counts.0 += 1,
+                End::Out => self.counts.1 += 1,
+                End::Cap => self.counts.2 += 1,
             }
-            let (p, b) = random_start(task, &mut start_rng)?;
-            sim.kidnap(p)?;
-            sim.set_ball(Some(b));
-            filter.reset_uniform(&mut frng);
-            ball_estimate = BallEstimate::NotSeen;
-            episode_steps = 0;
-            episodes += 1;
+            let (p, b) = match random_start(task, &mut self.start_rng) {
+                Ok(s) => s,
+                Err(e) => {
+                    self.error = Some(e);
+                    return Ok(Flow::Stop);
+                }
+            };
+            parts.sim.kidnap(p)?;
+            parts.sim.set_ball(Some(b));
+            parts.belief.reset(parts.rng);
+            parts.tracker.reset();
+            self.episode_steps = 0;
+            self.episodes += 1;
         }
+        self.step_filter_ns = 0;
+        Ok(Flow::Continue)
+    }
 
-        let t = Instant::now();
-        let action = policy
-            .decide(&Belief::from_filter(&filter, ball_estimate))?
-            .choice
-            .action();
-        let d_ns = t.elapsed().as_nanos() as u64;
+    fn on_decision(&mut self, v: &DecisionView<'_, BallEstimate>) {
+        if let Err(e) = v.decision
+            && self.error.is_none()
+        {
+            self.error = Some(ExperimentError::Invalid {
+                field: "belief",
+                expected: "a belief the decision maker accepts",
+                got: e.to_string(),
+            });
+        }
+        self.decision_max_ns = self.decision_max_ns.max(v.decide_ns);
+        self.decision_ns.push(v.decide_ns);
+    }
 
-        let mut f_ns = 0u64;
-        let mut seen = None;
-        sim.step(action, |frame| {
-            let t = Instant::now();
-            filter.update(Some(&frame.odometry), frame.detections, &mut frng);
-            f_ns += t.elapsed().as_nanos() as u64;
-            if let Some(d) = frame
-                .detections
-                .iter()
-                .rev()
-                .find(|d| d.target == Target::Ball)
-            {
-                seen = Some(BallEstimate::RobotFrame {
-                    r: d.distance,
-                    phi: d.bearing,
-                });
-            }
-        });
-        ball_estimate = seen.unwrap_or(BallEstimate::NotSeen);
-        episode_steps += 1;
-        stand += action.is_none() as u64;
-        digest = rtqmdp_world::fnv1a64_step(digest, action.map_or(255, |a| a as u8));
-        decision_max_ns = decision_max_ns.max(d_ns);
-        filter_ns.push(f_ns);
-        decision_ns.push(d_ns);
-        on_event(SoakEvent::Step { step, action });
+    fn on_frame(&mut self, _frame: &Frame<'_>, _belief: &dyn BeliefSource, update_ns: u64) {
+        self.step_filter_ns += update_ns;
+    }
 
-        if filter_ns.len() == window || step + 1 == cfg.steps {
+    fn after_step(
+        &mut self,
+        step: u64,
+        action: Option<usize>,
+        _sim: &Simulator,
+        belief: &dyn BeliefSource,
+    ) {
+        self.episode_steps += 1;
+        self.counts.3 += action.is_none() as u64;
+        self.digest = rtqmdp_world::fnv1a64_step(self.digest, action.map_or(255, |a| a as u8));
+        self.filter_ns.push(self.step_filter_ns);
+        (self.on_event)(SoakEvent::Step { step, action });
+
+        if self.filter_ns.len() == self.window || step + 1 == self.cfg.steps {
+            let resets = belief.localiser().map_or(0, |l| l.stats().resets);
             let (wait_now, preempt_now) = (runqueue_wait_ns(), preemptions());
+            let (finals, outs, capped, stand) = self.counts;
             let w = SoakWindow {
-                first_step: window_first,
+                first_step: self.window_first,
                 end_step: step + 1,
-                filter: Latency::of(&mut filter_ns),
-                decision: Latency::of(&mut decision_ns),
+                filter: Latency::of(&mut self.filter_ns),
+                decision: Latency::of(&mut self.decision_ns),
                 rss_mib: rss_mib(),
                 load1: load_average(),
-                elapsed_s: t0.elapsed().as_secs_f64(),
+                elapsed_s: self.t0.elapsed().as_secs_f64(),
                 finals,
                 out_of_domain: outs,
                 capped,
                 stand_still: stand,
-                filter_resets: filter.stats().resets - resets_before,
-                runqueue_wait_ms: wait_before
+                filter_resets: resets - self.resets_before,
+                runqueue_wait_ms: self
+                    .wait_before
                     .zip(wait_now)
                     .map(|(a, b)| b.saturating_sub(a) as f64 * 1e-6),
-                preemptions: preempt_before
+                preemptions: self
+                    .preempt_before
                     .zip(preempt_now)
                     .map(|(a, b)| b.saturating_sub(a)),
             };
-            resets_before = filter.stats().resets;
-            (wait_before, preempt_before) = (wait_now, preempt_now);
-            on_event(SoakEvent::Window(&w));
-            windows.push(w);
-            filter_ns.clear();
-            decision_ns.clear();
-            window_first = step + 1;
-            (finals, outs, capped, stand) = (0, 0, 0, 0);
+            self.resets_before = resets;
+            (self.wait_before, self.preempt_before) = (wait_now, preempt_now);
+            (self.on_event)(SoakEvent::Window(&w));
+            self.windows.push(w);
+            self.filter_ns.clear();
+            self.decision_ns.clear();
+            self.window_first = step + 1;
+            self.counts = (0, 0, 0, 0);
         }
     }
-    let wall_s = t0.elapsed().as_secs_f64();
-    let summary = summarize(
-        cfg,
-        &windows,
-        episodes,
-        wall_s,
-        decision_max_ns,
-        rss_before,
-        digest,
-    );
-    Ok(SoakReport {
-        config: *cfg,
-        windows,
-        summary,
-    })
 }
 
 fn summarize(

@@ -1,4 +1,5 @@
-//! Summary statistics of trial times.
+//! Summary statistics: the one place for medians, nearest-rank percentiles and confidence
+//! intervals (trial times, latencies, benchmark errors).
 
 use serde::Serialize;
 
@@ -36,6 +37,47 @@ fn t975(df: usize) -> f64 {
     }
 }
 
+/// The nearest-rank `q`-quantile of samples sorted ascending: the ⌈q·n⌉-th smallest
+/// (1-based; at least the first). `q = 1` is the maximum.
+///
+/// # Panics
+/// When `sorted` is empty.
+///
+/// # Examples
+///
+/// ```
+/// use rtqmdp_experiments::stats::nearest_rank;
+/// let v = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
+/// assert_eq!((nearest_rank(&v, 0.5), nearest_rank(&v, 0.99), nearest_rank(&v, 0.0)), (5, 10, 1));
+/// ```
+pub fn nearest_rank<T: Copy>(sorted: &[T], q: f64) -> T {
+    let n = sorted.len();
+    sorted[((q * n as f64).ceil() as usize).clamp(1, n) - 1]
+}
+
+/// The median of samples sorted ascending: the middle one, or the mean of the two middle
+/// ones; NaN when empty.
+///
+/// # Examples
+///
+/// ```
+/// assert_eq!(rtqmdp_experiments::stats::median_sorted(&[1.0, 2.0, 3.0, 10.0]), 2.5);
+/// ```
+pub fn median_sorted(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => sorted[n / 2],
+        _ => 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]),
+    }
+}
+
+/// Sorts `xs` (NaN last) and returns its median ([`median_sorted`]).
+pub fn median(xs: &mut [f64]) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    median_sorted(xs)
+}
+
 /// Summarises `xs`; `None` for an empty sample.
 ///
 /// # Examples
@@ -51,13 +93,7 @@ pub fn summarize(xs: &[f64]) -> Option<Summary> {
         return None;
     }
     let mean = xs.iter().sum::<f64>() / n as f64;
-    let mut sorted = xs.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let median = if n % 2 == 1 {
-        sorted[n / 2]
-    } else {
-        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
-    };
+    let median = median(&mut xs.to_vec());
     let std = if n > 1 {
         (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
     } else {

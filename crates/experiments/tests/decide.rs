@@ -928,20 +928,20 @@ fn a_simulated_run_driven_by_real_time_qmdp_heads_for_the_goal() {
     // The return task: start facing the goal with a known pose; the filter tracks the robot,
     // the policy decides from its particles before every action.
     let (t, _) = ret();
-    let scenario = rtqmdp_sim::localize::LocalizeScenario {
+    let scenario = rtqmdp_experiments::localize::LocalizeScenario {
         seed: 4,
-        start: Some(rtqmdp_sim::localize::PoseDeg {
+        start: Some(rtqmdp_experiments::localize::PoseDeg {
             x: 500.0,
             y: 300.0,
             theta: 0.0,
         }),
-        belief: rtqmdp_sim::localize::InitialBelief::Known,
+        belief: rtqmdp_experiments::localize::InitialBelief::Known,
         duration_s: 5.0,
         particles: Some(300),
         snapshot_times_s: vec![],
         ..Default::default()
     };
-    let mut rt = RealTimeQmdp::new(
+    let rt = RealTimeQmdp::new(
         ret_solved(),
         RtConfig {
             seed: 4,
@@ -949,14 +949,22 @@ fn a_simulated_run_driven_by_real_time_qmdp_heads_for_the_goal() {
         },
     )
     .unwrap();
-    let mut walked = 0;
-    let run = rtqmdp_sim::localize::run_with_policy(&scenario, t.world(), |filter, _t, _step| {
-        let a = rt.act(&Belief::from_filter(filter, ()));
-        walked += a.is_some() as usize;
-        a
-    })
-    .unwrap();
-    assert_eq!(walked, 10);
+    /// Counts the walking decisions of the policy it wraps.
+    struct Counting<P>(P, usize);
+    impl<P: BeliefPolicy> BeliefPolicy for Counting<P> {
+        fn name(&self) -> &'static str {
+            "counting"
+        }
+        fn decide(&mut self, b: &Belief<'_>) -> Result<Decision<'_>, DecideError> {
+            let d = self.0.decide(b)?;
+            self.1 += d.choice.action().is_some() as usize;
+            Ok(d)
+        }
+    }
+    let mut counting = Counting(rt, 0);
+    let run =
+        rtqmdp_experiments::localize::run_with_policy(&scenario, t.world(), &mut counting).unwrap();
+    assert_eq!(counting.1, 10);
     let end = run.last().truth;
     assert!(
         end.x > 1200.0,

@@ -2,7 +2,8 @@
 //! and the detections of a typical frame (two landmarks), uniform and standard MCL.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use rtqmdp_filter::{Detection, FilterKind, Odometry, Target, pose_filter};
+use rtqmdp_filter::FilterKind;
+use rtqmdp_world::{Detection, Odometry, Target};
 use rtqmdp_world::{Motion, Pose, World, rng_from_seed};
 use std::hint::black_box;
 
@@ -31,9 +32,9 @@ fn bench(c: &mut Criterion) {
         fraction: 1.0 / 12.0,
     };
     let odos = [fwd, back];
-    for kind in [FilterKind::Uniform, FilterKind::Standard] {
+    for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         let mut rng = rng_from_seed(1, 0);
-        let mut f = pose_filter(&world, kind, 1000, &mut rng);
+        let mut f = kind.build(&world, 1000, &mut rng);
         // a localised cloud around the truth (the steady state)
         let cloud: Vec<Pose> = (0..1000)
             .map(|i| {

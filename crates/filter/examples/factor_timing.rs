@@ -1,5 +1,6 @@
 //! Micro-timing of the observation factors alone (developer aid).
-use rtqmdp_filter::{Detection, LandmarkGate, LandmarkGaussian, LandmarkSensor, Reweight, Target};
+use rtqmdp_filter::{LandmarkGate, LandmarkGaussian, LandmarkSensor, Reweight};
+use rtqmdp_world::{Detection, Target};
 use rtqmdp_world::{Pose, World};
 use std::time::Instant;
 fn main() {

@@ -1,7 +1,8 @@
 //! Median cost of each phase of one frame's update at N = 1000 (predict, one observation,
 //! resample + postprocess), uniform and standard MCL. `phase_timing [iterations]`.
 
-use rtqmdp_filter::{Detection, FilterKind, Odometry, Target, pose_filter};
+use rtqmdp_filter::{FilterKind, standard_mcl, uniform_mcl};
+use rtqmdp_world::{Detection, Odometry, Target};
 use rtqmdp_world::{Motion, Pose, World, rng_from_seed};
 use std::time::Instant;
 
@@ -31,9 +32,14 @@ fn main() {
         delta: Motion::new(-fwd.delta.dx, 0.0, 0.0),
         fraction: 1.0 / 12.0,
     };
-    for kind in [FilterKind::Uniform, FilterKind::Standard] {
+    for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         let mut rng = rng_from_seed(1, 0);
-        let mut f = pose_filter(&world, kind, 1000, &mut rng);
+        // the concrete filter, to time its phases one by one
+        let mut f = if kind == FilterKind::STANDARD {
+            standard_mcl(&world, 1000, &mut rng)
+        } else {
+            uniform_mcl(&world, 1000, &mut rng)
+        };
         let cloud: Vec<Pose> = (0..1000)
             .map(|i| {
                 let a = i as f64 * 0.61803;

@@ -4,7 +4,7 @@
 //! [`core`] holds the filter ([`ParticleFilter`]) and the traits of its replaceable parts:
 //! [`Predict`], [`Reweight`], [`Resample`], [`Postprocess`], [`Support`]. [`pose`] holds the
 //! parts for robot poses; uniform MCL and standard MCL are two choices of the observation
-//! model and the resampling threshold ([`pose_filter`]).
+//! model and the resampling threshold ([`uniform_mcl`], [`standard_mcl`]; [`FilterKind`] names them).
 //!
 //! # Choices where the spec is silent
 //!
@@ -44,14 +44,15 @@
 
 pub mod core;
 pub mod fastmath;
+pub mod kinds;
 pub mod pose;
 
 pub use crate::core::{
     FilterStats, NoPostprocess, ParticleFilter, Postprocess, Predict, Rejection, RejectionCounts,
     Resample, Reweight, Screening, Support, Systematic, effective_sample_size,
 };
+pub use crate::kinds::{FilterKind, Localiser, UnknownFilter};
 pub use crate::pose::{
-    Detection, FreeSpace, Jitter, LandmarkGate, LandmarkGaussian, LandmarkModel, LandmarkSensor,
-    Odometry, PoseEstimate, PoseFilter, PoseMotion, Target, pose_filter, scatter_square,
+    FreeSpace, Jitter, LandmarkGate, LandmarkGaussian, LandmarkModel, LandmarkSensor, PoseEstimate,
+    PoseFilter, PoseMotion, scatter_square, standard_mcl, uniform_mcl,
 };
-pub use rtqmdp_world::FilterKind;

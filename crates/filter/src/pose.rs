@@ -2,46 +2,18 @@
 //!
 //! [`PoseMotion`] (predict), [`LandmarkGate`] (uniform MCL: eliminate inconsistent particles),
 //! [`LandmarkGaussian`] (standard MCL: Gaussian likelihood), [`Systematic`] resampling,
-//! [`Jitter`] (postprocess) and [`FreeSpace`] (support). [`pose_filter`] assembles them from a
-//! [`World`].
+//! [`Jitter`] (postprocess) and [`FreeSpace`] (support). [`uniform_mcl`] and [`standard_mcl`] assemble them
+//! from a [`World`].
 
 use crate::core::{
     ParticleFilter, Postprocess, Predict, Rejection, Reweight, Screening, Support, Systematic,
 };
 use crate::fastmath::{normals, sin_cos};
 use rand::RngExt;
-use rtqmdp_world::{Field, FilterKind, Motion, MotionNoise, Pose, World, wrap_angle};
+use rtqmdp_world::{
+    Detection, Field, Motion, MotionNoise, Odometry, Pose, Target, World, wrap_angle,
+};
 use std::f64::consts::PI;
-
-/// What a detection is of.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Target {
-    /// Landmark `i` of [`World::landmarks`].
-    Landmark(usize),
-    /// The ball.
-    Ball,
-}
-
-/// One camera detection: identity, bearing in the robot frame and distance.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Detection {
-    /// What was seen.
-    pub target: Target,
-    /// Bearing in the robot frame \[rad\], positive to the left.
-    pub bearing: f64,
-    /// Distance \[mm\].
-    pub distance: f64,
-}
-
-/// Odometry of one sub-step of an action, the control of [`PoseMotion`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Odometry {
-    /// Commanded displacement of this sub-step, in the robot frame at its start.
-    pub delta: Motion,
-    /// Fraction of one action this sub-step covers, in `(0, 1]` (scales the noise so that the
-    /// sub-steps of an action add up to one action's noise).
-    pub fraction: f64,
-}
 
 /// The filter's motion model: the world's [`MotionNoise`] with σ multiplied by `inflation`,
 /// spread over sub-steps.
@@ -60,7 +32,7 @@ pub struct PoseMotion {
     pub noise: MotionNoise,
     /// Factor on every σ (1 = the true model).
     pub inflation: f64,
-    /// Longest displacement one odometry reading may report \[mm\] ([`pose_filter`]: the
+    /// Longest displacement one odometry reading may report \[mm\] ([`uniform_mcl`], [`standard_mcl`]: the
     /// field's diagonal, goals included).
     pub max_step: f64,
 }
@@ -364,7 +336,7 @@ impl Reweight<Pose, Detection> for LandmarkGaussian {
     }
 }
 
-/// Either observation model, chosen at run time by [`FilterKind`].
+/// Either observation model of the paper's two filter kinds.
 #[derive(Debug, Clone)]
 pub enum LandmarkModel {
     /// Uniform MCL.
@@ -514,55 +486,71 @@ impl Postprocess<Pose> for Jitter {
     }
 }
 
-/// The pose filter assembled from the world: uniform MCL or standard MCL by [`FilterKind`].
+/// The pose filter of the paper's two kinds (uniform and standard MCL, [`uniform_mcl`] and
+/// [`standard_mcl`]); as a [`Localiser`](crate::Localiser) it is what
+/// [`FilterKind::UNIFORM`](crate::FilterKind::UNIFORM) and
+/// [`FilterKind::STANDARD`](crate::FilterKind::STANDARD) build.
 pub type PoseFilter =
     ParticleFilter<Pose, PoseMotion, LandmarkModel, Systematic, Jitter, FreeSpace>;
 
-/// Builds a [`PoseFilter`] of `n` particles (uniform over the free poses) with the world's
-/// filter parameters.
-///
-/// Uniform MCL: [`LandmarkGate`] with `filter.gate_sigmas`, resampling after any elimination
-/// (ESS threshold 1). Standard MCL: [`LandmarkGaussian`], resampling below
-/// `filter.ess_threshold × N`. Both: motion noise ×`filter.motion_noise_inflation`, jitter
-/// after resampling (`filter.uniform_jitter` / `filter.standard_jitter`), resets from the
-/// detection that eliminated every particle.
-pub fn pose_filter<R: rand::Rng + ?Sized>(
+/// Uniform MCL of `n` particles (uniform over the free poses) with the world's filter
+/// parameters: [`LandmarkGate`] with `filter.gate_sigmas`, resampling after any elimination
+/// (ESS threshold 1), motion noise ×`filter.motion_noise_inflation`, `filter.uniform_jitter`
+/// after resampling, resets from the detection that eliminated every particle.
+pub fn uniform_mcl<R: rand::Rng + ?Sized>(world: &World, n: usize, rng: &mut R) -> PoseFilter {
+    let p = &world.filter;
+    let gate = LandmarkGate::new(
+        LandmarkSensor::from_world(world),
+        p.gate_sigmas,
+        p.reset_tries,
+    );
+    assemble(
+        world,
+        LandmarkModel::Gate(gate),
+        1.0,
+        p.uniform_jitter,
+        n,
+        rng,
+    )
+}
+
+/// Standard MCL of `n` particles (uniform over the free poses) with the world's filter
+/// parameters: [`LandmarkGaussian`] weights, resampling below `filter.ess_threshold × N`,
+/// motion noise ×`filter.motion_noise_inflation`, `filter.standard_jitter` after resampling,
+/// resets (gated at `filter.gate_sigmas`) from the detection that left no weight.
+pub fn standard_mcl<R: rand::Rng + ?Sized>(world: &World, n: usize, rng: &mut R) -> PoseFilter {
+    let p = &world.filter;
+    let gaussian = LandmarkGaussian {
+        sensor: LandmarkSensor::from_world(world),
+        reset_gate: p.gate_sigmas,
+        reset_tries: p.reset_tries,
+    };
+    let model = LandmarkModel::Gaussian(gaussian);
+    assemble(world, model, p.ess_threshold, p.standard_jitter, n, rng)
+}
+
+fn assemble<R: rand::Rng + ?Sized>(
     world: &World,
-    kind: FilterKind,
+    measurement: LandmarkModel,
+    ess_threshold: f64,
+    jitter: rtqmdp_world::Jitter,
     n: usize,
     rng: &mut R,
 ) -> PoseFilter {
-    let p = &world.filter;
-    let sensor = LandmarkSensor::from_world(world);
-    let (measurement, threshold) = match kind {
-        FilterKind::Uniform => (
-            LandmarkModel::Gate(LandmarkGate::new(sensor, p.gate_sigmas, p.reset_tries)),
-            1.0,
-        ),
-        FilterKind::Standard => (
-            LandmarkModel::Gaussian(LandmarkGaussian {
-                sensor,
-                reset_gate: p.gate_sigmas,
-                reset_tries: p.reset_tries,
-            }),
-            p.ess_threshold,
-        ),
-    };
     ParticleFilter::new(
         n,
         PoseMotion {
             noise: world.noise,
-            inflation: p.motion_noise_inflation,
+            inflation: world.filter.motion_noise_inflation,
             max_step: 2.0
                 * (world.field.half_length() + world.field.goal_depth())
                     .hypot(world.field.half_width()),
         },
         measurement,
-        Systematic { threshold },
-        Jitter::from(match kind {
-            FilterKind::Uniform => p.uniform_jitter,
-            FilterKind::Standard => p.standard_jitter,
-        }),
+        Systematic {
+            threshold: ess_threshold,
+        },
+        Jitter::from(jitter),
         FreeSpace {
             field: world.field.clone(),
         },

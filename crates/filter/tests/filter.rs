@@ -1,7 +1,7 @@
 //! Tests of the generic filter and the pose parts.
 
 use rtqmdp_filter::*;
-use rtqmdp_world::{Motion, Pose, World, rng_from_seed};
+use rtqmdp_world::{Detection, Motion, Odometry, Pose, Target, World, rng_from_seed};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -128,11 +128,11 @@ fn gate_eliminates_exactly_the_inconsistent_particles() {
 fn reset_when_every_particle_is_inconsistent() {
     let world = World::default();
     let mut rng = rng_from_seed(3, 0);
-    let mut f = pose_filter(&world, FilterKind::Uniform, 300, &mut rng);
+    let mut f = uniform_mcl(&world, 300, &mut rng);
     f.set_particles(&[Pose::from_degrees(-1500.0, 0.0, 0.0)], &mut rng);
     let truth = Pose::from_degrees(1200.0, 300.0, 20.0);
     let o = detection(&world, &truth, 6);
-    f.update::<Odometry, _, _>(None, &[o], &mut rng);
+    f.update(None, &[o], &mut rng);
     assert_eq!(f.stats().resets, 1);
     assert_eq!(f.particles().len(), 300);
     let gate = LandmarkGate::new(LandmarkSensor::from_world(&world), 3.0, 50);
@@ -148,7 +148,7 @@ fn reset_when_every_particle_is_inconsistent() {
 fn particles_in_walls_are_replaced() {
     let world = World::default();
     let mut rng = rng_from_seed(4, 0);
-    let mut f = pose_filter(&world, FilterKind::Uniform, 200, &mut rng);
+    let mut f = uniform_mcl(&world, 200, &mut rng);
     let near_wall: Vec<Pose> = (0..200)
         .map(|i| Pose::from_degrees(-1000.0 + i as f64, 1200.0, 90.0))
         .collect();
@@ -157,7 +157,7 @@ fn particles_in_walls_are_replaced() {
         delta: Motion::from_degrees(100.0, 0.0, 0.0),
         fraction: 1.0,
     };
-    f.update::<_, Detection, _>(Some(&odo), &[], &mut rng);
+    f.update(Some(&odo), &[], &mut rng);
     assert_eq!(f.particles().len(), 200);
     assert!(f.particles().iter().all(|p| world.field.is_pose_free(p)));
 }
@@ -165,9 +165,9 @@ fn particles_in_walls_are_replaced() {
 #[test]
 fn steady_state_updates_do_not_allocate() {
     let world = World::default();
-    for kind in [FilterKind::Uniform, FilterKind::Standard] {
+    for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         let mut rng = rng_from_seed(5, 0);
-        let mut f = pose_filter(&world, kind, 1000, &mut rng);
+        let mut f = kind.build(&world, 1000, &mut rng);
         let mut truth = Pose::from_degrees(1500.0, -300.0, 170.0);
         f.set_particles(&[truth], &mut rng);
         let m = Motion::from_degrees(100.0, 0.0, 0.0);
@@ -201,7 +201,7 @@ fn steady_state_updates_do_not_allocate() {
         }];
         f.update(Some(&odo), &bad, &mut rng);
         assert_eq!(allocs() - before, 0, "{kind:?} allocated during updates");
-        if kind == FilterKind::Uniform {
+        if kind == FilterKind::UNIFORM {
             assert!(f.stats().resets >= 1);
         }
     }
@@ -232,7 +232,7 @@ fn fig6_square_belief() {
         &mut out,
     );
     assert_eq!(out.len(), 1000);
-    let mut f = pose_filter(&world, FilterKind::Uniform, 1000, &mut rng);
+    let mut f = uniform_mcl(&world, 1000, &mut rng);
     assert_eq!(f.set_particles(&out, &mut rng), 1000);
     assert!((f.estimate().mean.x - 2200.0).abs() < 1e-9);
 }
@@ -241,8 +241,8 @@ fn fig6_square_belief() {
 fn malformed_inputs_are_screened_out_and_counted_by_reason() {
     let world = World::default();
     let mut rng = rng_from_seed(9, 0);
-    for kind in [FilterKind::Uniform, FilterKind::Standard] {
-        let mut f = pose_filter(&world, kind, 200, &mut rng);
+    for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
+        let mut f = kind.build(&world, 200, &mut rng);
         let truth = Pose::from_degrees(1200.0, 300.0, 20.0);
         let start: Vec<Pose> = (0..200)
             .map(|i| Pose::from_degrees(1100.0 + i as f64, 300.0, 20.0))
@@ -289,8 +289,8 @@ fn malformed_inputs_are_screened_out_and_counted_by_reason() {
             target: Target::Ball,
             ..good
         };
-        f.update::<Odometry, _, _>(None, &bad, &mut rng);
-        f.update::<Odometry, _, _>(None, &[ball], &mut rng);
+        f.update(None, &bad, &mut rng);
+        f.update(None, &[ball], &mut rng);
         // nothing reached the particles: no elimination, no reset, no resampling
         assert_eq!(f.particles(), &before[..], "{kind:?}");
         let s = f.stats();
@@ -341,7 +341,7 @@ fn malformed_inputs_are_screened_out_and_counted_by_reason() {
             },
         ];
         for u in &bad_odometry {
-            f.update::<_, Detection, _>(Some(u), &[], &mut rng);
+            f.update(Some(u), &[], &mut rng);
         }
         assert_eq!(
             f.particles(),

@@ -3,24 +3,24 @@
 //!
 //! `frame_timing [uniform|standard] [actions]`
 
-use rtqmdp_filter::pose_filter;
+use rtqmdp_filter::FilterKind;
 use rtqmdp_sim::Simulator;
-use rtqmdp_world::{FilterKind, Pose, World, rng_from_seed};
+use rtqmdp_world::{Pose, World, rng_from_seed};
 use std::time::Instant;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let kind = if args.get(1).map(String::as_str) == Some("standard") {
-        FilterKind::Standard
+        FilterKind::STANDARD
     } else {
-        FilterKind::Uniform
+        FilterKind::UNIFORM
     };
     let actions: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2000);
     let world = World::default();
     let start = Pose::from_degrees(0.0, 0.0, 0.0);
     let mut sim = Simulator::new(&world, start, 7).unwrap();
     let mut rng = rng_from_seed(7, 2);
-    let mut f = pose_filter(&world, kind, 1000, &mut rng);
+    let mut f = kind.build(&world, 1000, &mut rng);
     f.set_particles(&[start], &mut rng);
     // a walk that stays on the field: forward, turn, sidestep, back
     let script = [

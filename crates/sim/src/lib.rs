@@ -1,15 +1,16 @@
-//! The world simulator for the keeper and the localisation scenario runner.
+//! The world simulator for the keeper and the one closed loop.
 //!
 //! [`Simulator`] holds the true pose and steps actions frame by frame: noisy walking motion,
-//! wall collisions, the panning head and camera detections. [`localize`] runs a seeded
-//! localisation scenario with a particle filter and writes its CSV and snapshots.
+//! wall collisions, the panning head and camera detections (the sensor messages of
+//! `rtqmdp_world::sensing`). [`closed_loop::simulate`] runs simulator → belief → decision
+//! maker → simulator for every protocol, with observers for timing, traces and probes.
 
-pub mod localize;
+pub mod closed_loop;
 mod sim;
 
 pub use sim::{Frame, HeadMode, Simulator, StepOutcome};
 
-/// Errors of the simulator and the scenario runner.
+/// Errors of the simulator and the closed loop.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     /// A pose given to the simulator is not free (or not finite).
@@ -47,7 +48,4 @@ pub enum SimError {
         #[source]
         source: std::io::Error,
     },
-    /// Drawing a plot failed.
-    #[error(transparent)]
-    Plot(#[from] rtqmdp_plot::PlotError),
 }

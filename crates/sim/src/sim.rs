@@ -2,8 +2,8 @@
 
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
-use rtqmdp_filter::{Detection, Odometry, Target};
 use rtqmdp_world::{CollisionModel, Field, Motion, Pose, Rng64, World, rng_from_seed, wrap_angle};
+use rtqmdp_world::{Detection, Odometry, Target};
 use serde::{Deserialize, Serialize};
 
 use crate::SimError;

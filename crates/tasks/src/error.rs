@@ -41,3 +41,20 @@ pub(crate) fn invalid(
         got: got.to_string(),
     }
 }
+
+/// The world section as a task checks it: [`WorldConfig::check`](rtqmdp_world::WorldConfig::check),
+/// and the default filter named in `world.filter.kind` must be registered
+/// (`rtqmdp_filter::FilterKind::ALL`).
+pub(crate) fn check_world(
+    world: &rtqmdp_world::WorldConfig,
+) -> Result<rtqmdp_world::World, TaskError> {
+    let checked = world.check()?;
+    rtqmdp_filter::FilterKind::named(&world.filter.kind).map_err(|e| {
+        invalid(
+            "world.filter.kind",
+            format!("a registered filter ({})", e.known),
+            format!("{:?}", e.name),
+        )
+    })?;
+    Ok(checked)
+}

@@ -119,7 +119,7 @@ impl KeeperTask {
     /// Validates `config` and estimates the transition tables (seconds on two cores for the
     /// default grid; the sampling is parallel and deterministic).
     pub fn new(config: KeeperConfig) -> Result<Self, TaskError> {
-        let world = config.world.check()?;
+        let world = crate::error::check_world(&config.world)?;
         let discount = check_discount(config.discount)? as f32;
         let g = &config.grid;
         check_theta(&g.theta, "grid.theta")?;

@@ -27,7 +27,7 @@ pub struct ReturnTask {
 impl ReturnTask {
     /// Validates `config` and samples the pose stencils.
     pub fn new(config: ReturnConfig) -> Result<Self, TaskError> {
-        let world = config.world.check()?;
+        let world = crate::error::check_world(&config.world)?;
         check_discount(config.discount)?;
         check_theta(&config.grid.theta, "grid.theta")?;
         let ax = config.grid.x.to_axis("x", "grid.x", false)?;

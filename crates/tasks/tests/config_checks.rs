@@ -222,6 +222,11 @@ const KEEPER_CASES: &[(&str, &str, &str)] = &[
         "at least 1",
     ),
     (
+        "world.filter.kind = \"kalman\"",
+        "world.filter.kind",
+        "a registered filter (uniform, standard)",
+    ),
+    (
         "world.camera.far_range = 100",
         "world.camera.far_range",
         "near_range",

@@ -224,17 +224,6 @@ pub enum CollisionModel {
     Slide,
 }
 
-/// Which particle filter.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FilterKind {
-    /// Uniform Monte Carlo localisation: eliminate inconsistent particles, equal weights.
-    #[default]
-    Uniform,
-    /// Standard MCL: Gaussian likelihood weights, systematic resampling below an ESS threshold.
-    Standard,
-}
-
 /// Gaussian jitter added to particles after resampling (sections `[filter.uniform_jitter]`,
 /// `[filter.standard_jitter]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -270,8 +259,9 @@ impl JitterConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FilterConfig {
-    /// `uniform` (default) or `standard`.
-    pub kind: FilterKind,
+    /// The tools' default filter, by its registered name (`rtqmdp_filter::FilterKind::ALL`:
+    /// `uniform`, the default, or `standard`); checked where a filter is built.
+    pub kind: String,
     /// Particle count N (1000).
     pub particles: usize,
     /// Consistency gate half-width in σ (3).
@@ -293,7 +283,7 @@ pub struct FilterConfig {
 impl Default for FilterConfig {
     fn default() -> Self {
         FilterConfig {
-            kind: FilterKind::Uniform,
+            kind: "uniform".into(),
             particles: 1000,
             gate_sigmas: 3.0,
             motion_noise_inflation: 1.5,
@@ -616,7 +606,6 @@ impl WorldConfig {
             return Err(invalid("filter.reset_tries", "at least 1", p.reset_tries));
         }
         let filter = FilterParams {
-            kind: p.kind,
             particles: p.particles,
             gate_sigmas: positive("filter.gate_sigmas", p.gate_sigmas)?,
             motion_noise_inflation: non_negative(

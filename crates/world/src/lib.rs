@@ -11,11 +11,12 @@ mod field;
 mod geometry;
 mod model;
 mod rng;
+pub mod sensing;
 
 pub use config::{
     ActionConfig, BallConfig, CameraConfig, CollisionModel, DEFAULT_ACTIONS, DEFAULT_LANDMARKS,
-    FieldConfig, FilterConfig, FilterKind, JitterConfig, LandmarkConfig, MotionNoiseConfig,
-    WorldConfig, WorldError,
+    FieldConfig, FilterConfig, JitterConfig, LandmarkConfig, MotionNoiseConfig, WorldConfig,
+    WorldError,
 };
 pub use field::Field;
 pub use geometry::{Motion, Pose, ball_after_motion, wrap_angle};
@@ -24,3 +25,4 @@ pub use model::{
     goal_bearing,
 };
 pub use rng::{FNV1A64_OFFSET, Rng64, fnv1a64, fnv1a64_step, rng_from_seed, splitmix64};
+pub use sensing::{Detection, Odometry, Target};

@@ -1,6 +1,6 @@
 //! The checked world: actions, motion noise, camera, landmarks, ball and filter parameters.
 
-use crate::config::{CollisionModel, FilterKind, WorldConfig};
+use crate::config::{CollisionModel, WorldConfig};
 use crate::field::Field;
 use crate::geometry::{Motion, Pose, wrap_angle};
 use rand_distr::{Distribution, StandardNormal};
@@ -184,8 +184,6 @@ pub struct Jitter {
 /// Particle-filter defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterParams {
-    /// Which filter (uniform MCL by default).
-    pub kind: FilterKind,
     /// Particle count N.
     pub particles: usize,
     /// Half-width of the consistency gate in standard deviations (uniform MCL).

@@ -1,12 +1,16 @@
-//! The localisation scenario: a seeded run of the simulator with a pose filter beside it.
+//! The localisation scenario: a seeded run of the simulator with a pose filter beside it, on
+//! the one closed loop ([`rtqmdp_sim::closed_loop::simulate`]).
 //!
 //! [`run`] (script of actions) or [`run_with_policy`] (a decision maker reading the filter)
 //! returns a [`LocalizeRun`]; [`write_csv`] writes its rows atomically, [`write_snapshots`]
 //! the particle-cloud plots, [`write_outputs`] both into a folder.
 
-use crate::{HeadMode, SimError, Simulator};
-use rtqmdp_filter::{FilterKind, PoseEstimate, PoseFilter, pose_filter};
+use crate::ExperimentError;
+use rtqmdp_decide::{Belief, BeliefPolicy, Choice, DecideError, Decision};
+use rtqmdp_filter::{FilterKind, Localiser, PoseEstimate};
 use rtqmdp_plot::FieldPlot;
+use rtqmdp_sim::closed_loop::{BeliefSource, Fixed, Flow, LoopObserver, LoopParts, simulate};
+use rtqmdp_sim::{Frame, HeadMode, SimError, Simulator};
 use rtqmdp_world::{Pose, World, rng_from_seed};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -95,7 +99,7 @@ impl Default for LocalizeScenario {
             script: Vec::new(),
             repeat: false,
             duration_s: 10.0,
-            filter: FilterKind::Uniform,
+            filter: FilterKind::UNIFORM,
             particles: None,
             head: HeadMode::Pan,
             ball: None,
@@ -203,29 +207,124 @@ fn resolve_script(s: &LocalizeScenario, world: &World) -> Result<Vec<Option<usiz
 /// Longest scenario [`run`] accepts \[s\]: one day, about 2 million rows of frames.
 pub const MAX_DURATION_S: f64 = 86_400.0;
 
-/// Runs the scenario with its script of actions.
-pub fn run(scenario: &LocalizeScenario, world: &World) -> Result<LocalizeRun, SimError> {
-    let script = resolve_script(scenario, world)?;
-    let repeat = scenario.repeat && !script.is_empty();
-    run_with_policy(scenario, world, |_filter, _t, step| {
-        if repeat {
-            script[step % script.len()]
-        } else {
-            script.get(step).copied().flatten()
-        }
-    })
+/// The scenario's script as a decision maker: the `k`-th decision is the `k`-th action of
+/// the script (repeated when `repeat`, standing still after its end otherwise), whatever the
+/// belief.
+struct Scripted {
+    script: Vec<Option<usize>>,
+    repeat: bool,
+    next: usize,
 }
 
-/// Runs the scenario, asking `policy(filter, t_s, step)` for the action (`None` = stand still)
-/// before every action; the scenario's script is ignored.
-pub fn run_with_policy<F>(
+impl BeliefPolicy<()> for Scripted {
+    fn name(&self) -> &'static str {
+        "script"
+    }
+    fn decide(&mut self, belief: &Belief<'_, ()>) -> Result<Decision<'_>, DecideError> {
+        let k = self.next;
+        self.next += 1;
+        let action = if self.repeat {
+            self.script[k % self.script.len()]
+        } else {
+            self.script.get(k).copied().flatten()
+        };
+        Ok(Decision {
+            choice: action.map_or(Choice::StandStill, Choice::Walk),
+            value: f64::NAN,
+            std_error: 0.0,
+            options: &[],
+            votes: &[],
+            particles: belief.len(),
+            evaluated: 0,
+            elapsed: std::time::Duration::ZERO,
+        })
+    }
+}
+
+/// Runs the scenario with its script of actions.
+pub fn run(scenario: &LocalizeScenario, world: &World) -> Result<LocalizeRun, ExperimentError> {
+    let script = resolve_script(scenario, world)?;
+    let repeat = scenario.repeat && !script.is_empty();
+    let mut policy = Scripted {
+        script,
+        repeat,
+        next: 0,
+    };
+    run_with_policy(scenario, world, &mut policy)
+}
+
+/// Kidnaps the robot at the scenario's time, once.
+struct KidnapAt {
+    at_s: f64,
+    to: Pose,
+    done: bool,
+}
+
+impl LoopObserver<()> for KidnapAt {
+    fn before_step(&mut self, parts: &mut LoopParts<'_, ()>) -> Result<Flow, SimError> {
+        if !self.done && parts.sim.time() + 1e-9 >= self.at_s {
+            parts.sim.kidnap(self.to)?;
+            self.done = true;
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+/// Keeps a row per frame and the clouds at the snapshot times.
+struct Recorder {
+    rows: Vec<LocalizeRow>,
+    snapshots: Vec<Snapshot>,
+    snap_times: Vec<f64>,
+    next_snap: usize,
+}
+
+impl Recorder {
+    fn take(&mut self, t: f64, truth: Pose, particles: &[Pose], weights: &[f64], e: PoseEstimate) {
+        while self.next_snap < self.snap_times.len() && t + 1e-9 >= self.snap_times[self.next_snap]
+        {
+            self.snapshots.push(Snapshot {
+                t_s: t,
+                truth,
+                estimate: e,
+                particles: particles.to_vec(),
+                weights: weights.to_vec(),
+            });
+            self.next_snap += 1;
+        }
+    }
+}
+
+fn estimate_of(belief: &dyn BeliefSource) -> PoseEstimate {
+    PoseEstimate::from_particles(belief.particles(), belief.weights())
+        .expect("the particle set is never empty and its weights are normalised")
+}
+
+impl LoopObserver<()> for Recorder {
+    fn on_frame(&mut self, fr: &Frame<'_>, belief: &dyn BeliefSource, _update_ns: u64) {
+        let estimate = estimate_of(belief);
+        self.rows.push(LocalizeRow {
+            t_s: fr.t_s,
+            truth: fr.true_pose,
+            estimate,
+            collisions: fr.collisions,
+        });
+        self.take(
+            fr.t_s,
+            fr.true_pose,
+            belief.particles(),
+            belief.weights(),
+            estimate,
+        );
+    }
+}
+
+/// Runs the scenario, asking `policy` (on the filter's particles) for the action before every
+/// action; the scenario's script is ignored.
+pub fn run_with_policy(
     scenario: &LocalizeScenario,
     world: &World,
-    mut policy: F,
-) -> Result<LocalizeRun, SimError>
-where
-    F: FnMut(&PoseFilter, f64, usize) -> Option<usize>,
-{
+    policy: &mut dyn BeliefPolicy<()>,
+) -> Result<LocalizeRun, ExperimentError> {
     if !(scenario.duration_s.is_finite() && (0.0..=MAX_DURATION_S).contains(&scenario.duration_s)) {
         return Err(SimError::InvalidScenario {
             path: "duration_s".into(),
@@ -233,7 +332,8 @@ where
                 "a number in [0, {MAX_DURATION_S}] seconds (every frame is kept in memory)"
             ),
             found: scenario.duration_s.to_string(),
-        });
+        }
+        .into());
     }
     if let Some(b) = scenario.ball
         && !(b[0].is_finite() && b[1].is_finite())
@@ -242,7 +342,8 @@ where
             path: "ball".into(),
             expected: "a finite field position [x, y] in mm".into(),
             found: format!("[{}, {}]", b[0], b[1]),
-        });
+        }
+        .into());
     }
     let n = scenario.particles.unwrap_or(world.filter.particles);
     if n == 0 {
@@ -250,7 +351,8 @@ where
             path: "particles".into(),
             expected: "at least 1".into(),
             found: "0".into(),
-        });
+        }
+        .into());
     }
     let seed = scenario.seed;
     let mut setup_rng = rng_from_seed(seed, 3);
@@ -262,23 +364,28 @@ where
     sim.set_head(scenario.head);
     sim.set_ball(scenario.ball.map(|b| (b[0], b[1])));
     let mut frng = rng_from_seed(seed, 2);
-    let mut filter = pose_filter(world, scenario.filter, n, &mut frng);
+    let mut filter: Box<dyn Localiser> = scenario.filter.build(world, n, &mut frng);
     if scenario.belief == InitialBelief::Known {
         filter.set_particles(&[start], &mut frng);
     }
-    let kidnap_to = match scenario.kidnap {
-        Some(Kidnap { to: Some(p), .. }) => Some(p.pose()),
-        Some(Kidnap { to: None, .. }) => Some(world.field.sample_free_pose(&mut setup_rng)),
+    let mut kidnap = match scenario.kidnap {
+        Some(Kidnap { at_s, to: Some(p) }) => Some(KidnapAt {
+            at_s,
+            to: p.pose(),
+            done: false,
+        }),
+        Some(Kidnap { at_s, to: None }) => Some(KidnapAt {
+            at_s,
+            to: world.field.sample_free_pose(&mut setup_rng),
+            done: false,
+        }),
         None => None,
     };
-    let mut kidnapped = false;
 
     let steps = (scenario.duration_s / world.action_duration - 1e-9)
         .ceil()
         .max(0.0) as usize;
     let frames = world.camera.frames_per_action;
-    let mut rows = Vec::with_capacity(steps * frames + 1);
-    let mut snapshots = Vec::new();
     let mut snap_times: Vec<f64> = scenario
         .snapshot_times_s
         .iter()
@@ -286,65 +393,40 @@ where
         .filter(|t| t.is_finite())
         .collect();
     snap_times.sort_by(|a, b| a.total_cmp(b));
-    let mut next_snap = 0;
-    let take =
-        |t: f64, truth: Pose, f: &PoseFilter, snaps: &mut Vec<Snapshot>, next: &mut usize| {
-            while *next < snap_times.len() && t + 1e-9 >= snap_times[*next] {
-                snaps.push(Snapshot {
-                    t_s: t,
-                    truth,
-                    estimate: f.estimate(),
-                    particles: f.particles().to_vec(),
-                    weights: f.weights().to_vec(),
-                });
-                *next += 1;
-            }
-        };
-    rows.push(LocalizeRow {
+    let mut recorder = Recorder {
+        rows: Vec::with_capacity(steps * frames + 1),
+        snapshots: Vec::new(),
+        snap_times,
+        next_snap: 0,
+    };
+    let e0 = filter.estimate();
+    recorder.rows.push(LocalizeRow {
         t_s: 0.0,
         truth: start,
-        estimate: filter.estimate(),
+        estimate: e0,
         collisions: 0,
     });
-    take(0.0, start, &filter, &mut snapshots, &mut next_snap);
+    recorder.take(0.0, start, filter.particles(), filter.weights(), e0);
 
-    for step in 0..steps {
-        if let (Some(k), Some(to), false) = (scenario.kidnap, kidnap_to, kidnapped)
-            && sim.time() + 1e-9 >= k.at_s
-        {
-            sim.kidnap(to)?;
-            kidnapped = true;
+    {
+        let mut observers: Vec<&mut dyn LoopObserver<()>> = Vec::with_capacity(2);
+        if let Some(k) = kidnap.as_mut() {
+            observers.push(k);
         }
-        let action = policy(&filter, sim.time(), step);
-        if let Some(a) = action
-            && a >= world.actions.len()
-        {
-            return Err(SimError::InvalidScenario {
-                path: format!("policy action at step {step}"),
-                expected: format!("an action index < {}", world.actions.len()),
-                found: a.to_string(),
-            });
-        }
-        sim.step(action, |fr| {
-            filter.update(Some(&fr.odometry), fr.detections, &mut frng);
-            rows.push(LocalizeRow {
-                t_s: fr.t_s,
-                truth: fr.true_pose,
-                estimate: filter.estimate(),
-                collisions: fr.collisions,
-            });
-            take(
-                fr.t_s,
-                fr.true_pose,
-                &filter,
-                &mut snapshots,
-                &mut next_snap,
-            );
-        });
+        observers.push(&mut recorder);
+        simulate(
+            &mut sim,
+            &mut filter,
+            &mut Fixed(()),
+            policy,
+            &mut frng,
+            steps as u64,
+            &mut observers,
+        )?;
     }
     Ok(LocalizeRun {
-        rows,
-        snapshots,
+        rows: recorder.rows,
+        snapshots: recorder.snapshots,
         collisions: sim.collisions(),
         resets: filter.stats().resets,
         filter: filter.stats(),
@@ -358,7 +440,7 @@ pub const CSV_HEADER: &str =
 
 /// Writes the rows as CSV (mm and degrees) to `path` atomically: a temporary file in the same
 /// folder, then a rename.
-pub fn write_csv(rows: &[LocalizeRow], path: &Path) -> Result<(), SimError> {
+pub fn write_csv(rows: &[LocalizeRow], path: &Path) -> Result<(), ExperimentError> {
     let io = |source| SimError::Io {
         path: path.display().to_string(),
         source,
@@ -398,7 +480,7 @@ pub fn write_csv(rows: &[LocalizeRow], path: &Path) -> Result<(), SimError> {
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    result.map_err(io)
+    result.map_err(io).map_err(Into::into)
 }
 
 /// Writes one PNG and one SVG per snapshot into `dir` (`snapshot_t{t:05.1}s.png` / `.svg`), each
@@ -408,7 +490,7 @@ pub fn write_snapshots(
     run: &LocalizeRun,
     world: &World,
     dir: &Path,
-) -> Result<Vec<PathBuf>, SimError> {
+) -> Result<Vec<PathBuf>, ExperimentError> {
     let mut out = Vec::new();
     for s in &run.snapshots {
         let path_so_far: Vec<Pose> = run
@@ -458,7 +540,7 @@ pub fn write_outputs(
     run: &LocalizeRun,
     world: &World,
     dir: &Path,
-) -> Result<Vec<PathBuf>, SimError> {
+) -> Result<Vec<PathBuf>, ExperimentError> {
     std::fs::create_dir_all(dir).map_err(|source| SimError::Io {
         path: dir.display().to_string(),
         source,

@@ -2,20 +2,22 @@
 //! overrides: `convergence [uniform|standard] [trials] [jitter_xy_mm] [jitter_theta_deg]
 //! [duration_s] [dup|all] [motion_noise_inflation]`.
 
-use rtqmdp_sim::localize::{self, LocalizeScenario};
-use rtqmdp_world::{FilterKind, WorldConfig};
+use rtqmdp_experiments::localize::{self, LocalizeScenario};
+use rtqmdp_filter::FilterKind;
+use rtqmdp_world::WorldConfig;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let kind = match args.get(1).map(String::as_str) {
-        Some("standard") => FilterKind::Standard,
-        _ => FilterKind::Uniform,
+        Some("standard") => FilterKind::STANDARD,
+        _ => FilterKind::UNIFORM,
     };
     let trials: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(50);
     let mut cfg = WorldConfig::default();
-    let jit = match kind {
-        FilterKind::Uniform => &mut cfg.filter.uniform_jitter,
-        FilterKind::Standard => &mut cfg.filter.standard_jitter,
+    let jit = if kind == FilterKind::STANDARD {
+        &mut cfg.filter.standard_jitter
+    } else {
+        &mut cfg.filter.uniform_jitter
     };
     if let Some(j) = args.get(3).and_then(|s| s.parse().ok()) {
         jit.xy = j;

@@ -1,9 +1,10 @@
 //! Issue-4 behaviour of the simulator and the localisation runner.
 
-use rtqmdp_filter::{Detection, FilterKind, Odometry, Target, pose_filter};
-use rtqmdp_sim::localize::{self, InitialBelief, Kidnap, LocalizeScenario, PoseDeg};
+use rtqmdp_experiments::localize::{self, InitialBelief, Kidnap, LocalizeScenario, PoseDeg};
+use rtqmdp_filter::{FilterKind, Localiser};
 use rtqmdp_sim::{HeadMode, Simulator};
 use rtqmdp_world::{CollisionModel, Motion, Pose, World, WorldConfig, rng_from_seed};
+use rtqmdp_world::{Detection, Odometry, Target};
 
 fn errors(world: &World, kind: FilterKind, trials: u64) -> Vec<(f64, f64, u64)> {
     (0..trials)
@@ -65,7 +66,7 @@ fn world_with_refill_jitter() -> World {
 /// noise to keep resampled duplicates apart.
 #[test]
 fn uniform_mcl_with_refill_jitter_converges_from_an_unknown_pose() {
-    let e = errors(&world_with_refill_jitter(), FilterKind::Uniform, 50);
+    let e = errors(&world_with_refill_jitter(), FilterKind::UNIFORM, 50);
     let frac = report("uniform MCL, 80 mm / 8° jitter", &e);
     assert!(frac >= 0.9, "only {:.0} % converged", frac * 100.0);
 }
@@ -75,14 +76,14 @@ fn uniform_mcl_with_refill_jitter_converges_from_an_unknown_pose() {
 /// the default was changed; this guards against it getting worse (below 70 %).
 #[test]
 fn default_uniform_mcl_standing_still_mostly_converges() {
-    let e = errors(&World::default(), FilterKind::Uniform, 50);
+    let e = errors(&World::default(), FilterKind::UNIFORM, 50);
     let frac = report("uniform MCL, no jitter", &e);
     assert!(frac >= 0.7, "only {:.0} % converged", frac * 100.0);
 }
 
 #[test]
 fn standard_mcl_converges_from_an_unknown_pose() {
-    let e = errors(&World::default(), FilterKind::Standard, 50);
+    let e = errors(&World::default(), FilterKind::STANDARD, 50);
     let frac = report("standard MCL", &e);
     assert!(frac >= 0.9, "only {:.0} % converged", frac * 100.0);
 }
@@ -92,8 +93,8 @@ fn standard_mcl_converges_from_an_unknown_pose() {
 #[test]
 fn kidnapped_robot_recovers() {
     for (kind, world) in [
-        (FilterKind::Uniform, world_with_refill_jitter()),
-        (FilterKind::Standard, World::default()),
+        (FilterKind::UNIFORM, world_with_refill_jitter()),
+        (FilterKind::STANDARD, World::default()),
     ] {
         for seed in 0..5 {
             let s = LocalizeScenario {
@@ -170,7 +171,7 @@ fn identical_seeds_give_identical_runs() {
     assert_ne!(a.rows, c.rows);
 }
 
-fn assert_sane(f: &rtqmdp_filter::PoseFilter) {
+fn assert_sane(f: &dyn Localiser) {
     assert!(!f.particles().is_empty());
     assert!(f.particles().iter().all(|p| p.is_finite()));
     assert!(f.weights().iter().all(|w| w.is_finite() && *w >= 0.0));
@@ -183,9 +184,9 @@ fn assert_sane(f: &rtqmdp_filter::PoseFilter) {
 #[test]
 fn bad_detections_never_break_the_filter() {
     let world = World::default();
-    for kind in [FilterKind::Uniform, FilterKind::Standard] {
+    for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         let mut rng = rng_from_seed(9, 0);
-        let mut f = pose_filter(&world, kind, 500, &mut rng);
+        let mut f = kind.build(&world, 500, &mut rng);
         let weird = [
             Detection {
                 target: Target::Landmark(0),
@@ -260,27 +261,27 @@ fn bad_detections_never_break_the_filter() {
                 fraction: 1.0 / 12.0,
             };
             f.update(Some(&odo), &weird, &mut rng);
-            assert_sane(&f);
+            assert_sane(f.as_ref());
             for d in &weird {
                 f.update(Some(&odo), std::slice::from_ref(d), &mut rng);
-                assert_sane(&f);
+                assert_sane(f.as_ref());
             }
             let nan_odo = Odometry {
                 delta: Motion::new(f64::NAN, 0.0, 0.0),
                 fraction: 0.5,
             };
             f.update(Some(&nan_odo), &weird[..0], &mut rng);
-            assert_sane(&f);
+            assert_sane(f.as_ref());
             let inf_odo = Odometry {
                 delta: Motion::new(0.0, 1e300, f64::INFINITY),
                 fraction: f64::NAN,
             };
             f.update(Some(&inf_odo), &weird[round % 3..round % 3 + 1], &mut rng);
-            assert_sane(&f);
+            assert_sane(f.as_ref());
         }
         // contradictory detections eliminate every particle of uniform MCL (standard MCL only
         // down-weights them); malformed ones never reach the particles
-        if kind == FilterKind::Uniform {
+        if kind == FilterKind::UNIFORM {
             assert!(f.stats().resets > 0);
         }
         assert!(f.stats().rejected_observations.total() > 0);
@@ -290,14 +291,14 @@ fn bad_detections_never_break_the_filter() {
             &[Pose::new(f64::NAN, 0.0, 0.0), Pose::new(5000.0, 0.0, 0.0)],
             &mut rng,
         );
-        assert_sane(&f);
+        assert_sane(f.as_ref());
         assert_eq!(f.particles().len(), 500);
         let kept = f.set_particles(
             &[Pose::new(0.0, 0.0, 0.0), Pose::new(5000.0, 0.0, 0.0)],
             &mut rng,
         );
         assert_eq!(kept, 1);
-        assert_sane(&f);
+        assert_sane(f.as_ref());
     }
 }
 
