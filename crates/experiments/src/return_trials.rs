@@ -51,6 +51,30 @@ impl Method {
             Method::Impl2 => "impl2",
         }
     }
+
+    /// The decision maker of this method on `solved`, seeded with `seed` (real-time Q_MDP's
+    /// per-decision streams) and with `stand_still` (real-time Q_MDP's rule for standing
+    /// still). This is the registration point of the trials' decision makers: a new method is
+    /// a variant here, in [`ALL`](Self::ALL), `as_str` and this constructor.
+    pub fn policy<'p, T: rtqmdp_decide::ParticleTask + 'p>(
+        self,
+        solved: Solved<'p, T>,
+        seed: u64,
+        stand_still: StandStillRule,
+    ) -> Result<Box<dyn BeliefPolicy<T::Observation> + 'p>, rtqmdp_decide::DecideError> {
+        Ok(match self {
+            Method::Rtqmdp => Box::new(RealTimeQmdp::new(
+                solved,
+                RtConfig {
+                    seed,
+                    stand_still,
+                    ..RtConfig::default()
+                },
+            )?),
+            Method::Impl1 => Box::new(MeanPosePolicy::impl1(solved)),
+            Method::Impl2 => Box::new(MeanPosePolicy::impl2(solved)),
+        })
+    }
 }
 
 /// The name of a filter kind in `trials.csv` (its registered name).
@@ -196,18 +220,9 @@ pub fn run_trial_observed(
     let mut sim = Simulator::new(world, Pose::from_degrees(x, y, t), spec.seed)?;
     let mut frng = rng_from_seed(spec.seed, 2);
     let mut filter: Box<dyn Localiser> = spec.filter.build(world, cfg.particles, &mut frng);
-    let mut policy: Box<dyn BeliefPolicy + '_> = match spec.method {
-        Method::Rtqmdp => Box::new(RealTimeQmdp::new(
-            solved,
-            RtConfig {
-                seed: spec.seed,
-                stand_still: cfg.rtqmdp_stand_still,
-                ..RtConfig::default()
-            },
-        )?),
-        Method::Impl1 => Box::new(MeanPosePolicy::impl1(solved)),
-        Method::Impl2 => Box::new(MeanPosePolicy::impl2(solved)),
-    };
+    let mut policy = spec
+        .method
+        .policy(solved, spec.seed, cfg.rtqmdp_stand_still)?;
     let task = solved.task();
     let mut records = Records(observe);
     let end = simulate(
