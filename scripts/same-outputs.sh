@@ -10,8 +10,10 @@
 #      `rtqmdp bench soak --steps 3000 --window 1000 --policy W/keeper --out W/soak`
 #   3. `rtqmdp localize --out W/localize` with uniform and with standard MCL (the default
 #      localisation scenario)
-# Then compares, byte for byte, every `.csv` and `.npy` file the two runs wrote (the files that
-# carry results; timings live in `.json` files and the report) except `soak.csv`, whose
+# Then compares every `.csv` and `.npy` file the two runs wrote (the files that carry results;
+# timings live in `.json` files and the report): `.npy` byte for byte, `.csv` field by field
+# (parsed as CSV, so a field that is now quoted where it need not be, or no longer quoted,
+# still counts as the same), except `soak.csv`, whose
 # timing, memory and load columns vary from run to run: of it only the step ranges and episode
 # counts are compared, with the soak's action digest.
 # Exits 0 when all are identical, 1 naming every file that differs or exists on one side only.
@@ -61,13 +63,24 @@ run "$head_target/release/rtqmdp" "$work/head"
 status=0
 list() { (cd "$1" && find . -type f \( -name '*.csv' -o -name '*.npy' \) ! -name soak.csv | sort); }
 compared=0
+same_csv() {
+    python3 - "$1" "$2" <<'PY'
+import csv, sys
+rows = [list(csv.reader(open(p, newline=""))) for p in sys.argv[1:3]]
+sys.exit(0 if rows[0] == rows[1] else 1)
+PY
+}
 while read -r f; do
     if [[ ! -f "$work/head/$f" ]]; then
         echo "only in $base: $f"
         status=1
     elif ! cmp -s "$work/base/$f" "$work/head/$f"; then
-        echo "differs: $f"
-        status=1
+        if [[ $f == *.csv ]] && same_csv "$work/base/$f" "$work/head/$f"; then
+            echo "same fields, other quoting: $f"
+        else
+            echo "differs: $f"
+            status=1
+        fi
     fi
     compared=$((compared + 1))
 done < <(list "$work/base")

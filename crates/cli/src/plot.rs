@@ -84,7 +84,9 @@ pub fn draw_fig4(
     plot.zoom((850.0, 2550.0), (-1500.0, 1500.0))
         .width(900)
         .arrow_length(90.0);
-    let mut csv = String::from("rollout,step,x,y,theta,action,end\n");
+    let mut csv = rtqmdp_experiments::table::CsvText::new(&[
+        "rollout", "step", "x", "y", "theta", "action", "end",
+    ]);
     let mut rng = rng_from_seed(seed, 0);
     let mut lines = Vec::new();
     for (i, &((x, y, t), ball)) in FIG4_STARTS.iter().enumerate() {
@@ -109,12 +111,15 @@ pub fn draw_fig4(
                 .get(k)
                 .map(|&a| keeper.world().actions.get(a as usize).name.clone())
                 .unwrap_or_default();
-            csv.push_str(&format!(
-                "{i},{k},{:.1},{:.1},{:.2},{action},{end}\n",
-                p.x,
-                p.y,
-                p.theta_deg()
-            ));
+            csv.row([
+                i.to_string(),
+                k.to_string(),
+                format!("{:.1}", p.x),
+                format!("{:.1}", p.y),
+                format!("{:.2}", p.theta_deg()),
+                action,
+                end.clone(),
+            ]);
         }
         let label = match ball {
             Some(_) => format!("{}: {} steps, {end}", i + 1, r.actions.len()),
@@ -128,6 +133,7 @@ pub fn draw_fig4(
     }
     plot.save_png(out.join("fig4.png"))?;
     plot.save_svg(out.join("fig4.svg"))?;
+    let csv = csv.finish();
     write_atomically(&out.join("rollouts.csv"), |w| w.write_all(csv.as_bytes()))?;
     Ok(lines)
 }

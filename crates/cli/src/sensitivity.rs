@@ -345,32 +345,31 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
 /// `sensitivity_fig6.csv`: `variant, parameter, value, delta, steps_to_goal, collisions,
 /// min_wall_clearance_mm, same_as_defaults` (empty `steps_to_goal`: not in within the cap).
 pub fn fig6_csv(study: &Study) -> String {
-    let mut s = String::from(
-        "variant,parameter,value,delta,steps_to_goal,collisions,min_wall_clearance_mm,same_as_defaults\n",
-    );
-    let q = |t: &str| {
-        if t.contains([',', '"']) {
-            format!("\"{}\"", t.replace('"', "\"\""))
-        } else {
-            t.to_string()
-        }
-    };
+    let mut t = rtqmdp_experiments::table::CsvText::new(&[
+        "variant",
+        "parameter",
+        "value",
+        "delta",
+        "steps_to_goal",
+        "collisions",
+        "min_wall_clearance_mm",
+        "same_as_defaults",
+    ]);
     for f in &study.fig6 {
         for r in &f.runs {
-            s.push_str(&format!(
-                "{},{},{},{},{},{},{:.1},{}\n",
-                f.variant,
-                q(f.parameter),
-                q(&f.value),
-                r.spec.delta,
+            t.row([
+                f.variant.to_string(),
+                f.parameter.to_string(),
+                f.value.to_string(),
+                r.spec.delta.to_string(),
                 r.steps_to_goal.map_or(String::new(), |x| x.to_string()),
-                r.collisions,
-                r.min_wall_clearance,
-                f.same_as_defaults
-            ));
+                r.collisions.to_string(),
+                format!("{:.1}", r.min_wall_clearance),
+                f.same_as_defaults.to_string(),
+            ]);
         }
     }
-    s
+    t.finish()
 }
 
 /// The figure: mean time (failures at the cap) with its 95 % interval per variant and method,

@@ -253,18 +253,18 @@ pub fn run_all(
 
 /// `fig6.csv`: `panel,delta,step,x,y,theta` for every true pose (mm, degrees).
 pub fn to_csv(runs: &[Fig6Run]) -> String {
-    let mut s = String::from("panel,delta,step,x,y,theta\n");
+    let mut t = crate::table::CsvText::new(&["panel", "delta", "step", "x", "y", "theta"]);
     for r in runs {
         for (k, p) in r.poses.iter().enumerate() {
-            s.push_str(&format!(
-                "{},{},{k},{:.1},{:.1},{:.2}\n",
-                r.spec.panel,
-                r.spec.delta,
-                p.x,
-                p.y,
-                p.theta_deg()
-            ));
+            t.row([
+                r.spec.panel.to_string(),
+                r.spec.delta.to_string(),
+                k.to_string(),
+                format!("{:.1}", p.x),
+                format!("{:.1}", p.y),
+                format!("{:.2}", p.theta_deg()),
+            ]);
         }
     }
-    s
+    t.finish()
 }

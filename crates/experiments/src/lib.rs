@@ -12,5 +12,6 @@ pub mod return_trials;
 pub mod sensitivity;
 pub mod soak;
 pub mod stats;
+pub mod table;
 
 pub use error::ExperimentError;

@@ -445,27 +445,23 @@ pub fn write_csv(rows: &[LocalizeRow], path: &Path) -> Result<(), ExperimentErro
         path: path.display().to_string(),
         source,
     };
-    let mut text = String::with_capacity(rows.len() * 96 + 100);
-    text.push_str(CSV_HEADER);
-    text.push('\n');
+    let mut t = crate::table::CsvText::new(&CSV_HEADER.split(',').collect::<Vec<_>>());
     for r in rows {
-        use std::fmt::Write as _;
-        let _ = writeln!(
-            text,
-            "{:.3},{:.1},{:.1},{:.2},{:.1},{:.1},{:.2},{:.1},{:.1},{:.2},{}",
-            r.t_s,
-            r.truth.x,
-            r.truth.y,
-            r.truth.theta.to_degrees(),
-            r.estimate.mean.x,
-            r.estimate.mean.y,
-            r.estimate.mean.theta.to_degrees(),
-            r.estimate.std_x,
-            r.estimate.std_y,
-            r.estimate.std_theta.to_degrees(),
-            r.collisions
-        );
+        t.row([
+            format!("{:.3}", r.t_s),
+            format!("{:.1}", r.truth.x),
+            format!("{:.1}", r.truth.y),
+            format!("{:.2}", r.truth.theta.to_degrees()),
+            format!("{:.1}", r.estimate.mean.x),
+            format!("{:.1}", r.estimate.mean.y),
+            format!("{:.2}", r.estimate.mean.theta.to_degrees()),
+            format!("{:.1}", r.estimate.std_x),
+            format!("{:.1}", r.estimate.std_y),
+            format!("{:.2}", r.estimate.std_theta.to_degrees()),
+            r.collisions.to_string(),
+        ]);
     }
+    let text = t.finish();
     let file_name = path
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())

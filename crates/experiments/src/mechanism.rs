@@ -217,43 +217,55 @@ pub fn trace_fig6(
     Ok(rows)
 }
 
-fn num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.2}")
-    } else {
-        String::new()
-    }
-}
+use crate::table::two_decimals_or_empty as num;
 
 /// `mechanism.csv`: one row per traced decision (columns as [`TraceRow`]'s fields).
 pub fn to_csv(rows: &[TraceRow]) -> String {
-    let mut s = String::from(
-        "case,variant,method,start_index,seed,delta,step,t_s,x,y,theta_deg,std_x,std_y,std_theta_deg,chosen,q_chosen,informed,q_informed,informed_wall_share,top_options\n",
-    );
+    let mut t = crate::table::CsvText::new(&[
+        "case",
+        "variant",
+        "method",
+        "start_index",
+        "seed",
+        "delta",
+        "step",
+        "t_s",
+        "x",
+        "y",
+        "theta_deg",
+        "std_x",
+        "std_y",
+        "std_theta_deg",
+        "chosen",
+        "q_chosen",
+        "informed",
+        "q_informed",
+        "informed_wall_share",
+        "top_options",
+    ]);
     for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{},{},{},{},{},\"{}\"\n",
-            r.case,
-            r.variant,
-            r.method,
-            r.start_index,
-            r.seed,
+        t.row([
+            r.case.to_string(),
+            r.variant.to_string(),
+            r.method.to_string(),
+            r.start_index.to_string(),
+            r.seed.to_string(),
             num(r.delta),
-            r.step,
-            r.t_s,
-            r.x,
-            r.y,
-            r.theta_deg,
-            r.std_x,
-            r.std_y,
-            r.std_theta_deg,
-            r.chosen,
+            r.step.to_string(),
+            format!("{:.1}", r.t_s),
+            format!("{:.1}", r.x),
+            format!("{:.1}", r.y),
+            format!("{:.1}", r.theta_deg),
+            format!("{:.1}", r.std_x),
+            format!("{:.1}", r.std_y),
+            format!("{:.1}", r.std_theta_deg),
+            r.chosen.to_string(),
             num(r.q_chosen),
-            r.informed,
+            r.informed.to_string(),
             num(r.q_informed),
             num(r.informed_wall_share),
-            r.top_options
-        ));
+            r.top_options.to_string(),
+        ]);
     }
-    s
+    t.finish()
 }

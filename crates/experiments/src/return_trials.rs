@@ -283,19 +283,30 @@ pub fn run_all(
 
 /// `trials.csv`: `method,filter,start_x,start_y,start_theta,seed,time_s,reached,collisions`.
 pub fn to_csv(results: &[TrialResult]) -> String {
-    let mut s =
-        String::from("method,filter,start_x,start_y,start_theta,seed,time_s,reached,collisions\n");
+    let mut t = crate::table::CsvText::new(&[
+        "method",
+        "filter",
+        "start_x",
+        "start_y",
+        "start_theta",
+        "seed",
+        "time_s",
+        "reached",
+        "collisions",
+    ]);
     for r in results {
-        let (x, y, t) = r.spec.start;
-        s.push_str(&format!(
-            "{},{},{x},{y},{t},{},{:.1},{},{}\n",
-            r.spec.method.as_str(),
-            filter_name(r.spec.filter),
-            r.spec.seed,
-            r.time_s,
-            r.reached,
-            r.collisions
-        ));
+        let (x, y, th) = r.spec.start;
+        t.row([
+            r.spec.method.as_str().to_string(),
+            filter_name(r.spec.filter).to_string(),
+            x.to_string(),
+            y.to_string(),
+            th.to_string(),
+            r.spec.seed.to_string(),
+            format!("{:.1}", r.time_s),
+            r.reached.to_string(),
+            r.collisions.to_string(),
+        ]);
     }
-    s
+    t.finish()
 }

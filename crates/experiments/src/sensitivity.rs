@@ -245,47 +245,43 @@ pub fn rows(variant: &Variant, results: &[TrialResult]) -> Vec<SensitivityRow> {
     out
 }
 
-fn num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.2}")
-    } else {
-        String::new()
-    }
-}
-
-fn text(s: &str) -> String {
-    if s.contains([',', '"']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
+use crate::table::two_decimals_or_empty as num;
 
 /// `sensitivity.csv`: `variant, parameter, value, method, filter, trials, failures,
 /// mean_time_all_s, mean_time_reached_s, ci95_low_s, ci95_high_s, collisions_per_trial`
 /// (an empty field for a mean that does not exist).
 pub fn to_csv(rows: &[SensitivityRow]) -> String {
-    let mut s = String::from(
-        "variant,parameter,value,method,filter,trials,failures,mean_time_all_s,mean_time_reached_s,ci95_low_s,ci95_high_s,collisions_per_trial\n",
-    );
+    let mut t = crate::table::CsvText::new(&[
+        "variant",
+        "parameter",
+        "value",
+        "method",
+        "filter",
+        "trials",
+        "failures",
+        "mean_time_all_s",
+        "mean_time_reached_s",
+        "ci95_low_s",
+        "ci95_high_s",
+        "collisions_per_trial",
+    ]);
     for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            text(&r.variant),
-            text(&r.parameter),
-            text(&r.value),
-            r.method,
-            r.filter,
-            r.trials,
-            r.failures,
+        t.row([
+            r.variant.to_string(),
+            r.parameter.to_string(),
+            r.value.to_string(),
+            r.method.to_string(),
+            r.filter.to_string(),
+            r.trials.to_string(),
+            r.failures.to_string(),
             num(r.mean_time_all_s),
             num(r.mean_time_reached_s),
             num(r.ci95_low_s),
             num(r.ci95_high_s),
-            num(r.collisions_per_trial)
-        ));
+            num(r.collisions_per_trial),
+        ]);
     }
-    s
+    t.finish()
 }
 
 #[cfg(test)]

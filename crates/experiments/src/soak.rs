@@ -638,35 +638,55 @@ fn summarize(
 /// `soak.csv`: one row per window, µs and MiB, `nan` where unknown.
 pub fn to_csv(report: &SoakReport) -> String {
     let opt = |x: Option<f64>| x.map_or_else(|| "nan".to_string(), |v| format!("{v:.3}"));
-    let mut s = String::from(
-        "first_step,end_step,filter_p50_us,filter_p99_us,filter_max_us,filter_mean_us,decision_p50_us,decision_p99_us,decision_max_us,decision_mean_us,rss_mib,load1,elapsed_s,finals,out_of_domain,capped,stand_still,filter_resets,runqueue_wait_ms,preemptions\n",
-    );
+    let us = |x: f64| format!("{x:.3}");
+    let mut t = crate::table::CsvText::new(&[
+        "first_step",
+        "end_step",
+        "filter_p50_us",
+        "filter_p99_us",
+        "filter_max_us",
+        "filter_mean_us",
+        "decision_p50_us",
+        "decision_p99_us",
+        "decision_max_us",
+        "decision_mean_us",
+        "rss_mib",
+        "load1",
+        "elapsed_s",
+        "finals",
+        "out_of_domain",
+        "capped",
+        "stand_still",
+        "filter_resets",
+        "runqueue_wait_ms",
+        "preemptions",
+    ]);
     for w in &report.windows {
-        s.push_str(&format!(
-            "{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{:.3},{},{},{},{},{},{},{}\n",
-            w.first_step,
-            w.end_step,
-            w.filter.p50_us,
-            w.filter.p99_us,
-            w.filter.max_us,
-            w.filter.mean_us,
-            w.decision.p50_us,
-            w.decision.p99_us,
-            w.decision.max_us,
-            w.decision.mean_us,
+        t.row([
+            w.first_step.to_string(),
+            w.end_step.to_string(),
+            us(w.filter.p50_us),
+            us(w.filter.p99_us),
+            us(w.filter.max_us),
+            us(w.filter.mean_us),
+            us(w.decision.p50_us),
+            us(w.decision.p99_us),
+            us(w.decision.max_us),
+            us(w.decision.mean_us),
             opt(w.rss_mib),
             opt(w.load1),
-            w.elapsed_s,
-            w.finals,
-            w.out_of_domain,
-            w.capped,
-            w.stand_still,
-            w.filter_resets,
+            us(w.elapsed_s),
+            w.finals.to_string(),
+            w.out_of_domain.to_string(),
+            w.capped.to_string(),
+            w.stand_still.to_string(),
+            w.filter_resets.to_string(),
             opt(w.runqueue_wait_ms),
-            w.preemptions.map_or_else(|| "nan".to_string(), |v| v.to_string())
-        ));
+            w.preemptions
+                .map_or_else(|| "nan".to_string(), |v| v.to_string()),
+        ]);
     }
-    s
+    t.finish()
 }
 
 #[cfg(test)]
