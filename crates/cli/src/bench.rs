@@ -46,6 +46,9 @@ pub enum BenchCommand {
         /// Seed of the beliefs and decisions.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// What to do with a policy folder holding something else.
+        #[command(flatten)]
+        reuse: crate::solve::ReuseFlags,
     },
     /// Soak: consecutive filter + decision steps of the keeper's closed loop (simulator,
     /// uniform MCL, real-time Q_MDP), per window of steps the latency percentiles and the
@@ -70,6 +73,9 @@ pub enum BenchCommand {
         /// Particles N.
         #[arg(long, default_value_t = 1000)]
         particles: usize,
+        /// What to do with a policy folder holding something else.
+        #[command(flatten)]
+        reuse: crate::solve::ReuseFlags,
     },
     /// Error of the keeper's factorised P against a brute-force per-cell Monte Carlo estimate
     /// with joint noise, on a random sample of regular ball-visible cells.
@@ -148,7 +154,8 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             policy,
             particles,
             seed,
-        } => decide(policy, particles, seed),
+            reuse,
+        } => decide(policy, particles, seed, reuse),
         BenchCommand::Soak {
             steps,
             seed,
@@ -156,10 +163,51 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             out,
             window,
             particles,
-        } => soak(steps, seed, policy, &out, window, particles),
+            reuse,
+        } => soak(steps, seed, policy, &out, window, particles, reuse),
     }
 }
 
+/// The keeper policy of `bench decide` / `bench soak`: `--policy DIR` (explicit) or
+/// `results/keeper`, checked and reused or solved (see `ensure_policy`).
+fn keeper_policy(
+    policy: Option<std::path::PathBuf>,
+    command: &'static str,
+    flags: crate::solve::ReuseFlags,
+) -> Result<(crate::tasks::Task, rtqmdp_policy::Reused)> {
+    let explicit = policy.is_some();
+    let dir = policy.unwrap_or_else(|| "results/keeper".into());
+    let reuse = crate::solve::Reuse {
+        command,
+        explicit,
+        flags,
+    };
+    crate::solve::ensure_policy_reused(crate::tasks::TaskName::Keeper, &dir, None, 0, &reuse)
+}
+
+/// `particles`, checked: at least 1, at most the filter's cap.
+fn check_particles(particles: usize) -> Result<()> {
+    let max = rtqmdp_world::MAX_PARTICLES;
+    anyhow::ensure!(
+        (1..=max).contains(&particles),
+        "--particles: expected 1 to {max}, got {particles}"
+    );
+    Ok(())
+}
+
+/// `report` as JSON, with a `policy_warning` field when the policy did not converge.
+fn with_policy_warning<T: serde::Serialize>(
+    report: &T,
+    reused: &rtqmdp_policy::Reused,
+) -> Result<serde_json::Value> {
+    let mut v = serde_json::to_value(report)?;
+    if let (Some(w), Some(map)) = (reused.unconverged_warning(), v.as_object_mut()) {
+        map.insert("policy_warning".into(), w.into());
+    }
+    Ok(v)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn soak(
     steps: u64,
     seed: u64,
@@ -167,6 +215,7 @@ fn soak(
     out: &std::path::Path,
     window: usize,
     particles: usize,
+    flags: crate::solve::ReuseFlags,
 ) -> Result<ExitCode> {
     use anyhow::Context;
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -174,13 +223,12 @@ fn soak(
     use std::io::IsTerminal;
     anyhow::ensure!(steps > 0, "--steps: expected at least 1, got 0");
     anyhow::ensure!(window > 0, "--window: expected at least 1, got 0");
-    anyhow::ensure!(particles > 0, "--particles: expected at least 1, got 0");
-    let dir = policy.unwrap_or_else(|| "results/keeper".into());
-    let (task, file) = crate::solve::ensure_policy(crate::tasks::TaskName::Keeper, &dir, None, 0)?;
+    check_particles(particles)?;
+    let (task, reused) = keeper_policy(policy, "bench soak", flags)?;
     let crate::tasks::Task::Keeper(keeper) = &task else {
         unreachable!("asked for the keeper")
     };
-    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &file)?;
+    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &reused.file)?;
     std::fs::create_dir_all(out)
         .with_context(|| format!("creating output folder {}", out.display()))?;
     let cfg = SoakConfig {
@@ -239,7 +287,7 @@ fn soak(
     bar.finish_and_clear();
     let csv = soak::to_csv(&report);
     rtqmdp_policy::write_atomically(&out.join("soak.csv"), |w| w.write_all(csv.as_bytes()))?;
-    let json = serde_json::to_vec_pretty(&report)?;
+    let json = serde_json::to_vec_pretty(&with_policy_warning(&report, &reused)?)?;
     rtqmdp_policy::write_atomically(&out.join("soak.json"), |w| w.write_all(&json))?;
     eprintln!(
         "wrote {} and {}; load {}",
@@ -247,7 +295,10 @@ fn soak(
         out.join("soak.json").display(),
         loadavg()
     );
-    println!("{}", serde_json::to_string_pretty(&report.summary)?);
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&with_policy_warning(&report.summary, &reused)?)?
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -258,14 +309,18 @@ fn loadavg() -> String {
         .unwrap_or_else(|_| "unknown".into())
 }
 
-fn decide(policy: Option<std::path::PathBuf>, particles: usize, seed: u64) -> Result<ExitCode> {
-    anyhow::ensure!(particles > 0, "--particles: expected at least 1, got 0");
-    let dir = policy.unwrap_or_else(|| "results/keeper".into());
-    let (task, file) = crate::solve::ensure_policy(crate::tasks::TaskName::Keeper, &dir, None, 0)?;
+fn decide(
+    policy: Option<std::path::PathBuf>,
+    particles: usize,
+    seed: u64,
+    flags: crate::solve::ReuseFlags,
+) -> Result<ExitCode> {
+    check_particles(particles)?;
+    let (task, reused) = keeper_policy(policy, "bench decide", flags)?;
     let crate::tasks::Task::Keeper(keeper) = &task else {
         unreachable!("asked for the keeper")
     };
-    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &file)?;
+    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &reused.file)?;
     eprintln!("timing decisions on one thread ...");
     let opts = rtqmdp_decide::bench::BenchOptions {
         particles,
@@ -273,7 +328,10 @@ fn decide(policy: Option<std::path::PathBuf>, particles: usize, seed: u64) -> Re
         ..Default::default()
     };
     let report = rtqmdp_decide::bench::bench_decide(solved, &opts)?;
-    println!("{}", serde_json::to_string_pretty(&report)?);
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&with_policy_warning(&report, &reused)?)?
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -292,9 +350,20 @@ fn model_error(
         crate::tasks::TaskConfig::Return(_) => unreachable!("asked for the keeper"),
     };
     let task = rtqmdp_tasks::KeeperTask::new(*cfg)?;
-    let path = dir.join(crate::solve::POLICY_FILE);
-    let file = rtqmdp_policy::PolicyFile::open_for(&path, "keeper", task.config_hash())
+    let folder = rtqmdp_policy::SolveFolder::new(dir);
+    let manifest = folder
+        .verify()
         .with_context(|| format!("run `rtqmdp solve keeper --out {}` first", dir.display()))?;
+    if !manifest.converged() {
+        eprintln!(
+            "warning: {} holds {}: not converged",
+            dir.display(),
+            manifest.describe()
+        );
+    }
+    let file =
+        rtqmdp_policy::PolicyFile::open_for(&folder.policy_path(), "keeper", task.config_hash())
+            .with_context(|| format!("run `rtqmdp solve keeper --out {}` first", dir.display()))?;
     let v = file.values();
     let n_vis = task.pose_grid().len() * task.n_ball();
     let mut rng = rtqmdp_world::rng_from_seed(seed, 0);
@@ -359,6 +428,20 @@ fn vi(
     threads: usize,
     keeper: bool,
 ) -> Result<ExitCode> {
+    crate::limits::check_threads("--threads", threads)?;
+    for (flag, cells, depth) in [
+        ("--size", size, size),
+        ("--solve-size", solve_size, solve_size.min(36)),
+    ] {
+        let states = (cells as u64)
+            .checked_mul(cells as u64)
+            .and_then(|n| n.checked_mul(depth as u64))
+            .unwrap_or(u64::MAX);
+        crate::limits::check_memory(
+            &format!("{flag} {cells}: {states} states of {actions} actions"),
+            states.saturating_mul(16 + 8 * actions as u64),
+        )?;
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()?;

@@ -60,7 +60,11 @@ fn export<M: Model>(model: &M, task: &Task, args: &ExportArgs) -> Result<ExitCod
     let nnz = estimate_nonzeros(model, (n / 20_000).max(1));
     let bytes = estimated_bytes(nnz, n + 1, model.n_actions());
     let gib = bytes as f64 / (1u64 << 30) as f64;
-    let limit = args.max_gib.unwrap_or_else(|| available_gib() / 2.0);
+    let limit = match args.max_gib {
+        Some(g) if g.is_finite() && g > 0.0 => g,
+        Some(g) => bail!("--max-gib: expected a finite positive number of GiB, got {g}"),
+        None => available_gib() / 2.0,
+    };
     if gib > limit {
         bail!(
             "the explicit {} MDP would have about {:.2e} non-zeros and need about {gib:.1} GiB in memory and on disk \

@@ -1,6 +1,6 @@
 //! `rtqmdp localize`: a seeded localisation scenario written as CSV and particle snapshots.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use rtqmdp_sim::localize::{LocalizeScenario, run, write_outputs};
 use rtqmdp_world::FilterKind;
 use std::path::PathBuf;
@@ -9,9 +9,10 @@ use std::process::ExitCode;
 /// Arguments of `rtqmdp localize`.
 #[derive(Debug, clap::Args)]
 pub struct LocalizeArgs {
-    /// Seed of every random stream of the run.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Seed of every random stream of the run, overriding the scenario's `seed` (default: the
+    /// scenario's, 0 without a scenario).
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Output folder: localize.csv and PNG/SVG snapshots of the particle cloud.
     #[arg(long, default_value = "results/localize")]
     pub out: PathBuf,
@@ -41,13 +42,21 @@ pub enum FilterArg {
 pub fn run_cmd(args: LocalizeArgs) -> Result<ExitCode> {
     let mut scenario: LocalizeScenario = match &args.scenario {
         Some(f) => {
-            let text = std::fs::read_to_string(f)
-                .with_context(|| format!("reading scenario file {}", f.display()))?;
-            toml::from_str(&text).with_context(|| format!("scenario file {}", f.display()))?
+            let text = crate::limits::read_input_file("scenario file", f)?;
+            // The tasks' TOML parser: it quotes only an excerpt of the input in errors.
+            rtqmdp_tasks::parse_toml(&text, &format!("scenario file {}", f.display()))?
         }
         None => LocalizeScenario::default(),
     };
-    scenario.seed = args.seed;
+    if let Some(seed) = args.seed {
+        if args.scenario.is_some() && seed != scenario.seed {
+            eprintln!(
+                "--seed {seed} overrides the scenario's seed {}",
+                scenario.seed
+            );
+        }
+        scenario.seed = seed;
+    }
     if let Some(k) = args.filter {
         scenario.filter = match k {
             FilterArg::Uniform => FilterKind::Uniform,
@@ -55,7 +64,11 @@ pub fn run_cmd(args: LocalizeArgs) -> Result<ExitCode> {
         };
     }
     if let Some(n) = args.particles {
-        anyhow::ensure!(n > 0, "--particles: expected at least 1, got 0");
+        let max = rtqmdp_world::MAX_PARTICLES;
+        anyhow::ensure!(
+            (1..=max).contains(&n),
+            "--particles: expected 1 to {max}, got {n}"
+        );
         scenario.particles = Some(n);
     }
     let world = rtqmdp_world::World::default();

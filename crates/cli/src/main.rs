@@ -3,6 +3,7 @@
 
 mod bench;
 mod export;
+mod limits;
 mod localize;
 mod mechanism;
 mod plot;
@@ -42,6 +43,12 @@ enum Command {
     /// Benchmarks that print JSON.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Check a solve folder against its manifest.json: exit 0 when every file it lists has
+    /// its size and checksum, else name the first bad file.
+    Verify {
+        /// The solve output folder.
+        dir: std::path::PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -57,6 +64,24 @@ enum ConfigCommand {
     },
 }
 
+/// `rtqmdp verify DIR`.
+fn verify(dir: &std::path::Path) -> anyhow::Result<std::process::ExitCode> {
+    let m = rtqmdp_policy::SolveFolder::new(dir).verify()?;
+    println!(
+        "{}: verified: {}; {} files",
+        dir.display(),
+        m.describe(),
+        m.files.len()
+    );
+    if !m.converged() {
+        eprintln!(
+            "warning: the solve did not converge (stop: {})",
+            m.stop_reason.as_deref().unwrap_or("?")
+        );
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -69,6 +94,7 @@ fn main() -> std::process::ExitCode {
         Command::ExportMdp(args) => export::run(args),
         Command::Localize(args) => localize::run_cmd(args),
         Command::Plot(cmd) => plot::run(cmd),
+        Command::Verify { dir } => verify(&dir),
     };
     match result {
         Ok(code) => code,

@@ -1,6 +1,6 @@
 //! `rtqmdp plot rollouts`: the paper's Fig. 4, π* trajectories with the state known.
 
-use crate::solve::ensure_policy;
+use crate::solve::{Reuse, ReuseFlags, ensure_policy_reused};
 use crate::tasks::{Task, TaskName};
 use anyhow::{Context, Result};
 use rtqmdp_plot::FieldPlot;
@@ -20,9 +20,10 @@ pub enum PlotCommand {
 /// Arguments of `rtqmdp plot rollouts`.
 #[derive(Debug, clap::Args)]
 pub struct RolloutArgs {
-    /// A `solve keeper` output folder; solved there first when missing or stale.
-    #[arg(long, default_value = "results/keeper")]
-    pub policy: PathBuf,
+    /// A `solve keeper` output folder (default results/keeper); solved there first when empty.
+    /// A folder given here is never solved over without --force.
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
     /// The keeper configuration (defaults if absent).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -35,6 +36,9 @@ pub struct RolloutArgs {
     /// Step limit per rollout.
     #[arg(long, default_value_t = 200)]
     pub max_steps: usize,
+    /// What to do with a policy folder holding something else.
+    #[command(flatten)]
+    pub reuse: ReuseFlags,
 }
 
 /// A start pose (x mm, y mm, θ deg) and a static ball (field x, y mm; `None`: no ball in sight).
@@ -53,11 +57,31 @@ pub const FIG4_STARTS: [Fig4Start; 6] = [
 /// `rtqmdp plot rollouts`.
 pub fn run(cmd: PlotCommand) -> Result<ExitCode> {
     let PlotCommand::Rollouts(args) = cmd;
-    let (task, file) = ensure_policy(TaskName::Keeper, &args.policy, args.config.as_deref(), 0)?;
+    let reuse = Reuse {
+        command: "plot rollouts",
+        explicit: args.policy.is_some(),
+        flags: args.reuse,
+    };
+    let dir = args.policy.unwrap_or_else(|| "results/keeper".into());
+    let (task, reused) =
+        ensure_policy_reused(TaskName::Keeper, &dir, args.config.as_deref(), 0, &reuse)?;
     let Task::Keeper(keeper) = &task else {
         unreachable!("asked for the keeper")
     };
-    let summary = draw_fig4(keeper, file.policy(), &args.out, args.seed, args.max_steps)?;
+    let summary = draw_fig4(
+        keeper,
+        reused.file.policy(),
+        &args.out,
+        args.seed,
+        args.max_steps,
+    )?;
+    if let Some(w) = reused.unconverged_warning() {
+        // In the outputs too: beside the figure, not inside the CSV, whose columns are fixed.
+        rtqmdp_policy::write_bytes_atomically(
+            &args.out.join("WARNING-unconverged-policy.txt"),
+            format!("{w}\n").as_bytes(),
+        )?;
+    }
     for line in &summary {
         eprintln!("{line}");
     }

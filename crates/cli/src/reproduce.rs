@@ -2,7 +2,7 @@
 //! `DIR/report.md`.
 
 use crate::plot::draw_fig4;
-use crate::solve::{ensure_policy, peak_rss_mib};
+use crate::solve::{Reuse, ReuseFlags, ensure_policy, peak_rss_mib};
 use crate::tasks::{Task, TaskName};
 use crate::{mechanism, sensitivity};
 use anyhow::{Context, Result};
@@ -50,6 +50,9 @@ pub struct ReproduceArgs {
     /// Worker threads for the solves and the trials (0: one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// What to do with policy folders holding a solve reproduce did not write.
+    #[command(flatten)]
+    pub reuse: ReuseFlags,
 }
 
 /// The settings a run uses, written into the report.
@@ -144,17 +147,20 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     } else {
         (args.keeper_config.clone(), args.return_config.clone())
     };
+    let reuse = Reuse::own("reproduce", args.reuse);
     let (ktask, kfile) = ensure_policy(
         TaskName::Keeper,
         &out.join("keeper"),
         kcfg.as_deref(),
         args.threads,
+        &reuse,
     )?;
     let (rtask, rfile) = ensure_policy(
         TaskName::Return,
         &out.join("return"),
         rcfg.as_deref(),
         args.threads,
+        &reuse,
     )?;
     let (Task::Keeper(keeper), Task::Return(ret)) = (&ktask, &rtask) else {
         unreachable!("asked for the keeper and return tasks")
@@ -208,6 +214,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
         let study = sensitivity::run(&sensitivity::StudyInputs {
             out,
             threads: args.threads,
+            reuse,
             pool: &pool,
             seed: args.seed,
             starts: &plan.starts,
@@ -554,6 +561,7 @@ fn report(
                 )
             })
             .unwrap_or_else(|| "(solve.json missing)".into())
+            + &crate::solve::unconverged_note(&out.join(dir))
     };
     let cap_s = plan.trial.max_steps as f64 * kworld.action_duration;
     writeln!(

@@ -3,7 +3,7 @@
 //! policies solved anew where the MDP changes. Work already done is reused: policies by their
 //! configuration hash (`ensure_policy`), trials by a key of everything they depend on.
 
-use crate::solve::ensure_policy;
+use crate::solve::{Reuse, ensure_policy};
 use crate::tasks::{Task, TaskConfig, TaskName, load_config};
 use anyhow::{Context, Result};
 use rtqmdp_decide::Solved;
@@ -23,6 +23,8 @@ pub struct StudyInputs<'a> {
     pub out: &'a Path,
     /// Worker threads for solves.
     pub threads: usize,
+    /// Who solves the variants' policies (`reproduce`) and the user's reuse flags.
+    pub reuse: Reuse,
     /// The pool the trials run in.
     pub pool: &'a rayon::ThreadPool,
     /// Base seed.
@@ -114,6 +116,7 @@ fn variant_policy(
     own_dir: &Path,
     shared: &mut BTreeMap<String, PathBuf>,
     threads: usize,
+    reuse: &Reuse,
 ) -> Result<(Task, rtqmdp_policy::PolicyFile)> {
     let dir = shared
         .entry(mdp_key)
@@ -122,7 +125,7 @@ fn variant_policy(
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let cfg = dir.join(format!("{}.toml", task.as_str()));
     write_atomically(&cfg, |w| w.write_all(toml_text.as_bytes()))?;
-    ensure_policy(task, &dir, Some(&cfg), threads)
+    ensure_policy(task, &dir, Some(&cfg), threads, reuse)
 }
 
 /// Trials of a variant, reused from `dir/trials.json` when everything they depend on is the
@@ -237,6 +240,7 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
                 &dir,
                 &mut shared_r,
                 inp.threads,
+                &inp.reuse,
             )?)
         } else {
             None
@@ -298,6 +302,7 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
                     &dir,
                     &mut shared_k,
                     inp.threads,
+                    &inp.reuse,
                 )?)
             } else {
                 None

@@ -2,53 +2,55 @@
 
 use crate::progress::SolveProgress;
 use crate::tasks::{Task, TaskConfig, TaskName, build, load_config};
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use rtqmdp_mdp::{
     Backup, Checkpoint, Checkpointer, ExplicitBackup, LogObserver, Model, Observer, Solution,
     StopReason, SweepMode, ValueIteration,
 };
-use rtqmdp_policy::{PolicyHeader, export_numpy, write_atomically, write_policy};
+use rtqmdp_policy::{PolicyHeader, Request, Reused, SolveFolder, SolveRecord};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-/// Name of the policy file inside a solve output folder.
-pub const POLICY_FILE: &str = "policy.rtqp";
-/// Removes the temporary files (`NAME.tmpPID`, see `rtqmdp_policy::write_atomically`) that a
-/// killed run left in `dir`, when process PID no longer exists. Where `/proc` is not there to
-/// tell, nothing is removed.
-fn remove_stale_temporaries(dir: &Path) {
-    if !Path::new("/proc/self").exists() {
-        return;
-    }
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let name = entry.file_name().to_string_lossy().to_string();
-        let Some((_, pid)) = name.rsplit_once(".tmp") else {
-            continue;
-        };
-        if pid.is_empty()
-            || !pid.bytes().all(|b| b.is_ascii_digit())
-            || pid == std::process::id().to_string()
-        {
-            continue;
-        }
-        if !Path::new("/proc").join(pid).exists() && std::fs::remove_file(entry.path()).is_ok() {
-            eprintln!(
-                "removed {}, left by a run that was killed while writing it",
-                entry.path().display()
-            );
+/// Flags of the commands that reuse a solve folder.
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct ReuseFlags {
+    /// Solve again over a folder that holds something else (another task's or
+    /// configuration's solve, a damaged, interrupted or unconverged one, files without a
+    /// manifest) instead of refusing.
+    #[arg(long)]
+    pub force: bool,
+    /// Use a solve that stopped before converging; reported on standard error and in the
+    /// outputs.
+    #[arg(long)]
+    pub allow_unconverged: bool,
+}
+
+/// Who asks for a policy folder: the command (recorded in the manifest of what it solves)
+/// and whether the user named the folder.
+#[derive(Debug, Clone, Copy)]
+pub struct Reuse {
+    /// The command, as recorded in manifests (`reproduce`, `bench decide`, …).
+    pub command: &'static str,
+    /// The folder was given explicitly (`--policy DIR`): never solved over without --force.
+    pub explicit: bool,
+    /// The user's flags.
+    pub flags: ReuseFlags,
+}
+
+impl Reuse {
+    /// A folder the command chose itself (its default or its own subfolder).
+    pub fn own(command: &'static str, flags: ReuseFlags) -> Self {
+        Self {
+            command,
+            explicit: false,
+            flags,
         }
     }
 }
-
-/// Name of the checkpoint file inside a solve output folder.
-pub const CHECKPOINT_FILE: &str = "checkpoint.rtqck";
 
 /// Default states per in-place block: large enough for Gauss–Seidel to help, small enough to
 /// keep two cores busy.
@@ -101,6 +103,10 @@ pub struct SolveArgs {
     /// Continue from the checkpoint in the output folder, if there is one for this configuration.
     #[arg(long)]
     pub resume: bool,
+    /// Write into the output folder even when it holds another task's or configuration's
+    /// solve (refused otherwise).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Peak resident memory of this process in MiB (Linux), if known.
@@ -119,7 +125,7 @@ pub struct SolveOutcome {
 
 /// `rtqmdp solve`.
 pub fn run(args: SolveArgs) -> Result<ExitCode> {
-    let outcome = solve_to_dir(&args)?;
+    let outcome = solve_to_dir(&args, "solve")?;
     Ok(if outcome.solution.stop_reason == StopReason::Cancelled {
         ExitCode::from(130)
     } else {
@@ -127,14 +133,25 @@ pub fn run(args: SolveArgs) -> Result<ExitCode> {
     })
 }
 
-/// Solves as `args` say and writes the output folder; also used by other commands.
-pub fn solve_to_dir(args: &SolveArgs) -> Result<SolveOutcome> {
+/// Checks the flags of `args` that do not need the task: tolerance, threads, time limit.
+fn check_flags(args: &SolveArgs) -> Result<()> {
     if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
         bail!(
             "--tolerance: expected a finite positive number, got {}",
             args.tolerance
         );
     }
+    crate::limits::check_threads("--threads", args.threads)?;
+    if let Some(t) = args.time_limit {
+        crate::limits::check_seconds("--time-limit", t)?;
+    }
+    Ok(())
+}
+
+/// Solves as `args` say and writes the output folder (refusing one that holds another task's
+/// or configuration's solve unless `--force`); `written_by` is recorded in its manifest.
+pub fn solve_to_dir(args: &SolveArgs, written_by: &str) -> Result<SolveOutcome> {
+    check_flags(args)?;
     let mut config = load_config(args.task, args.config.as_deref())?;
     if let Some(g) = args.discount {
         match &mut config {
@@ -142,8 +159,6 @@ pub fn solve_to_dir(args: &SolveArgs) -> Result<SolveOutcome> {
             TaskConfig::Return(c) => c.discount = g,
         }
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating output folder {}", args.out.display()))?;
     let setup = Instant::now();
     eprintln!(
         "building the {} task (sampling transition tables) ...",
@@ -155,6 +170,23 @@ pub fn solve_to_dir(args: &SolveArgs) -> Result<SolveOutcome> {
         setup.elapsed().as_secs_f64(),
         task.config_hash()
     );
+    solve_task(args, &task, written_by)
+}
+
+/// Solves the built `task` into `args.out` (see [`solve_to_dir`]).
+fn solve_task(args: &SolveArgs, task: &Task, written_by: &str) -> Result<SolveOutcome> {
+    check_flags(args)?;
+    let folder = SolveFolder::new(&args.out);
+    folder.check_writable(&Request {
+        task: args.task.as_str(),
+        config_hash: task.config_hash(),
+        command: written_by,
+        explicit: true,
+        force: args.force,
+        allow_unconverged: false,
+    })?;
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| anyhow::anyhow!("creating output folder {}: {e}", args.out.display()))?;
 
     let cancel = Arc::new(AtomicBool::new(false));
     {
@@ -178,19 +210,18 @@ pub fn solve_to_dir(args: &SolveArgs) -> Result<SolveOutcome> {
         .mode(mode)
         .cancel(cancel);
     if let Some(t) = args.time_limit {
-        if !(t.is_finite() && t >= 0.0) {
-            bail!("--time-limit: expected a non-negative number of seconds, got {t}");
-        }
-        vi = vi.time_limit(Duration::from_secs_f64(t));
+        vi = vi.time_limit(crate::limits::check_seconds("--time-limit", t)?);
     }
-    let solution = match &task {
-        Task::Keeper(t) => solve_with(&**t, t.as_ref(), &task, args, &vi)?,
+    let solution = match task {
+        Task::Keeper(t) => solve_with(&**t, t.as_ref(), task, &folder, args, &vi, written_by)?,
         Task::Return(t) => solve_with(
             &ExplicitBackup::new(t.as_ref())?,
             t.as_ref(),
-            &task,
+            task,
+            &folder,
             args,
             &vi,
+            written_by,
         )?,
     };
     Ok(SolveOutcome { solution })
@@ -200,12 +231,19 @@ fn solve_with<B: Backup + ?Sized, M: Model + ?Sized>(
     backup: &B,
     model: &M,
     task: &Task,
+    folder: &SolveFolder,
     args: &SolveArgs,
     vi: &ValueIteration,
+    written_by: &str,
 ) -> Result<Solution> {
     let hash = u64::from_str_radix(task.config_hash(), 16).expect("hash is hex");
-    remove_stale_temporaries(&args.out);
-    let ckpt = args.out.join(CHECKPOINT_FILE);
+    for p in folder.remove_stale_temporaries() {
+        eprintln!(
+            "removed {}, left by a run that was killed while writing it",
+            p.display()
+        );
+    }
+    let ckpt = folder.checkpoint_path();
     let resume = if args.resume && ckpt.exists() {
         let c = Checkpoint::load(&ckpt, hash, backup.n_states())?;
         eprintln!("resuming from {} (sweep {})", ckpt.display(), c.sweeps);
@@ -245,13 +283,14 @@ fn solve_with<B: Backup + ?Sized, M: Model + ?Sized>(
         Task::Return(_) => serde_json::Value::Null,
     };
     write_outputs(
-        &args.out,
+        folder,
         args.task,
         model,
         task.config_hash(),
         &solution,
         vi,
         tables,
+        written_by,
     )?;
     if solution.stop_reason == StopReason::Converged {
         let _ = std::fs::remove_file(&ckpt);
@@ -266,14 +305,16 @@ fn solve_with<B: Backup + ?Sized, M: Model + ?Sized>(
     Ok(solution)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn write_outputs<M: Model + ?Sized>(
-    dir: &Path,
+    folder: &SolveFolder,
     task: TaskName,
     model: &M,
     hash: &str,
     s: &Solution,
     vi: &ValueIteration,
     tables: serde_json::Value,
+    written_by: &str,
 ) -> Result<()> {
     let info = serde_json::json!({
         "task": task.as_str(),
@@ -298,12 +339,16 @@ fn write_outputs<M: Model + ?Sized>(
             .map(|a| model.action_info(a))
             .collect(),
         config_hash: hash.to_string(),
-        solve: info.clone(),
+        solve: info,
     };
-    write_policy(&dir.join(POLICY_FILE), &header, &s.values, &s.policy)?;
-    export_numpy(dir, &header, &s.values, &s.policy)?;
-    let text = serde_json::to_vec_pretty(&info)?;
-    write_atomically(&dir.join("solve.json"), |w| w.write_all(&text))?;
+    folder.write(&SolveRecord {
+        header: &header,
+        values: &s.values,
+        policy: &s.policy,
+        stop_reason: &s.stop_reason.to_string(),
+        sweeps: s.sweeps as u64,
+        written_by,
+    })?;
     eprintln!(
         "{}: {} after {} sweeps (max change {:.4}) in {:.1} s; wrote {}",
         task.as_str(),
@@ -311,52 +356,82 @@ fn write_outputs<M: Model + ?Sized>(
         s.sweeps,
         s.max_change,
         s.seconds,
-        dir.display()
+        folder.dir().display()
     );
     Ok(())
 }
 
-/// The task and its policy file in `dir`: reused when `dir` holds a policy for this
-/// configuration (and says so), solved into `dir` otherwise (with `threads` workers, 0 = all).
+/// The task and its policy file in `dir`: reused when `dir` holds a verified solve of this
+/// configuration, solved into `dir` (with `threads` workers, 0 = all) when the folder is empty
+/// or `reuse` allows it, refused otherwise (see [`SolveFolder::plan_use`]). Reuse of an
+/// unconverged solve is reported on standard error.
 pub fn ensure_policy(
     task: TaskName,
     dir: &Path,
     config: Option<&Path>,
     threads: usize,
+    reuse: &Reuse,
 ) -> Result<(Task, rtqmdp_policy::PolicyFile)> {
+    let (built, reused) = ensure_policy_reused(task, dir, config, threads, reuse)?;
+    Ok((built, reused.file))
+}
+
+/// Like [`ensure_policy`], returning the folder's manifest with the file.
+pub fn ensure_policy_reused(
+    task: TaskName,
+    dir: &Path,
+    config: Option<&Path>,
+    threads: usize,
+    reuse: &Reuse,
+) -> Result<(Task, Reused)> {
+    crate::limits::check_threads("--threads", threads)?;
     let built = build(load_config(task, config)?, config)?;
-    let path = dir.join(POLICY_FILE);
-    if path.exists() {
-        match rtqmdp_policy::PolicyFile::open_for(&path, task.as_str(), built.config_hash()) {
-            Ok(f) => {
-                eprintln!(
-                    "reusing {} (configuration hash {} matches)",
-                    path.display(),
-                    built.config_hash()
-                );
-                return Ok((built, f));
-            }
-            Err(e) => eprintln!("not reusing {}: {e}; solving again", path.display()),
-        }
-    }
-    let args = SolveArgs {
-        task,
-        out: dir.to_path_buf(),
-        config: config.map(Path::to_path_buf),
-        threads,
-        tolerance: 0.01,
-        discount: None,
-        max_sweeps: 100_000,
-        time_limit: None,
-        mode: ModeArg::GaussSeidel,
-        block: DEFAULT_BLOCK,
-        checkpoint_every: 10,
-        resume: false,
+    let folder = SolveFolder::new(dir);
+    let req = Request {
+        task: task.as_str(),
+        config_hash: built.config_hash(),
+        command: reuse.command,
+        explicit: reuse.explicit,
+        force: reuse.flags.force,
+        allow_unconverged: reuse.flags.allow_unconverged,
     };
-    let outcome = solve_to_dir(&args)?;
-    if outcome.solution.stop_reason == StopReason::Cancelled {
-        bail!("solve interrupted; nothing to use");
+    let reused = folder.use_or_solve::<anyhow::Error>(&req, &mut |l| eprintln!("{l}"), || {
+        let args = SolveArgs {
+            task,
+            out: dir.to_path_buf(),
+            config: config.map(Path::to_path_buf),
+            threads,
+            tolerance: 0.01,
+            discount: None,
+            max_sweeps: 100_000,
+            time_limit: None,
+            mode: ModeArg::GaussSeidel,
+            block: DEFAULT_BLOCK,
+            checkpoint_every: 10,
+            resume: false,
+            // plan_use has decided that solving into the folder loses nothing.
+            force: true,
+        };
+        let outcome = solve_task(&args, &built, reuse.command)?;
+        if outcome.solution.stop_reason == StopReason::Cancelled {
+            bail!("solve interrupted; nothing to use");
+        }
+        Ok(())
+    })?;
+    if let Some(w) = reused.unconverged_warning() {
+        eprintln!("warning: {w}");
     }
-    let f = rtqmdp_policy::PolicyFile::open_for(&path, task.as_str(), built.config_hash())?;
-    Ok((built, f))
+    Ok((built, reused))
+}
+
+/// For reports: a warning when the solve in `dir` did not converge (it was reused with
+/// `--allow-unconverged`), else nothing.
+pub fn unconverged_note(dir: &Path) -> String {
+    match SolveFolder::new(dir).manifest() {
+        Ok(Some(m)) if !m.converged() => format!(
+            " — **NOT converged ({}); reused with --allow-unconverged, so its results are not those of the optimal policy**",
+            m.describe()
+        ),
+        _ => String::new(),
+    }
 }

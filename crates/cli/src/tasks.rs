@@ -55,10 +55,7 @@ impl Task {
 /// defaults.
 pub fn load_config(task: TaskName, file: Option<&Path>) -> Result<TaskConfig> {
     let text = match file {
-        Some(f) => Some(
-            std::fs::read_to_string(f)
-                .with_context(|| format!("reading config file {}", f.display()))?,
-        ),
+        Some(f) => Some(crate::limits::read_input_file("config file", f)?),
         None => None,
     };
     let name = file.map(|f| f.display().to_string()).unwrap_or_default();
@@ -70,33 +67,49 @@ pub fn load_config(task: TaskName, file: Option<&Path>) -> Result<TaskConfig> {
     })
 }
 
-/// Checks a configuration and builds the task (samples its transition tables).
+impl TaskConfig {
+    /// The number of states of the configured grid (its axes checked).
+    pub fn state_count(&self) -> Result<u64, rtqmdp_tasks::TaskError> {
+        match self {
+            TaskConfig::Keeper(c) => c.state_count(),
+            TaskConfig::Return(c) => c.state_count(),
+        }
+    }
+}
+
+/// Checks a configuration and builds the task (samples its transition tables), after checking
+/// that a solve of its grid fits in the available memory.
 pub fn build(config: TaskConfig, source: Option<&Path>) -> Result<Task> {
     let place = || {
         source
             .map(|f| format!("config file {}", f.display()))
             .unwrap_or_else(|| "built-in configuration".into())
     };
+    let states = config.state_count().with_context(place)?;
+    crate::limits::check_memory(
+        &format!(
+            "a grid of {states} states ({} bytes per state)",
+            rtqmdp_tasks::config::BYTES_PER_STATE
+        ),
+        states.saturating_mul(rtqmdp_tasks::config::BYTES_PER_STATE),
+    )
+    .with_context(place)?;
     Ok(match config {
         TaskConfig::Keeper(c) => Task::Keeper(Box::new(KeeperTask::new(*c).with_context(place)?)),
         TaskConfig::Return(c) => Task::Return(Box::new(ReturnTask::new(*c).with_context(place)?)),
     })
 }
 
-/// `rtqmdp config show`.
+/// `rtqmdp config show`: the configuration, checked exactly as `solve` checks it (the task is
+/// built, transition tables included, but not solved), printed as TOML.
 pub fn show_config(task: TaskName, file: Option<&Path>) -> Result<ExitCode> {
     let config = load_config(task, file)?;
-    // Check it, so that what is printed is a configuration the tools accept.
     let text = match &config {
-        TaskConfig::Keeper(c) => {
-            c.world.check().context("world")?;
-            toml::to_string_pretty(c.as_ref())?
-        }
-        TaskConfig::Return(c) => {
-            c.world.check().context("world")?;
-            toml::to_string_pretty(c.as_ref())?
-        }
+        TaskConfig::Keeper(c) => toml::to_string_pretty(c.as_ref())?,
+        TaskConfig::Return(c) => toml::to_string_pretty(c.as_ref())?,
     };
+    // The same checks as `solve`, so that what is printed is a configuration the tools accept.
+    build(config, file)?;
     print!("{text}");
     Ok(ExitCode::SUCCESS)
 }

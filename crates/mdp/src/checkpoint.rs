@@ -51,6 +51,25 @@ impl Checkpoint {
         })
     }
 
+    /// The model hash in the header of the checkpoint at `path`, without reading or checking
+    /// its values (to tell which configuration an unfinished solve belongs to).
+    pub fn model_hash_in(path: &Path) -> Result<u64, MdpError> {
+        let err = |what: String| MdpError::Checkpoint {
+            path: path.display().to_string(),
+            what,
+        };
+        let mut head = [0u8; 20];
+        std::fs::File::open(path)
+            .and_then(|mut f| f.read_exact(&mut head))
+            .map_err(|e| err(e.to_string()))?;
+        if &head[..8] != MAGIC {
+            return Err(err("not an rtqmdp checkpoint (bad magic)".into()));
+        }
+        Ok(u64::from_le_bytes(
+            head[12..20].try_into().expect("8 bytes"),
+        ))
+    }
+
     /// Reads a checkpoint, refusing it unless it is intact, of this format version, for the
     /// model with `model_hash`, and holds `n_states` values.
     pub fn load(path: &Path, model_hash: u64, n_states: usize) -> Result<Self, MdpError> {

@@ -81,6 +81,22 @@ pub enum PolicyError {
         /// Task expected.
         expected: String,
     },
+    /// A file of a solve folder does not verify against the folder's manifest.
+    #[error("{path}: {problem}")]
+    BadFolder {
+        /// The first bad file (or the manifest).
+        path: PathBuf,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// A command refuses to use or overwrite a folder it did not create.
+    #[error("{dir} {message}")]
+    Refused {
+        /// The folder.
+        dir: PathBuf,
+        /// What the folder holds and how to proceed.
+        message: String,
+    },
     /// Arrays given to a writer do not match the state space.
     #[error("{what}")]
     Shape {

@@ -9,20 +9,29 @@
 //!   NumPy users, who need none of this code.
 //! * [`npy`] — a small `.npy`/`.npz` writer (and header reader) used by the exports.
 //! * [`mdp_export`] — a model as explicit CSR matrices in an `.npz` for scipy/pymdptoolbox.
-//! * [`write_atomically`] — temporary file, `fsync`, rename: nothing is ever left half-written.
+//! * [`SolveFolder`] — a solve output folder as one unit: writing a complete solve with its
+//!   `manifest.json` last, verifying the folder against it, and deciding whether a command may
+//!   reuse a folder, solve into it, or must refuse.
+//! * [`write_atomically`] — temporary file, `fsync`, rename, `fsync` of the folder: nothing is
+//!   ever left half-written. The one writer of the workspace; [`faults`] injects failures.
 
 mod atomic;
 mod error;
 mod export;
 mod file;
+mod folder;
 pub mod mdp_export;
 pub mod npy;
 
-pub use atomic::write_atomically;
+pub use atomic::{faults, write_atomically, write_bytes_atomically};
 pub use error::PolicyError;
 pub use export::{GridJson, export_numpy};
 pub use file::{
     FORMAT_VERSION, PolicyFile, PolicyHeader, VerifiedLayout, verify_bytes, write_policy,
+};
+pub use folder::{
+    CHECKPOINT_FILE, Contents, GRID_FILE, MANIFEST_FILE, MANIFEST_FORMAT, Manifest, ManifestEntry,
+    POLICY_FILE, Plan, Request, Reused, SOLVE_FILE, SolveFolder, SolveRecord,
 };
 
 /// A stable 64-bit FNV-1a hash, used for model-configuration hashes (not cryptographic).

@@ -9,7 +9,6 @@ use rtqmdp_filter::{FilterKind, PoseEstimate, PoseFilter, pose_filter};
 use rtqmdp_plot::FieldPlot;
 use rtqmdp_world::{Pose, World, rng_from_seed};
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// A pose in configuration units (mm, mm, degrees).
@@ -245,11 +244,31 @@ where
         });
     }
     let n = scenario.particles.unwrap_or(world.filter.particles);
-    if n == 0 {
+    if n == 0 || n > rtqmdp_world::MAX_PARTICLES {
         return Err(SimError::InvalidScenario {
             path: "particles".into(),
-            expected: "at least 1".into(),
-            found: "0".into(),
+            expected: format!("at least 1 and at most {}", rtqmdp_world::MAX_PARTICLES),
+            found: n.to_string(),
+        });
+    }
+    if let Some(k) = scenario.kidnap
+        && !(k.at_s.is_finite() && k.at_s >= 0.0)
+    {
+        return Err(SimError::InvalidScenario {
+            path: "kidnap.at_s".into(),
+            expected: "a finite time >= 0 seconds".into(),
+            found: k.at_s.to_string(),
+        });
+    }
+    if let Some(t) = scenario
+        .snapshot_times_s
+        .iter()
+        .find(|t| !(t.is_finite() && **t >= 0.0))
+    {
+        return Err(SimError::InvalidScenario {
+            path: "snapshot_times_s".into(),
+            expected: "finite times >= 0 seconds".into(),
+            found: t.to_string(),
         });
     }
     let seed = scenario.seed;
@@ -356,8 +375,8 @@ where
 pub const CSV_HEADER: &str =
     "t_s,true_x,true_y,true_theta,est_x,est_y,est_theta,std_x,std_y,std_theta,collisions";
 
-/// Writes the rows as CSV (mm and degrees) to `path` atomically: a temporary file in the same
-/// folder, then a rename.
+/// Writes the rows as CSV (mm and degrees) to `path` atomically, with
+/// [`rtqmdp_policy::write_atomically`].
 pub fn write_csv(rows: &[LocalizeRow], path: &Path) -> Result<(), SimError> {
     let io = |source| SimError::Io {
         path: path.display().to_string(),
@@ -384,21 +403,10 @@ pub fn write_csv(rows: &[LocalizeRow], path: &Path) -> Result<(), SimError> {
             r.collisions
         );
     }
-    let file_name = path
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = path.with_file_name(format!(".{file_name}.tmp{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    rtqmdp_policy::write_bytes_atomically(path, text.as_bytes()).map_err(|e| match e {
+        rtqmdp_policy::PolicyError::Io { source, .. } => io(source),
+        other => io(std::io::Error::other(other.to_string())),
+    })
 }
 
 /// Writes one PNG and one SVG per snapshot into `dir` (`snapshot_t{t:05.1}s.png` / `.svg`), each

@@ -491,16 +491,93 @@ pub(crate) fn check_theta(axis: &AxisConfig, field: &str) -> Result<(), TaskErro
     Ok(())
 }
 
+/// Longest excerpt of the input an error message quotes.
+pub const MAX_EXCERPT_CHARS: usize = 200;
+
 /// Parses a TOML configuration, naming `source_name` (a file) and the offending key in errors.
+/// The message quotes at most [`MAX_EXCERPT_CHARS`] characters of the input around the error,
+/// however long its line.
 pub fn parse_toml<T: serde::de::DeserializeOwned>(
     text: &str,
     source_name: &str,
 ) -> Result<T, TaskError> {
     toml::from_str(text).map_err(|e| TaskError::Parse {
         source_name: source_name.to_string(),
-        message: e.to_string(),
+        message: short_toml_error(&e, text),
     })
 }
+
+/// The parser's message with its quote of the input cut to an excerpt around the error.
+fn short_toml_error(e: &toml::de::Error, text: &str) -> String {
+    let full = e.to_string();
+    if full.lines().all(|l| l.chars().count() <= MAX_EXCERPT_CHARS) {
+        return full;
+    }
+    let Some(span) = e.span() else {
+        return e.message().chars().take(MAX_EXCERPT_CHARS).collect();
+    };
+    let at = span.start.min(text.len());
+    let line = text[..at].matches('\n').count() + 1;
+    let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let column = text[line_start..at].chars().count() + 1;
+    let half = MAX_EXCERPT_CHARS / 2;
+    let before: String = {
+        let mut v: Vec<char> = text[line_start..at].chars().rev().take(half).collect();
+        v.reverse();
+        v.into_iter().collect()
+    };
+    let after: String = text[at..]
+        .chars()
+        .take_while(|&c| c != '\n')
+        .take(half)
+        .collect();
+    let message: String = e.message().chars().take(MAX_EXCERPT_CHARS).collect();
+    format!("TOML parse error at line {line}, column {column}: {message} (near `{before}{after}`)")
+}
+
+/// The number of states of a grid with these axes, or the error of the first bad axis.
+fn grid_states(axes: &[(&AxisConfig, &str, bool)]) -> Result<u64, TaskError> {
+    let mut n = 1u64;
+    for &(a, field, periodic) in axes {
+        let count = a.to_axis(field, field, periodic)?.count as u64;
+        n = n.saturating_mul(count);
+    }
+    Ok(n)
+}
+
+impl KeeperConfig {
+    /// The number of states of the keeper's grid (ball-visible plus pose-only cells), checking
+    /// the axes; for a memory estimate before anything is allocated.
+    pub fn state_count(&self) -> Result<u64, TaskError> {
+        let g = &self.grid;
+        let pose = grid_states(&[
+            (&g.x, "grid.x", false),
+            (&g.y, "grid.y", false),
+            (&g.theta, "grid.theta", true),
+        ])?;
+        let ball = grid_states(&[(&g.r, "grid.r", false), (&g.phi, "grid.phi", false)])?;
+        Ok(pose.saturating_mul(ball).saturating_add(pose))
+    }
+}
+
+impl ReturnConfig {
+    /// The number of states of the grid, checking the axes; for a memory estimate before
+    /// anything is allocated.
+    pub fn state_count(&self) -> Result<u64, TaskError> {
+        let g = &self.grid;
+        grid_states(&[
+            (&g.x, "grid.x", false),
+            (&g.y, "grid.y", false),
+            (&g.theta, "grid.theta", true),
+        ])
+    }
+}
+
+/// Bytes per state a solve needs at its peak, an upper estimate: the cell kinds (8), the
+/// solver's terminal values and kinds (5), the values and their double buffer (8), the
+/// policy codes (1), the checkpoint copy and its file buffer (8), rounded up for the
+/// exports.
+pub const BYTES_PER_STATE: u64 = 32;
 
 /// A stable hash of the parts of a configuration that change the MDP, as 16 hex digits.
 pub(crate) fn config_hash<T: Serialize>(task: &str, parts: &T) -> String {

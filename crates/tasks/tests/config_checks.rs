@@ -243,6 +243,11 @@ const KEEPER_CASES: &[(&str, &str, &str)] = &[
         "at least 1",
     ),
     (
+        "world.filter.particles = 100000000000",
+        "world.filter.particles",
+        "at most 10000000",
+    ),
+    (
         "world.filter.ess_threshold = 2",
         "world.filter.ess_threshold",
         "probability",
@@ -423,4 +428,44 @@ fn parse_errors_name_the_file_and_the_key() {
             "{text:?} -> {e}"
         );
     }
+}
+
+#[test]
+fn parse_errors_quote_only_an_excerpt_of_a_long_line() {
+    // A 2 MB one-line configuration with an error at its end: the message stays short and
+    // still says where and what.
+    let text = format!(
+        "discount = 1 # {}\nstepp = 1\n{}",
+        "x".repeat(2_000_000),
+        "y".repeat(1_000_000)
+    );
+    let e = parse_toml::<KeeperConfig>(&text, "long.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.len() < 1000, "{} bytes: {}", e.len(), &e[..300]);
+    assert!(e.contains("long.toml"), "{e}");
+    let text = format!("discount = {}", "9".repeat(3_000_000));
+    let e = parse_toml::<KeeperConfig>(&text, "long.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.len() < 1000, "{} bytes", e.len());
+    assert!(e.contains("line 1"), "{e}");
+}
+
+#[test]
+fn state_counts_are_known_before_anything_is_allocated() {
+    assert_eq!(KeeperConfig::default().state_count().unwrap(), 2_980_152);
+    assert_eq!(ReturnConfig::default().state_count().unwrap(), 21_870);
+    // The 2.2e9-state grid of the issue is counted, not built.
+    let c: ReturnConfig =
+        parse_toml("[grid.x]\nlo = -2100\nhi = 2400\nwidth = 0.001\n", "c").unwrap();
+    assert_eq!(c.state_count().unwrap(), 4_500_000 * 27 * 18);
+    let bad: ReturnConfig =
+        parse_toml("[grid.x]\nlo = -2100\nhi = 2400\nwidth = nan\n", "c").unwrap();
+    assert!(
+        bad.state_count()
+            .unwrap_err()
+            .to_string()
+            .starts_with("grid.x.width")
+    );
 }

@@ -435,6 +435,10 @@ impl Default for WorldConfig {
 /// `add_sigma_theta` \[deg\]).
 const MAX_NOISE_SIGMA: f64 = 1e6;
 
+/// Most particles a filter may have: 10⁷ particles take about 1 GB with the resampling
+/// buffers; more is refused at the edge rather than left to abort on allocation.
+pub const MAX_PARTICLES: usize = 10_000_000;
+
 fn invalid(path: impl Into<String>, expected: &str, found: impl std::fmt::Display) -> WorldError {
     WorldError::Invalid {
         path: path.into(),
@@ -609,8 +613,12 @@ impl WorldConfig {
 
         // filter
         let p = &self.filter;
-        if p.particles == 0 {
-            return Err(invalid("filter.particles", "at least 1", p.particles));
+        if p.particles == 0 || p.particles > MAX_PARTICLES {
+            return Err(invalid(
+                "filter.particles",
+                &format!("at least 1 and at most {MAX_PARTICLES}"),
+                p.particles,
+            ));
         }
         if p.reset_tries == 0 {
             return Err(invalid("filter.reset_tries", "at least 1", p.reset_tries));

@@ -14,8 +14,8 @@ mod rng;
 
 pub use config::{
     ActionConfig, BallConfig, CameraConfig, CollisionModel, DEFAULT_ACTIONS, DEFAULT_LANDMARKS,
-    FieldConfig, FilterConfig, FilterKind, JitterConfig, LandmarkConfig, MotionNoiseConfig,
-    WorldConfig, WorldError,
+    FieldConfig, FilterConfig, FilterKind, JitterConfig, LandmarkConfig, MAX_PARTICLES,
+    MotionNoiseConfig, WorldConfig, WorldError,
 };
 pub use field::Field;
 pub use geometry::{Motion, Pose, ball_after_motion, wrap_angle};

@@ -1,0 +1,134 @@
+//! Limits checked at the edge, before anything large is allocated, read or spawned: memory,
+//! threads, durations, input files.
+
+use anyhow::{Result, bail};
+use std::io::Read;
+use std::path::Path;
+
+/// Largest configuration or scenario file read.
+pub const MAX_INPUT_FILE_BYTES: u64 = 1 << 20;
+
+/// Thread counts beyond this multiple of the available cores are refused.
+pub const MAX_THREADS_PER_CORE: usize = 8;
+
+/// Longest `--time-limit` accepted \[s\]: one year.
+pub const MAX_TIME_LIMIT_S: f64 = 365.0 * 86_400.0;
+
+/// `MemAvailable` of `/proc/meminfo` in bytes, where there is one.
+pub fn available_memory() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb.saturating_mul(1024))
+}
+
+/// A byte count for messages.
+pub fn human_bytes(b: u64) -> String {
+    let b = b as f64;
+    const GIB: f64 = (1u64 << 30) as f64;
+    const MIB: f64 = (1u64 << 20) as f64;
+    if b >= GIB {
+        format!("{:.1} GiB", b / GIB)
+    } else {
+        format!("{:.1} MiB", b / MIB)
+    }
+}
+
+/// Refuses `needed` bytes for `what` when they exceed the available memory (the check is
+/// skipped where the available memory is unknown).
+pub fn check_memory(what: &str, needed: u64) -> Result<()> {
+    if let Some(avail) = available_memory()
+        && needed > avail
+    {
+        bail!(
+            "{what} would need about {} of memory, but only {} is available; use a coarser grid or fewer particles",
+            human_bytes(needed),
+            human_bytes(avail)
+        );
+    }
+    Ok(())
+}
+
+/// Checks a `--threads` value (0 = one per core) against the cores of the machine.
+pub fn check_threads(flag: &str, threads: usize) -> Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let max = MAX_THREADS_PER_CORE * cores;
+    if threads > max {
+        bail!(
+            "{flag}: expected at most {max} ({MAX_THREADS_PER_CORE} per core on this machine's {cores} cores; 0 uses one per core), got {threads}"
+        );
+    }
+    Ok(())
+}
+
+/// Checks a duration in seconds given on the command line: finite, > 0 and at most
+/// [`MAX_TIME_LIMIT_S`].
+pub fn check_seconds(flag: &str, s: f64) -> Result<std::time::Duration> {
+    if !(s.is_finite() && s > 0.0 && s <= MAX_TIME_LIMIT_S) {
+        bail!(
+            "{flag}: expected a number of seconds in (0, {MAX_TIME_LIMIT_S:e}] (one year), got {s}"
+        );
+    }
+    Ok(std::time::Duration::from_secs_f64(s))
+}
+
+/// Reads a small text input file (a configuration or scenario): refuses anything but a
+/// regular file, files over [`MAX_INPUT_FILE_BYTES`], and text that is not UTF-8 — before
+/// reading more than the limit.
+pub fn read_input_file(what: &str, path: &Path) -> Result<String> {
+    let meta = std::fs::metadata(path)
+        .map_err(|e| anyhow::anyhow!("reading {what} {}: {e}", path.display()))?;
+    if !meta.is_file() {
+        bail!(
+            "{what} {}: expected a regular file (not a folder, device or pipe)",
+            path.display()
+        );
+    }
+    if meta.len() > MAX_INPUT_FILE_BYTES {
+        bail!(
+            "{what} {}: {} bytes, expected at most {MAX_INPUT_FILE_BYTES} (1 MiB)",
+            path.display(),
+            meta.len()
+        );
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_INPUT_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| anyhow::anyhow!("reading {what} {}: {e}", path.display()))?;
+    if bytes.len() as u64 > MAX_INPUT_FILE_BYTES {
+        bail!(
+            "{what} {}: grew beyond {MAX_INPUT_FILE_BYTES} bytes while being read",
+            path.display()
+        );
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        anyhow::anyhow!(
+            "{what} {}: not UTF-8 text (invalid byte at offset {})",
+            path.display(),
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_are_checked_before_conversion() {
+        for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0, 1e300] {
+            assert!(check_seconds("--time-limit", bad).is_err(), "{bad}");
+        }
+        assert_eq!(
+            check_seconds("--time-limit", 1.5).unwrap(),
+            std::time::Duration::from_millis(1500)
+        );
+    }
+
+    #[test]
+    fn thread_counts_are_bounded_by_the_cores() {
+        check_threads("--threads", 0).unwrap();
+        check_threads("--threads", 1).unwrap();
+        assert!(check_threads("--threads", 100_000).is_err());
+    }
+}
