@@ -97,6 +97,7 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
 pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     let t0 = Instant::now();
     let out = &args.out;
+    crate::limits::check_threads("--threads", args.threads)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)

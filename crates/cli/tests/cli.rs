@@ -470,3 +470,346 @@ fn reproduce_quick_with_the_sensitivity_study() {
         "same seed, same study"
     );
 }
+
+// ---- issue 18: nothing a user made is lost or silently wrong ----
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// A refusal: exit status 1 (an error, neither a panic's 101 nor an abort's 134).
+fn assert_refused(o: &std::process::Output, words: &[&str]) -> String {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "expected exit 1: {err}");
+    for w in words {
+        assert!(err.contains(w), "the message lacks {w:?}: {err}");
+    }
+    err
+}
+
+/// Every file in `dir` with its bytes.
+fn snapshot(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn solve_return(cfg: &str, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "solve",
+        "return",
+        "--config",
+        cfg,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    rtqmdp(&args)
+}
+
+#[test]
+fn bench_decide_refuses_a_folder_of_another_task_and_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let out = dir.path().join("ret");
+    let o = solve_return(&cfg, &out, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = snapshot(&out);
+    assert!(before.contains_key("manifest.json"));
+    let o = rtqmdp(&[
+        "bench",
+        "decide",
+        "--json",
+        "--policy",
+        out.to_str().unwrap(),
+    ]);
+    assert_refused(
+        &o,
+        &["`return`", "keeper", "--force", "Nothing was changed"],
+    );
+    assert!(snapshot(&out) == before, "bench decide changed the folder");
+}
+
+#[test]
+fn solve_refuses_an_out_folder_of_another_configuration_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let out = dir.path().join("custom");
+    let o = solve_return(&cfg, &out, &["--discount", "0.95"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = snapshot(&out);
+    let o = solve_return(&cfg, &out, &[]);
+    assert_refused(&o, &["configuration hash", "--force"]);
+    assert!(
+        snapshot(&out) == before,
+        "the refused solve changed the folder"
+    );
+    // The same configuration may be solved again; --force replaces another one.
+    let o = solve_return(&cfg, &out, &["--discount", "0.95"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = solve_return(&cfg, &out, &["--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = rtqmdp(&["verify", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// The issue's `strace -e inject=rename:signal=SIGKILL:when=N`, deterministically: the binary
+/// exits as if killed just before its N-th atomic rename. Whatever N, the folder never verifies
+/// as the old solve with some new files (or the reverse).
+#[test]
+fn a_solve_killed_at_any_rename_never_verifies_as_a_mixture() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let mut killed_any = false;
+    for n in 1..=7 {
+        let out = dir.path().join(format!("k{n}"));
+        let o = solve_return(&cfg, &out, &["--max-sweeps", "5"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let old_policy = std::fs::read(out.join("policy.rtqp")).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_rtqmdp"))
+            .args([
+                "solve",
+                "return",
+                "--config",
+                &cfg,
+                "--max-sweeps",
+                "10",
+                "--out",
+            ])
+            .arg(&out)
+            .env("RTQMDP_TEST_KILL_AT_RENAME", n.to_string())
+            .output()
+            .unwrap();
+        let v = rtqmdp(&["verify", out.to_str().unwrap()]);
+        if o.status.code() == Some(137) {
+            killed_any = true;
+            let new_policy = std::fs::read(out.join("policy.rtqp")).unwrap();
+            if v.status.success() {
+                assert!(
+                    new_policy == old_policy,
+                    "kill at rename {n}: verified, but policy.rtqp is the new run's"
+                );
+                assert!(String::from_utf8_lossy(&v.stdout).contains("sweep_limit"));
+            } else {
+                assert_refused(&v, &["manifest.json", "interrupted"]);
+            }
+        } else {
+            assert!(o.status.success(), "{}", stderr(&o));
+            assert!(v.status.success(), "{}", stderr(&v));
+        }
+    }
+    assert!(killed_any, "no run was killed: the hook did not fire");
+}
+
+#[test]
+fn verify_names_a_truncated_or_bit_flipped_npy() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let out = dir.path().join("o");
+    assert!(solve_return(&cfg, &out, &[]).status.success());
+    let o = rtqmdp(&["verify", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let npy = out.join("value_pose.npy");
+    let good = std::fs::read(&npy).unwrap();
+    std::fs::write(&npy, &good[..good.len() / 2]).unwrap();
+    assert_refused(
+        &rtqmdp(&["verify", out.to_str().unwrap()]),
+        &["value_pose.npy", "bytes"],
+    );
+    let mut flipped = good.clone();
+    let i = flipped.len() - 8;
+    flipped[i] ^= 1;
+    std::fs::write(&npy, &flipped).unwrap();
+    assert_refused(
+        &rtqmdp(&["verify", out.to_str().unwrap()]),
+        &["value_pose.npy", "CRC-32"],
+    );
+    assert_refused(
+        &rtqmdp(&["verify", dir.path().join("nothing").to_str().unwrap()]),
+        &["manifest.json"],
+    );
+}
+
+#[test]
+fn reproduce_refuses_an_unconverged_policy_it_did_not_write() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = dir.path().join("r");
+    std::fs::create_dir_all(&r).unwrap();
+    // The quick return configuration reproduce uses (the same hash).
+    let q = dir.path().join("q.toml");
+    std::fs::write(
+        &q,
+        "[transitions]\npose_samples = 4000\nball_samples = 1000\nseed = 2003\n",
+    )
+    .unwrap();
+    let o = solve_return(
+        q.to_str().unwrap(),
+        &r.join("return"),
+        &["--max-sweeps", "1"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = snapshot(&r.join("return"));
+    let o = rtqmdp(&["reproduce", "--quick", "--out", r.to_str().unwrap()]);
+    assert_refused(
+        &o,
+        &["did not converge", "--allow-unconverged", "sweep_limit"],
+    );
+    assert!(snapshot(&r.join("return")) == before);
+}
+
+#[test]
+fn inputs_that_crashed_are_refused_with_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().join("o");
+    let o = o.to_str().unwrap();
+    // --time-limit 1e300 panicked in Duration.
+    assert_refused(
+        &rtqmdp(&["solve", "return", "--out", o, "--time-limit", "1e300"]),
+        &["--time-limit"],
+    );
+    // 2.2e9 states aborted on a 17.5 GB allocation.
+    let huge = dir.path().join("huge.toml");
+    std::fs::write(&huge, "[grid.x]\nlo = -2100\nhi = 2400\nwidth = 0.001\n").unwrap();
+    assert_refused(
+        &rtqmdp(&[
+            "solve",
+            "return",
+            "--config",
+            huge.to_str().unwrap(),
+            "--out",
+            o,
+        ]),
+        &["huge.toml", "2187000000 states", "GiB", "available"],
+    );
+    // 10^11 particles aborted.
+    assert_refused(
+        &rtqmdp(&["localize", "--particles", "100000000000", "--out", o]),
+        &["--particles", "10000000"],
+    );
+    // 100000 threads spawned thousands of threads.
+    assert_refused(
+        &rtqmdp(&["solve", "return", "--out", o, "--threads", "100000"]),
+        &["--threads", "per core"],
+    );
+    assert_refused(
+        &rtqmdp(&["reproduce", "--quick", "--out", o, "--threads", "100000"]),
+        &["--threads"],
+    );
+    // --config /dev/zero read until memory ran out.
+    assert_refused(
+        &rtqmdp(&["solve", "return", "--out", o, "--config", "/dev/zero"]),
+        &["/dev/zero", "regular file"],
+    );
+    assert_refused(
+        &rtqmdp(&["localize", "--scenario", "/dev/zero", "--out", o]),
+        &["/dev/zero", "regular file"],
+    );
+    // A 10 MB one-line config gave a 10-20 MB message; one under the size limit gives a
+    // short one.
+    let big = dir.path().join("big.toml");
+    std::fs::write(&big, "x".repeat(10 << 20)).unwrap();
+    let err = assert_refused(
+        &rtqmdp(&[
+            "solve",
+            "return",
+            "--out",
+            o,
+            "--config",
+            big.to_str().unwrap(),
+        ]),
+        &["big.toml", "at most"],
+    );
+    assert!(err.len() < 1000, "{} bytes of error", err.len());
+    std::fs::write(&big, format!("step = {}", "9".repeat(900_000))).unwrap();
+    let err = assert_refused(
+        &rtqmdp(&[
+            "config",
+            "show",
+            "return",
+            "--config",
+            big.to_str().unwrap(),
+        ]),
+        &["big.toml"],
+    );
+    assert!(err.len() < 1000, "{} bytes of error", err.len());
+    assert!(
+        !Path::new(o).exists(),
+        "a refused command created its output folder"
+    );
+}
+
+#[test]
+fn input_that_was_silently_ignored_is_used_or_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // --max-gib nan meant no limit.
+    assert_refused(
+        &rtqmdp(&[
+            "export-mdp",
+            "return",
+            "--out",
+            dir.path().join("m.npz").to_str().unwrap(),
+            "--max-gib",
+            "nan",
+        ]),
+        &["--max-gib"],
+    );
+    // config show checked only [world]: a step reward of 0 with discount 1 passed.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "step = 0\n").unwrap();
+    assert_refused(
+        &rtqmdp(&[
+            "config",
+            "show",
+            "return",
+            "--config",
+            bad.to_str().unwrap(),
+        ]),
+        &["bad.toml", "step"],
+    );
+    // kidnap.at_s = nan was accepted and never fired.
+    let sc = dir.path().join("s.toml");
+    std::fs::write(&sc, "duration_s = 1.0\n[kidnap]\nat_s = nan\n").unwrap();
+    assert_refused(
+        &rtqmdp(&[
+            "localize",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--out",
+            dir.path().join("l").to_str().unwrap(),
+        ]),
+        &["kidnap.at_s"],
+    );
+    // The scenario's seed was overridden by --seed's default.
+    let run = |scenario: &str, extra: &[&str], name: &str| -> Vec<u8> {
+        let sc = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&sc, scenario).unwrap();
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "localize",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = rtqmdp(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out.join("localize.csv")).unwrap()
+    };
+    let short = "duration_s = 1.0\nsnapshot_times_s = []\n";
+    let seven = run(&format!("seed = 7\n{short}"), &[], "seven");
+    let flag_seven = run(short, &["--seed", "7"], "flag7");
+    let zero = run(short, &[], "zero");
+    assert!(seven == flag_seven, "the scenario's seed = 7 was not used");
+    assert!(seven != zero, "seed 7 and seed 0 gave the same run");
+    // --seed, when given, overrides the scenario's (documented precedence).
+    let flag_zero = run(&format!("seed = 7\n{short}"), &["--seed", "0"], "flag0");
+    assert!(flag_zero == zero);
+}

@@ -66,7 +66,7 @@ pub struct Manifest {
     pub config_hash: String,
     /// The command that wrote the folder (`solve`, `reproduce`, `bench decide`, …).
     pub written_by: String,
-    /// Why value iteration stopped (`converged`, `max sweeps`, …); `None` while incomplete.
+    /// Why value iteration stopped (`converged`, `sweep_limit`, `time_limit`); `None` while incomplete.
     pub stop_reason: Option<String>,
     /// Sweeps done; `None` while incomplete.
     pub sweeps: Option<u64>,

@@ -640,6 +640,30 @@ fn bad_scenarios_are_refused_naming_the_field() {
         ),
         (
             LocalizeScenario {
+                particles: Some(100_000_000_000),
+                ..Default::default()
+            },
+            "particles",
+        ),
+        (
+            LocalizeScenario {
+                kidnap: Some(localize::Kidnap {
+                    at_s: f64::NAN,
+                    to: None,
+                }),
+                ..Default::default()
+            },
+            "kidnap.at_s",
+        ),
+        (
+            LocalizeScenario {
+                snapshot_times_s: vec![0.0, f64::NAN],
+                ..Default::default()
+            },
+            "snapshot_times_s",
+        ),
+        (
+            LocalizeScenario {
                 start: Some(PoseDeg {
                     x: 0.0,
                     y: 5000.0,
