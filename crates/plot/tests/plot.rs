@@ -62,3 +62,46 @@ fn zoom_names_only_visible_landmarks() {
         );
     }
 }
+
+/// A figure whose write fails (a full disk, simulated by the atomic writer's fault hook)
+/// leaves the old figure intact and no temporary or scratch file behind.
+#[test]
+fn a_failed_figure_write_leaves_the_old_figure_intact() {
+    use rtqmdp_policy::faults::{Fault, inject};
+    let dir = tempfile::tempdir().unwrap();
+    let world = rtqmdp_world::World::default();
+    let old = rtqmdp_plot::FieldPlot::new(&world, "old");
+    let mut new = rtqmdp_plot::FieldPlot::new(&world, "new");
+    new.add_pose(rtqmdp_world::Pose::new(0.0, 0.0, 0.0), "robot");
+    for ext in ["png", "svg"] {
+        let path = dir.path().join(format!("fig.{ext}"));
+        let save = |p: &rtqmdp_plot::FieldPlot| {
+            if ext == "png" {
+                p.save_png(&path)
+            } else {
+                p.save_svg(&path)
+            }
+        };
+        save(&old).unwrap();
+        let before = std::fs::read(&path).unwrap();
+        let armed = inject(1, Fault::Error);
+        let e = save(&new).unwrap_err().to_string();
+        drop(armed);
+        assert!(e.contains("fig."), "{e}");
+        assert!(
+            std::fs::read(&path).unwrap() == before,
+            "{ext}: the old figure was replaced"
+        );
+        save(&new).unwrap();
+        assert!(
+            std::fs::read(&path).unwrap() != before,
+            "{ext}: the new figure differs"
+        );
+    }
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "only the two figures remain: {names:?}");
+}
