@@ -36,8 +36,9 @@ pub enum BenchCommand {
         /// Print JSON (the only output format; accepted for compatibility).
         #[arg(long)]
         json: bool,
-        /// A `solve keeper` output folder; without it the policy in results/keeper is used,
-        /// solved there first when missing or stale.
+        /// A `solve keeper` output folder, verified and reused (never solved over without
+        /// --force); without it the policy in results/keeper is used, solved there first when
+        /// the folder is empty.
         #[arg(long)]
         policy: Option<std::path::PathBuf>,
         /// Particles N.
@@ -60,8 +61,9 @@ pub enum BenchCommand {
         /// Seed of the simulator, the filter, the episode starts and the decisions.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// A `solve keeper` output folder; without it the policy in results/keeper is used,
-        /// solved there first when missing or stale.
+        /// A `solve keeper` output folder, verified and reused (never solved over without
+        /// --force); without it the policy in results/keeper is used, solved there first when
+        /// the folder is empty.
         #[arg(long)]
         policy: Option<std::path::PathBuf>,
         /// Output folder for soak.csv and soak.json (created if needed).

@@ -435,3 +435,46 @@ pub fn unconverged_note(dir: &Path) -> String {
         _ => String::new(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rtqmdp_grid::{Axis, GridSpace, StateSpace};
+
+    fn write(dir: &Path, stop: &str) {
+        let space = StateSpace::single(
+            GridSpace::new("pose", vec![Axis::new("x", 0.0, 2.0, 1.0, false).unwrap()]).unwrap(),
+        );
+        let header = PolicyHeader {
+            task: "return".into(),
+            space,
+            actions: vec![rtqmdp_mdp::ActionInfo::named("a")],
+            config_hash: "0123456789abcdef".into(),
+            solve: serde_json::json!({}),
+        };
+        SolveFolder::new(dir)
+            .write(&SolveRecord {
+                header: &header,
+                values: &[0.0, 1.0],
+                policy: &[0, 0],
+                stop_reason: stop,
+                sweeps: 1,
+                written_by: "solve",
+            })
+            .unwrap();
+    }
+
+    #[test]
+    fn the_report_says_when_a_reused_policy_did_not_converge() {
+        let dir = tempfile::tempdir().unwrap();
+        write(dir.path(), "sweep_limit");
+        let note = unconverged_note(dir.path());
+        assert!(
+            note.contains("NOT converged") && note.contains("sweep_limit"),
+            "{note}"
+        );
+        write(dir.path(), "converged");
+        assert_eq!(unconverged_note(dir.path()), "");
+        assert_eq!(unconverged_note(&dir.path().join("none")), "");
+    }
+}
