@@ -197,16 +197,20 @@ fn check_particles(particles: usize) -> Result<()> {
     Ok(())
 }
 
-/// `report` as JSON, with a `policy_warning` field when the policy did not converge.
+/// `report` as pretty JSON; with a `policy_warning` field when the policy did not converge
+/// (otherwise exactly the report's own serialisation).
 fn with_policy_warning<T: serde::Serialize>(
     report: &T,
     reused: &rtqmdp_policy::Reused,
-) -> Result<serde_json::Value> {
+) -> Result<String> {
+    let Some(w) = reused.unconverged_warning() else {
+        return Ok(serde_json::to_string_pretty(report)?);
+    };
     let mut v = serde_json::to_value(report)?;
-    if let (Some(w), Some(map)) = (reused.unconverged_warning(), v.as_object_mut()) {
+    if let Some(map) = v.as_object_mut() {
         map.insert("policy_warning".into(), w.into());
     }
-    Ok(v)
+    Ok(serde_json::to_string_pretty(&v)?)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -289,18 +293,15 @@ fn soak(
     bar.finish_and_clear();
     let csv = soak::to_csv(&report);
     rtqmdp_policy::write_atomically(&out.join("soak.csv"), |w| w.write_all(csv.as_bytes()))?;
-    let json = serde_json::to_vec_pretty(&with_policy_warning(&report, &reused)?)?;
-    rtqmdp_policy::write_atomically(&out.join("soak.json"), |w| w.write_all(&json))?;
+    let json = with_policy_warning(&report, &reused)?;
+    rtqmdp_policy::write_atomically(&out.join("soak.json"), |w| w.write_all(json.as_bytes()))?;
     eprintln!(
         "wrote {} and {}; load {}",
         out.join("soak.csv").display(),
         out.join("soak.json").display(),
         loadavg()
     );
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&with_policy_warning(&report.summary, &reused)?)?
-    );
+    println!("{}", with_policy_warning(&report.summary, &reused)?);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -330,10 +331,7 @@ fn decide(
         ..Default::default()
     };
     let report = rtqmdp_decide::bench::bench_decide(solved, &opts)?;
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&with_policy_warning(&report, &reused)?)?
-    );
+    println!("{}", with_policy_warning(&report, &reused)?);
     Ok(ExitCode::SUCCESS)
 }
 
