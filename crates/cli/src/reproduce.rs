@@ -1,7 +1,6 @@
 //! `rtqmdp reproduce --out DIR`: the paper's experiments with one command, stitched into
 //! `DIR/report.md`.
 
-use crate::plot::draw_fig4;
 use crate::solve::{Reuse, ReuseFlags, ensure_policy, peak_rss_mib};
 use crate::tasks::{Task, TaskName};
 use crate::{mechanism, sensitivity};
@@ -294,7 +293,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
 
     // 6. Fig. 4.
     eprintln!("[6/7] Fig. 4");
-    let fig4 = draw_fig4(keeper, kfile.policy(), out, args.seed, 200)?;
+    let fig4 = rtqmdp_experiments::fig4::draw(keeper, kfile.policy(), out, args.seed, 200)?;
 
     // 7. Decision timing (one thread, the real code path).
     eprintln!("[7/7] decision timing");

@@ -4,6 +4,18 @@ pub enum ExperimentError {
     /// The simulator refused a start pose or scenario.
     #[error("simulator: {0}")]
     Sim(#[from] rtqmdp_sim::SimError),
+    /// Reading or writing a file or folder failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: std::path::PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing an output file, or a policy file or solve folder, failed.
+    #[error(transparent)]
+    Policy(#[from] rtqmdp_policy::PolicyError),
     /// Drawing a figure failed.
     #[error(transparent)]
     Plot(#[from] rtqmdp_plot::PlotError),
@@ -23,4 +35,10 @@ pub enum ExperimentError {
         /// What was found.
         got: String,
     },
+}
+
+/// The error of an I/O operation on `path`.
+pub(crate) fn io_error(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> ExperimentError {
+    let path = path.to_path_buf();
+    move |source| ExperimentError::Io { path, source }
 }

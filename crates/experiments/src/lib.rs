@@ -5,6 +5,7 @@
 
 pub mod decide_bench;
 mod error;
+pub mod fig4;
 pub mod fig6;
 pub mod localize;
 pub mod mechanism;
