@@ -333,8 +333,6 @@ fn model_error(
     seed: u64,
 ) -> Result<ExitCode> {
     use anyhow::Context;
-    use rand::RngExt;
-    use rayon::prelude::*;
     let cfg = match crate::tasks::load_config(crate::tasks::TaskName::Keeper, config)? {
         crate::tasks::TaskConfig::Keeper(c) => c,
         crate::tasks::TaskConfig::Return(_) => unreachable!("asked for the keeper"),
@@ -354,58 +352,9 @@ fn model_error(
     let file =
         rtqmdp_policy::PolicyFile::open_for(&folder.policy_path(), "keeper", task.config_hash())
             .with_context(|| format!("run `rtqmdp solve keeper --out {}` first", dir.display()))?;
-    let v = file.values();
-    let n_vis = task.pose_grid().len() * task.n_ball();
-    let mut rng = rtqmdp_world::rng_from_seed(seed, 0);
-    let mut chosen = Vec::with_capacity(cells);
-    while chosen.len() < cells {
-        let s = rng.random_range(0..n_vis);
-        if Backup::cell_kind(&task, s) == rtqmdp_mdp::CellKind::Regular {
-            chosen.push(s);
-        }
-    }
-    let m = task.n_actions();
-    eprintln!("comparing {cells} cells x {m} actions, {samples} joint samples each ...");
-    // per cell: the factorised Q per action, and the brute-force (mean, s.e.) per action
-    type CellRow = (Vec<f32>, Vec<(f64, f64)>);
-    let rows: Vec<CellRow> = chosen
-        .par_iter()
-        .map(|&s| {
-            let mut q = vec![0.0f32; m];
-            task.q_values(s, v, &mut q);
-            let bf = (0..m)
-                .map(|a| task.brute_force_q(s, a, v, samples, seed))
-                .collect();
-            (q, bf)
-        })
-        .collect();
-    let (mut diffs, mut ses, mut regrets) = (Vec::new(), Vec::new(), Vec::new());
-    let mut argmax_differs = 0usize;
-    for (q, bf) in &rows {
-        for (a, &(mean, se)) in bf.iter().enumerate() {
-            diffs.push((q[a] as f64 - mean).abs());
-            ses.push(se);
-        }
-        let best_f = (0..m).fold(0, |b, a| if q[a] > q[b] { a } else { b });
-        let best_bf = (0..m).fold(0, |b, a| if bf[a].0 > bf[b].0 { a } else { b });
-        argmax_differs += (best_f != best_bf) as usize;
-        regrets.push(bf[best_bf].0 - bf[best_f].0);
-    }
-    let pct = |v: &mut Vec<f64>, p: f64| {
-        v.sort_by(f64::total_cmp);
-        v[((v.len() - 1) as f64 * p).round() as usize]
-    };
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let out = serde_json::json!({
-        "benchmark": "model_error",
-        "cells": cells,
-        "actions": m,
-        "samples_per_cell_action": samples,
-        "abs_q_error": {"mean": mean(&diffs), "median": pct(&mut diffs, 0.5), "p95": pct(&mut diffs, 0.95), "max": pct(&mut diffs, 1.0)},
-        "brute_force_standard_error": {"mean": mean(&ses), "median": pct(&mut ses, 0.5)},
-        "greedy_action_differs": argmax_differs as f64 / cells as f64,
-        "regret_of_factorised_greedy_action": {"mean": mean(&regrets), "max": pct(&mut regrets, 1.0)},
-    });
+    let report =
+        rtqmdp_experiments::model_error::measure(&task, file.values(), cells, samples, seed);
+    let out = serde_json::to_value(&report)?;
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(ExitCode::SUCCESS)
 }

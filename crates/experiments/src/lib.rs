@@ -9,6 +9,7 @@ pub mod fig4;
 pub mod fig6;
 pub mod localize;
 pub mod mechanism;
+pub mod model_error;
 pub mod return_trials;
 pub mod sensitivity;
 pub mod soak;
