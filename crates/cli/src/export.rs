@@ -1,6 +1,6 @@
 //! `rtqmdp export-mdp TASK --out mdp.npz`.
 
-use crate::tasks::{Task, TaskConfig, TaskName, build, load_config};
+use crate::tasks::{Task, TaskName, build, load_config};
 use anyhow::{Context, Result, bail};
 use rtqmdp_mdp::Model;
 use rtqmdp_policy::GridJson;
@@ -43,19 +43,13 @@ fn available_gib() -> f64 {
 pub fn run(args: ExportArgs) -> Result<ExitCode> {
     let mut config = load_config(args.task, args.config.as_deref())?;
     if let Some(g) = args.discount {
-        match &mut config {
-            TaskConfig::Keeper(c) => c.discount = g,
-            TaskConfig::Return(c) => c.discount = g,
-        }
+        config.set_discount(g);
     }
     let task = build(config, args.config.as_deref())?;
-    match &task {
-        Task::Keeper(t) => export(t.as_ref(), &task, &args),
-        Task::Return(t) => export(t.as_ref(), &task, &args),
-    }
+    task.with_model(|model| export(model, &task, &args))
 }
 
-fn export<M: Model>(model: &M, task: &Task, args: &ExportArgs) -> Result<ExitCode> {
+fn export<M: Model + ?Sized>(model: &M, task: &Task, args: &ExportArgs) -> Result<ExitCode> {
     let n = model.space().len();
     let nnz = estimate_nonzeros(model, (n / 20_000).max(1));
     let bytes = estimated_bytes(nnz, n + 1, model.n_actions());

@@ -1,11 +1,11 @@
 //! `rtqmdp solve TASK --out DIR`.
 
 use crate::progress::SolveProgress;
-use crate::tasks::{Task, TaskConfig, TaskName, build, load_config};
+use crate::tasks::{Task, TaskName, build, load_config};
 use anyhow::{Result, bail};
 use rtqmdp_mdp::{
-    Backup, Checkpoint, Checkpointer, ExplicitBackup, LogObserver, Model, Observer, Solution,
-    StopReason, SweepMode, ValueIteration,
+    Backup, Checkpoint, Checkpointer, LogObserver, Model, Observer, Solution, StopReason,
+    SweepMode, ValueIteration,
 };
 use rtqmdp_policy::{PolicyHeader, Request, Reused, SolveFolder, SolveRecord};
 use std::io::IsTerminal;
@@ -154,10 +154,7 @@ pub fn solve_to_dir(args: &SolveArgs, written_by: &str) -> Result<SolveOutcome> 
     check_flags(args)?;
     let mut config = load_config(args.task, args.config.as_deref())?;
     if let Some(g) = args.discount {
-        match &mut config {
-            TaskConfig::Keeper(c) => c.discount = g,
-            TaskConfig::Return(c) => c.discount = g,
-        }
+        config.set_discount(g);
     }
     let setup = Instant::now();
     eprintln!(
@@ -212,18 +209,9 @@ fn solve_task(args: &SolveArgs, task: &Task, written_by: &str) -> Result<SolveOu
     if let Some(t) = args.time_limit {
         vi = vi.time_limit(crate::limits::check_seconds("--time-limit", t)?);
     }
-    let solution = match task {
-        Task::Keeper(t) => solve_with(&**t, t.as_ref(), task, &folder, args, &vi, written_by)?,
-        Task::Return(t) => solve_with(
-            &ExplicitBackup::new(t.as_ref())?,
-            t.as_ref(),
-            task,
-            &folder,
-            args,
-            &vi,
-            written_by,
-        )?,
-    };
+    let solution = task.with_backup(|backup, model| {
+        solve_with(backup, model, task, &folder, args, &vi, written_by)
+    })?;
     Ok(SolveOutcome { solution })
 }
 
@@ -278,10 +266,7 @@ fn solve_with<B: Backup + ?Sized, M: Model + ?Sized>(
         );
         return Ok(solution);
     }
-    let tables = match task {
-        Task::Keeper(t) => t.table_stats(),
-        Task::Return(_) => serde_json::Value::Null,
-    };
+    let tables = task.table_stats();
     write_outputs(
         folder,
         args.task,

@@ -1,6 +1,10 @@
-//! Loading the built-in tasks from their defaults or a TOML file.
+//! The tasks the tools know, and everything the CLI does that depends on which task it is:
+//! names, loading from defaults or TOML, checking and building, the discount override, the
+//! model and backup the solver and the exporter use. **The one registration point of a task in
+//! the CLI**: a new task is a variant of each enum here and an arm in each `match`.
 
 use anyhow::{Context, Result};
+use rtqmdp_mdp::{Backup, ExplicitBackup, Model};
 use rtqmdp_tasks::{KeeperConfig, KeeperTask, ReturnConfig, ReturnTask, parse_toml};
 use std::path::Path;
 use std::process::ExitCode;
@@ -42,6 +46,34 @@ pub enum Task {
 }
 
 impl Task {
+    /// Runs `f` on the task as an MDP.
+    pub fn with_model<R>(&self, f: impl FnOnce(&dyn Model) -> R) -> R {
+        match self {
+            Task::Keeper(t) => f(t.as_ref()),
+            Task::Return(t) => f(t.as_ref()),
+        }
+    }
+
+    /// Runs `f` on the Bellman operator the solver sweeps (the keeper's factorised backup; the
+    /// return task's explicit successor lists) and the task as an MDP.
+    pub fn with_backup<R>(
+        &self,
+        f: impl FnOnce(&dyn Backup, &dyn Model) -> Result<R>,
+    ) -> Result<R> {
+        match self {
+            Task::Keeper(t) => f(t.as_ref(), t.as_ref()),
+            Task::Return(t) => f(&ExplicitBackup::new(t.as_ref())?, t.as_ref()),
+        }
+    }
+
+    /// Statistics of the task's transition tables for `solve.json` (null when it has none).
+    pub fn table_stats(&self) -> serde_json::Value {
+        match self {
+            Task::Keeper(t) => t.table_stats(),
+            Task::Return(_) => serde_json::Value::Null,
+        }
+    }
+
     /// Hash of the MDP-relevant configuration.
     pub fn config_hash(&self) -> &str {
         match self {
@@ -68,6 +100,14 @@ pub fn load_config(task: TaskName, file: Option<&Path>) -> Result<TaskConfig> {
 }
 
 impl TaskConfig {
+    /// Overrides the discount γ (`--discount`).
+    pub fn set_discount(&mut self, discount: f64) {
+        match self {
+            TaskConfig::Keeper(c) => c.discount = discount,
+            TaskConfig::Return(c) => c.discount = discount,
+        }
+    }
+
     /// The number of states of the configured grid (its axes checked).
     pub fn state_count(&self) -> Result<u64, rtqmdp_tasks::TaskError> {
         match self {
