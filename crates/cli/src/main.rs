@@ -5,11 +5,9 @@ mod bench;
 mod export;
 mod limits;
 mod localize;
-mod mechanism;
 mod plot;
 mod progress;
 mod reproduce;
-mod sensitivity;
 mod solve;
 mod tasks;
 

@@ -30,7 +30,7 @@ pub struct RolloutArgs {
     #[arg(long, default_value_t = 4)]
     pub seed: u64,
     /// Step limit per rollout.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = rtqmdp_experiments::fig4::MAX_STEPS)]
     pub max_steps: usize,
     /// What to do with a policy folder holding something else.
     #[command(flatten)]

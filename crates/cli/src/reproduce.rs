@@ -1,25 +1,18 @@
-//! `rtqmdp reproduce --out DIR`: the paper's experiments with one command, stitched into
-//! `DIR/report.md`.
+//! `rtqmdp reproduce --out DIR`: the paper's experiments with one command. The reproduction
+//! itself lives in `rtqmdp_experiments::reproduce`; this file parses the flags and supplies
+//! what only the program decides: which policy folders may be reused or solved (the reuse
+//! rules of `crate::solve`) and the progress bars.
 
-use crate::solve::{Reuse, ReuseFlags, ensure_policy, peak_rss_mib};
-use crate::tasks::{Task, TaskName};
-use crate::{mechanism, sensitivity};
-use anyhow::{Context, Result};
+use crate::solve::{Reuse, ReuseFlags, ensure_policy};
+use crate::tasks::{Task, TaskConfig, TaskName, load_config};
+use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use rtqmdp_decide::Solved;
-use rtqmdp_experiments::decide_bench::{BenchOptions, BenchReport, bench_decide};
-use rtqmdp_experiments::fig6::{self, Fig6Run};
-use rtqmdp_experiments::return_trials::{
-    self, Method, PAPER_STARTS, TrialConfig, TrialResult, filter_name,
-};
-use rtqmdp_experiments::stats::{Summary, summarize};
-use rtqmdp_filter::FilterKind;
-use rtqmdp_plot::FieldPlot;
-use rtqmdp_policy::write_atomically;
-use std::fmt::Write as _;
+use rtqmdp_experiments::ExperimentError;
+use rtqmdp_experiments::reproduce::{self, Host, Options, Progress};
+use rtqmdp_policy::PolicyFile;
+use rtqmdp_tasks::{KeeperConfig, KeeperTask, ReturnConfig, ReturnTask};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
 
 /// Arguments of `rtqmdp reproduce`.
 #[derive(Debug, clap::Args)]
@@ -54,979 +47,131 @@ pub struct ReproduceArgs {
     pub reuse: ReuseFlags,
 }
 
-/// The settings a run uses, written into the report.
-struct Plan {
-    starts: Vec<(f64, f64, f64)>,
-    repetitions: usize,
-    trial: TrialConfig,
-    fig6_scale: f64,
-    bench: BenchOptions,
+/// The CLI as the reproduction's host: policies by the reuse rules of `reproduce`, config
+/// files read with the CLI's input checks, indicatif progress bars.
+struct CliHost {
+    reuse: Reuse,
 }
 
-const QUICK_KEEPER: &str = "# rtqmdp reproduce --quick: a coarse ball grid so the keeper solves in a second.\n\
-[grid.r]\nlo = 120.0\nhi = 2020.0\nwidth = 380.0\n\n[grid.phi]\nlo = -92.0\nhi = 92.0\nwidth = 46.0\n\n\
-[transitions]\npose_samples = 4000\nball_samples = 1000\nseed = 2003\n";
-const QUICK_RETURN: &str = "# rtqmdp reproduce --quick\n[transitions]\npose_samples = 4000\nball_samples = 1000\nseed = 2003\n";
+/// An error of the CLI, handed to the library (the whole chain of causes in one message).
+fn host_error(e: anyhow::Error) -> ExperimentError {
+    ExperimentError::Host(format!("{e:#}"))
+}
+
+impl CliHost {
+    fn policy(
+        &self,
+        task: TaskName,
+        dir: &Path,
+        config: Option<&Path>,
+        threads: usize,
+    ) -> reproduce::Result<(Task, PolicyFile)> {
+        ensure_policy(task, dir, config, threads, &self.reuse).map_err(host_error)
+    }
+}
+
+impl Host for CliHost {
+    fn keeper_config(&self, file: Option<&Path>) -> reproduce::Result<KeeperConfig> {
+        match load_config(TaskName::Keeper, file).map_err(host_error)? {
+            TaskConfig::Keeper(c) => Ok(*c),
+            TaskConfig::Return(_) => unreachable!("asked for the keeper"),
+        }
+    }
+    fn return_config(&self, file: Option<&Path>) -> reproduce::Result<ReturnConfig> {
+        match load_config(TaskName::Return, file).map_err(host_error)? {
+            TaskConfig::Return(c) => Ok(*c),
+            TaskConfig::Keeper(_) => unreachable!("asked for the return task"),
+        }
+    }
+    fn keeper_policy(
+        &self,
+        dir: &Path,
+        config: Option<&Path>,
+        threads: usize,
+    ) -> reproduce::Result<(KeeperTask, PolicyFile)> {
+        match self.policy(TaskName::Keeper, dir, config, threads)? {
+            (Task::Keeper(t), f) => Ok((*t, f)),
+            _ => unreachable!("asked for the keeper"),
+        }
+    }
+    fn return_policy(
+        &self,
+        dir: &Path,
+        config: Option<&Path>,
+        threads: usize,
+    ) -> reproduce::Result<(ReturnTask, PolicyFile)> {
+        match self.policy(TaskName::Return, dir, config, threads)? {
+            (Task::Return(t), f) => Ok((*t, f)),
+            _ => unreachable!("asked for the return task"),
+        }
+    }
+    fn progress(&self, len: u64, what: &str) -> Box<dyn Progress + '_> {
+        Box::new(Bar::new(len, what))
+    }
+}
 
 /// A progress bar; when standard error is not a terminal (the bar hides itself), a plain
 /// line every tenth of the work instead.
-fn bar(len: u64, what: &str) -> ProgressBar {
-    use std::io::IsTerminal;
-    let b = ProgressBar::new(len);
-    if !std::io::stderr().is_terminal() {
-        b.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
-    b.set_style(
-        ProgressStyle::with_template(
-            "{prefix:>12} [{bar:40}] {pos}/{len} ({elapsed_precise}, eta {eta})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    b.set_prefix(what.to_string());
-    b
+struct Bar {
+    bar: ProgressBar,
+    what: String,
 }
 
-fn write_text(path: &Path, text: &str) -> Result<()> {
-    write_atomically(path, |w| w.write_all(text.as_bytes()))?;
-    Ok(())
+impl Bar {
+    fn new(len: u64, what: &str) -> Self {
+        use std::io::IsTerminal;
+        let bar = ProgressBar::new(len);
+        if !std::io::stderr().is_terminal() {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+        }
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>12} [{bar:40}] {pos}/{len} ({elapsed_precise}, eta {eta})",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(what.to_string());
+        Self {
+            bar,
+            what: what.to_string(),
+        }
+    }
+}
+
+impl Progress for Bar {
+    fn inc(&self) {
+        self.bar.inc(1);
+        let (k, n) = (self.bar.position(), self.bar.length().unwrap_or(0).max(1));
+        if self.bar.is_hidden() && (k * 10 / n) != ((k - 1) * 10 / n) {
+            eprintln!(
+                "  {} {k}/{n} ({:.0} s)",
+                self.what,
+                self.bar.elapsed().as_secs_f64()
+            );
+        }
+    }
+    fn finish(&self) {
+        self.bar.finish();
+    }
 }
 
 /// `rtqmdp reproduce`.
 pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
-    let t0 = Instant::now();
-    let out = &args.out;
     crate::limits::check_threads("--threads", args.threads)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()?;
-    let plan = if args.quick {
-        Plan {
-            starts: vec![PAPER_STARTS[0], PAPER_STARTS[5]],
-            repetitions: args.repetitions.unwrap_or(1),
-            trial: TrialConfig {
-                particles: 300,
-                max_steps: 120,
-                ..TrialConfig::default()
-            },
-            fig6_scale: 0.25,
-            bench: BenchOptions {
-                beliefs: 20,
-                repeats: 2,
-                exact_beliefs: 5,
-                agreement_beliefs: 50,
-                seed: args.seed,
-                ..BenchOptions::default()
-            },
-        }
-    } else {
-        Plan {
-            starts: PAPER_STARTS.to_vec(),
-            repetitions: args.repetitions.unwrap_or(20),
-            trial: TrialConfig::default(),
-            fig6_scale: 1.0,
-            bench: BenchOptions {
-                seed: args.seed,
-                ..BenchOptions::default()
-            },
-        }
+    let host = CliHost {
+        reuse: Reuse::own("reproduce", args.reuse),
     };
-
-    // 1. Policies.
-    eprintln!("[1/5] policies");
-    let (kcfg, rcfg) = if args.quick {
-        let dir = out.join("configs");
-        std::fs::create_dir_all(&dir)?;
-        write_text(&dir.join("keeper-quick.toml"), QUICK_KEEPER)?;
-        write_text(&dir.join("return-quick.toml"), QUICK_RETURN)?;
-        (
-            Some(dir.join("keeper-quick.toml")),
-            Some(dir.join("return-quick.toml")),
-        )
-    } else {
-        (args.keeper_config.clone(), args.return_config.clone())
+    let options = Options {
+        out: args.out,
+        quick: args.quick,
+        seed: args.seed,
+        repetitions: args.repetitions,
+        keeper_config: args.keeper_config,
+        return_config: args.return_config,
+        sensitivity: args.sensitivity,
+        threads: args.threads,
     };
-    let reuse = Reuse::own("reproduce", args.reuse);
-    let (ktask, kfile) = ensure_policy(
-        TaskName::Keeper,
-        &out.join("keeper"),
-        kcfg.as_deref(),
-        args.threads,
-        &reuse,
-    )?;
-    let (rtask, rfile) = ensure_policy(
-        TaskName::Return,
-        &out.join("return"),
-        rcfg.as_deref(),
-        args.threads,
-        &reuse,
-    )?;
-    let (Task::Keeper(keeper), Task::Return(ret)) = (&ktask, &rtask) else {
-        unreachable!("asked for the keeper and return tasks")
-    };
-    let ksolved = Solved::from_file(keeper.as_ref(), &kfile)?;
-    let rsolved = Solved::from_file(ret.as_ref(), &rfile)?;
-    let t_policies = t0.elapsed().as_secs_f64();
-
-    // 2. Return to the goal (§3.4) with both filters.
-    let specs = return_trials::plan(
-        &Method::ALL,
-        &[FilterKind::UNIFORM, FilterKind::STANDARD],
-        &plan.starts,
-        plan.repetitions,
-        args.seed,
-    );
-    eprintln!("[2/7] return to the goal: {} trials", specs.len());
-    let pb = bar(specs.len() as u64, "trials");
-    let n = specs.len() as u64;
-    let tick = || {
-        pb.inc(1);
-        let k = pb.position();
-        if pb.is_hidden() && (k * 10 / n) != ((k - 1) * 10 / n) {
-            eprintln!("  trials {k}/{n} ({:.0} s)", pb.elapsed().as_secs_f64());
-        }
-    };
-    let results =
-        pool.install(|| return_trials::run_all(rsolved, ret.world(), &specs, &plan.trial, &tick))?;
-    pb.finish();
-    write_text(&out.join("trials.csv"), &return_trials::to_csv(&results))?;
-    let t_trials = t0.elapsed().as_secs_f64();
-
-    // 3. Fig. 6.
-    let mut panels = fig6::paper_panels(&keeper.world().field, args.seed);
-    for p in &mut panels {
-        p.max_steps = ((p.max_steps as f64 * plan.fig6_scale).ceil() as usize).max(1);
-    }
-    eprintln!("[3/7] Fig. 6: {} runs", panels.len());
-    let runs =
-        pool.install(|| fig6::run_all(ksolved, keeper.world(), &panels, plan.trial.particles))?;
-    write_text(&out.join("fig6.csv"), &fig6::to_csv(&runs))?;
-    draw_fig6(keeper.world(), &runs, out)?;
-
-    // 5. The sensitivity study (not with --quick).
-    let study = if args.quick && !args.sensitivity {
-        eprintln!("[4/7] sensitivity study: skipped (--quick)");
-        None
-    } else {
-        let reps = plan.repetitions.min(10);
-        eprintln!("[4/7] sensitivity study ({reps} seeds per start and variant)");
-        let study = sensitivity::run(&sensitivity::StudyInputs {
-            out,
-            threads: args.threads,
-            reuse,
-            pool: &pool,
-            seed: args.seed,
-            starts: &plan.starts,
-            repetitions: reps,
-            trial: plan.trial,
-            return_config: rcfg.as_deref(),
-            keeper_config: kcfg.as_deref(),
-            rsolved,
-            ksolved,
-            main_results: &results,
-            main_fig6: &runs,
-            particles: plan.trial.particles,
-        })?;
-        write_text(
-            &out.join("sensitivity.csv"),
-            &rtqmdp_experiments::sensitivity::to_csv(&study.rows),
-        )?;
-        write_text(
-            &out.join("sensitivity_fig6.csv"),
-            &sensitivity::fig6_csv(&study),
-        )?;
-        sensitivity::draw(&study, out)?;
-        Some(study)
-    };
-
-    // 5b. The mechanism: traced reruns of telling runs, in the defaults and in the variant
-    // (with the main policy) where real-time Q_MDP fails most.
-    eprintln!("[5/7] mechanism traces");
-    let panels_a: Vec<_> = panels.iter().filter(|p| p.panel == 'a').copied().collect();
-    let failing = study.as_ref().and_then(|st| {
-        st.variants
-            .iter()
-            .filter(|v| !v.changes_mdp)
-            .filter_map(|v| {
-                let res = &st.results.iter().find(|r| r.0 == v.name)?.1;
-                let fails = res
-                    .iter()
-                    .filter(|t| {
-                        t.spec.method == Method::Rtqmdp
-                            && t.spec.filter == FilterKind::UNIFORM
-                            && !t.reached
-                    })
-                    .count();
-                (fails > 0).then_some((fails, v, res))
-            })
-            .max_by_key(|x| x.0)
-    });
-    let failing_world = match failing {
-        Some((_, v, _)) => Some(v.world.check()?),
-        None => None,
-    };
-    let mut sources = vec![mechanism::Source {
-        label: "defaults",
-        rsolved,
-        world: ret.world(),
-        results: &results,
-    }];
-    if let (Some((_, v, res)), Some(w)) = (failing, failing_world.as_ref()) {
-        sources.push(mechanism::Source {
-            label: v.name,
-            rsolved,
-            world: w,
-            results: res,
-        });
-    }
-    let mech = mechanism::trace(
-        &sources,
-        &plan.trial,
-        ksolved,
-        keeper.world(),
-        &panels_a,
-        plan.trial.particles,
-        if args.quick { 1 } else { 3 },
-    )?;
-    mechanism::write(&mech, out)?;
-
-    // 6. Fig. 4.
-    eprintln!("[6/7] Fig. 4");
-    let fig4 = rtqmdp_experiments::fig4::draw(keeper, kfile.policy(), out, args.seed, 200)?;
-
-    // 7. Decision timing (one thread, the real code path).
-    eprintln!("[7/7] decision timing");
-    let timing = bench_decide(ksolved, &plan.bench)?;
-    write_text(
-        &out.join("decide.json"),
-        &serde_json::to_string_pretty(&timing)?,
-    )?;
-
-    let elapsed = t0.elapsed().as_secs_f64();
-    let report = report(
-        &args,
-        &plan,
-        &results,
-        &runs,
-        &mech,
-        study.as_ref(),
-        &fig4,
-        &timing,
-        keeper.world(),
-        ksolved.values().len(),
-        out,
-        [t_policies, t_trials, elapsed],
-    )?;
-    write_text(&out.join("report.md"), &report)?;
-    eprintln!(
-        "wrote {} in {elapsed:.0} s",
-        out.join("report.md").display()
-    );
+    reproduce::run(&options, &host)?;
     Ok(ExitCode::SUCCESS)
-}
-
-fn draw_fig6(world: &rtqmdp_world::World, runs: &[Fig6Run], out: &Path) -> Result<()> {
-    let start = runs
-        .iter()
-        .find(|r| r.spec.panel == 'a')
-        .map_or((f64::NAN, f64::NAN, f64::NAN), |r| r.spec.start);
-    let mut a = FieldPlot::new(
-        world,
-        &format!(
-            "Fig. 6(a): into the goal from ({:.0}, {:.0}, {:.0}) for several belief widths",
-            start.0, start.1, start.2
-        ),
-    );
-    a.zoom((1300.0, 2500.0), (-1400.0, 700.0))
-        .width(800)
-        .arrow_length(70.0);
-    for r in runs.iter().filter(|r| r.spec.panel == 'a') {
-        let steps = r
-            .steps_to_goal
-            .map_or("not in".to_string(), |s| format!("{s} steps"));
-        a.add_trajectory_with_arrows(&r.poses, &format!("Δ = {} mm: {steps}", r.spec.delta), 4);
-    }
-    a.save_png(out.join("fig6a.png"))?;
-    a.save_svg(out.join("fig6a.svg"))?;
-    for r in runs.iter().filter(|r| r.spec.panel != 'a') {
-        let title = format!(
-            "Fig. 6({}): {} steps from (2200, 0, 0), Δ = {} mm",
-            r.spec.panel,
-            r.poses.len() - 1,
-            r.spec.delta
-        );
-        let mut p = FieldPlot::new(world, &title);
-        p.zoom((1300.0, 2500.0), (-900.0, 900.0))
-            .width(700)
-            .arrow_length(60.0);
-        p.add_trajectory_with_arrows(&r.poses, "true pose", 6);
-        p.save_png(out.join(format!("fig6{}.png", r.spec.panel)))?;
-        p.save_svg(out.join(format!("fig6{}.svg", r.spec.panel)))?;
-    }
-    Ok(())
-}
-
-type Means = std::collections::BTreeMap<(&'static str, &'static str), (Option<f64>, usize, usize)>;
-
-/// Writes the per-(method, filter) table of `results` and returns the mean times.
-fn trial_table(r: &mut String, results: &[TrialResult], with_paper: bool) -> Result<Means> {
-    writeln!(
-        r,
-        "| method | filter | trials | failures (not in after the cap) | mean time, all [s] | mean time, reached [s] | 95 % CI (reached) | median (reached) [s] | collisions per trial | paper |"
-    )?;
-    writeln!(r, "|---|---|---|---|---|---|---|---|---|---|")?;
-    let paper = |m: Method| match m {
-        Method::Rtqmdp => "44 s",
-        Method::Impl2 => "56 s",
-        Method::Impl1 => "76 s without the failures; some still out after 180 s",
-    };
-    let mut means = Means::new();
-    for filter in [FilterKind::UNIFORM, FilterKind::STANDARD] {
-        for m in Method::ALL {
-            let rows: Vec<&TrialResult> = results
-                .iter()
-                .filter(|t| t.spec.method == m && t.spec.filter == filter)
-                .collect();
-            if rows.is_empty() {
-                continue;
-            }
-            let all: Vec<f64> = rows.iter().map(|t| t.time_s).collect();
-            let reached: Vec<f64> = rows
-                .iter()
-                .filter(|t| t.reached)
-                .map(|t| t.time_s)
-                .collect();
-            let s_all = summarize(&all);
-            let s = summarize(&reached);
-            let coll = rows.iter().map(|t| t.collisions as f64).sum::<f64>() / rows.len() as f64;
-            means.insert(
-                (filter_name(filter), m.as_str()),
-                (
-                    s_all.map(|x| x.mean),
-                    rows.len() - reached.len(),
-                    rows.len(),
-                ),
-            );
-            writeln!(
-                r,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} |",
-                m.as_str(),
-                filter_name(filter),
-                rows.len(),
-                rows.len() - reached.len(),
-                fmt(s_all.map(|x| x.mean)),
-                fmt(s.map(|x| x.mean)),
-                s.filter(|x| x.n > 1).map_or("–".into(), |x| format!(
-                    "{}–{}",
-                    fmt(Some(x.ci95_lo)),
-                    fmt(Some(x.ci95_hi))
-                )),
-                fmt(s.map(|x| x.median)),
-                coll,
-                if with_paper && filter == FilterKind::UNIFORM {
-                    paper(m)
-                } else {
-                    "–"
-                }
-            )?;
-        }
-    }
-    Ok(means)
-}
-
-fn fmt(x: Option<f64>) -> String {
-    match x {
-        Some(v) if v.is_finite() => format!("{v:.1}"),
-        _ => "–".into(),
-    }
-}
-
-/// Mean time with failures at the cap, per method, of one filter's trials.
-fn summaries(results: &[TrialResult], filter: FilterKind) -> [Option<Summary>; 3] {
-    Method::ALL.map(|m| {
-        let v: Vec<f64> = results
-            .iter()
-            .filter(|t| t.spec.method == m && t.spec.filter == filter)
-            .map(|t| t.time_s)
-            .collect();
-        summarize(&v)
-    })
-}
-
-/// The paired difference `time(b) − time(a)` (failures at the cap) over the (start, seed)
-/// pairs both methods ran under `filter`: the methods of one (start, seed) share their random
-/// streams, so the pairing removes the start's and the seed's own difficulty. Positive: `a`
-/// is faster.
-fn paired(results: &[TrialResult], filter: FilterKind, a: Method, b: Method) -> Option<Summary> {
-    let key = |t: &TrialResult| (t.spec.start_index, t.spec.seed);
-    let bs: std::collections::BTreeMap<(usize, u64), f64> = results
-        .iter()
-        .filter(|t| t.spec.method == b && t.spec.filter == filter)
-        .map(|t| (key(t), t.time_s))
-        .collect();
-    let d: Vec<f64> = results
-        .iter()
-        .filter(|t| t.spec.method == a && t.spec.filter == filter)
-        .filter_map(|t| bs.get(&key(t)).map(|tb| tb - t.time_s))
-        .collect();
-    summarize(&d)
-}
-
-/// The §3.4 verdict of a set of trials under `filter`, from the paired differences to both
-/// baselines: `Some(true)` when real-time Q_MDP is faster than both (each 95 % interval of the
-/// difference above 0), `Some(false)` when a baseline is faster (an interval below 0), `None`
-/// when the intervals do not decide. Returns the two differences (impl 1 − Q_MDP, impl 2 −
-/// Q_MDP) as well.
-fn s34_verdict(
-    results: &[TrialResult],
-    filter: FilterKind,
-) -> (Option<bool>, Option<Summary>, Option<Summary>) {
-    let d1 = paired(results, filter, Method::Rtqmdp, Method::Impl1);
-    let d2 = paired(results, filter, Method::Rtqmdp, Method::Impl2);
-    let v = match (d1, d2) {
-        (Some(a), Some(b)) if a.ci95_lo > 0.0 && b.ci95_lo > 0.0 => Some(true),
-        (Some(a), Some(b)) if a.ci95_hi < 0.0 || b.ci95_hi < 0.0 => Some(false),
-        _ => None,
-    };
-    (v, d1, d2)
-}
-
-fn verdict_word(v: Option<bool>) -> &'static str {
-    match v {
-        Some(true) => "Q_MDP faster than both",
-        Some(false) => "a baseline faster",
-        None => "not decided",
-    }
-}
-
-fn diff_text(d: Option<Summary>) -> String {
-    d.map_or("–".into(), |d| {
-        format!("{:+.1} ({:+.1} to {:+.1})", d.mean, d.ci95_lo, d.ci95_hi)
-    })
-}
-
-/// A variant's §3.4 trials, completed with the defaults' trials of the same seeds for the
-/// methods and filters the variant did not rerun (they cannot differ).
-fn variant_trials(
-    st: &sensitivity::Study,
-    variant: &str,
-    defaults: &[TrialResult],
-) -> Vec<TrialResult> {
-    let own: &[TrialResult] = st
-        .results
-        .iter()
-        .find(|r| r.0 == variant)
-        .map_or(&[], |r| r.1.as_slice());
-    let seeds: std::collections::BTreeSet<u64> = own.iter().map(|t| t.spec.seed).collect();
-    let mut all = own.to_vec();
-    for t in defaults {
-        let ran = own
-            .iter()
-            .any(|o| o.spec.method == t.spec.method && o.spec.filter == t.spec.filter);
-        if !ran && seeds.contains(&t.spec.seed) {
-            all.push(*t);
-        }
-    }
-    all
-}
-
-#[allow(clippy::too_many_arguments)]
-fn report(
-    args: &ReproduceArgs,
-    plan: &Plan,
-    results: &[TrialResult],
-    runs: &[Fig6Run],
-    mech: &mechanism::Mechanism,
-    study: Option<&sensitivity::Study>,
-    fig4: &[String],
-    timing: &BenchReport,
-    kworld: &rtqmdp_world::World,
-    keeper_states: usize,
-    out: &Path,
-    times: [f64; 3],
-) -> Result<String> {
-    let mut r = String::new();
-    let solve_info = |dir: &str| -> String {
-        std::fs::read(out.join(dir).join("solve.json"))
-            .ok()
-            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-            .map(|v| {
-                format!(
-                    "{} states, {} sweeps, stop: {}, {:.1} s",
-                    v["states"],
-                    v["sweeps"],
-                    v["stop_reason"].as_str().unwrap_or("?"),
-                    v["seconds"].as_f64().unwrap_or(f64::NAN)
-                )
-            })
-            .unwrap_or_else(|| "(solve.json missing)".into())
-            + &crate::solve::unconverged_note(&out.join(dir))
-    };
-    let cap_s = plan.trial.max_steps as f64 * kworld.action_duration;
-    writeln!(
-        r,
-        "# Reproduction of *Real-Time Decision Making under Uncertainty of State Estimation*\n"
-    )?;
-    writeln!(
-        r,
-        "Command: `rtqmdp reproduce --out {}{} --seed {}`; {:.0} s in all on {} threads (policies {:.0} s, return-to-goal trials {:.0} s{}), peak memory {} MiB. \
-         Every run is seeded: the same command gives the same files.{}\n",
-        out.display(),
-        if args.quick { " --quick" } else { "" },
-        args.seed,
-        times[2],
-        rayon::current_num_threads(),
-        times[0],
-        times[1] - times[0],
-        study.map_or(String::new(), |s| format!(
-            ", sensitivity study {:.0} s",
-            s.seconds
-        )),
-        fmt(peak_rss_mib()),
-        if args.quick {
-            " **This is the --quick smoke test: a coarse keeper grid, 2 start poses, 1 seed, 300 particles and short runs; its numbers are not the paper's experiment.**"
-        } else {
-            ""
-        }
-    )?;
-    writeln!(
-        r,
-        "Policies: keeper — {}; return to the goal — {}.\n",
-        solve_info("keeper"),
-        solve_info("return")
-    )?;
-    writeln!(
-        r,
-        "The world these runs happen in — field, footprint, camera, walk, filters — is specified in the project's `docs/world.md`, with the source of every \
-         default; the protocols are in `docs/experiments.md` and the discretisation in `docs/keeper-model.md`. Robot footprint: a disc of {:.0} mm; \
-         uniform MCL's jitter after resampling: {:.0} mm / {:.0}°.\n",
-        kworld.field.robot_radius(),
-        kworld.filter.uniform_jitter.sigma_xy,
-        kworld.filter.uniform_jitter.sigma_theta.to_degrees()
-    )?;
-
-    // Verdicts
-    writeln!(r, "## What this reproduction says, claim by claim\n")?;
-    let [sq, si1, si2] = summaries(results, FilterKind::UNIFORM);
-    if let (Some(q), Some(i1), Some(i2)) = (sq, si1, si2) {
-        let (v, d1, d2) = s34_verdict(results, FilterKind::UNIFORM);
-        let word = match v {
-            Some(true) => "**Reproduced**",
-            Some(false) => "**Not reproduced**",
-            None => "**Not decided**",
-        };
-        write!(
-            r,
-            "- **§3.4 (real-time Q_MDP returns to the goal faster than the mean-pose baselines; paper 44 s / impl 2 56 s / impl 1 76 s + failures).** {word} \
-             with the defaults and uniform MCL: real-time Q_MDP {:.1} s, impl 1 {:.1} s, impl 2 {:.1} s (a failure counted at {cap_s:.0} s; {} seeds × {} \
-             starts, base seed {}); paired over the same starts and seeds, impl 1 − Q_MDP = {} s and impl 2 − Q_MDP = {} s (mean, 95 % interval); \
-             impl 1 / Q_MDP = {:.2}, impl 2 / Q_MDP = {:.2} (paper: about 1.7 and 1.3).",
-            q.mean,
-            i1.mean,
-            i2.mean,
-            plan.repetitions,
-            plan.starts.len(),
-            args.seed,
-            diff_text(d1),
-            diff_text(d2),
-            i1.mean / q.mean,
-            i2.mean / q.mean
-        )?;
-        if let Some(st) = study {
-            let mut yes = Vec::new();
-            let mut no = Vec::new();
-            let mut open = Vec::new();
-            for var in st
-                .variants
-                .iter()
-                .filter(|v| v.name != rtqmdp_experiments::sensitivity::DEFAULTS)
-            {
-                match s34_verdict(
-                    &variant_trials(st, var.name, &st.defaults_trials),
-                    FilterKind::UNIFORM,
-                )
-                .0
-                {
-                    Some(true) => yes.push(var.name),
-                    Some(false) => no.push(var.name),
-                    None => open.push(var.name),
-                }
-            }
-            let list = |v: &[&str]| {
-                if v.is_empty() {
-                    "no variant".to_string()
-                } else {
-                    v.join(", ")
-                }
-            };
-            write!(
-                r,
-                " Across the sensitivity study ({} seeds per start, one change each): Q_MDP faster than both in {}; a baseline faster in {}; not decided in {}.",
-                st.repetitions,
-                list(&yes),
-                list(&no),
-                list(&open),
-            )?;
-        }
-        writeln!(r, " Table, sensitivity and mechanism below.")?;
-    }
-    let a: Vec<&Fig6Run> = runs.iter().filter(|x| x.spec.panel == 'a').collect();
-    if !a.is_empty() {
-        // The paper (§3.5): for Δ = 50, 100, 200 the larger Δ, the more the robot avoids the walls
-        // on its way into the goal; at Δ = 250 the path is irregular (costs (3) and (4)).
-        let by = |d: f64| a.iter().find(|x| x.spec.delta == d);
-        let mid: Vec<&&Fig6Run> = [50.0, 100.0, 200.0].iter().filter_map(|&d| by(d)).collect();
-        let widens = mid.len() == 3
-            && mid
-                .windows(2)
-                .all(|w| w[1].min_wall_clearance >= w[0].min_wall_clearance)
-            && mid[2].min_wall_clearance > mid[0].min_wall_clearance;
-        let mid_enter = mid.iter().all(|x| x.steps_to_goal.is_some());
-        let d250 = by(250.0);
-        let irregular = match (d250, by(200.0)) {
-            (Some(x), Some(y)) => x
-                .steps_to_goal
-                .is_none_or(|s| y.steps_to_goal.is_some_and(|t| s > t)),
-            _ => false,
-        };
-        let enters_250 = d250.is_some_and(|x| x.steps_to_goal.is_some());
-        let word = match (widens && mid_enter, irregular, enters_250) {
-            (true, true, true) => "**Reproduced**",
-            (true, true, false) => {
-                "**Reproduced, except that at Δ = 250 the robot does not enter within the cap**"
-            }
-            (true, false, _) => "**Reproduced in part** (no irregular path at Δ = 250)",
-            (false, _, _) => "**Not reproduced**",
-        };
-        let first = a.first().expect("non-empty");
-        writeln!(
-            r,
-            "- **§3.5 Fig. 6(a) (for Δ = 50, 100, 200 the larger Δ, the wider the robot keeps from the walls on its way into the goal; at Δ = 250 the path \
-             is irregular).** {word}: from ({:.0}, {:.0}, {:.0}), seed {}, closest approach to a wall after the start {}; steps to the goal {}.",
-            first.spec.start.0,
-            first.spec.start.1,
-            first.spec.start.2,
-            first.spec.seed,
-            a.iter()
-                .map(|x| format!("{:.0} mm at Δ = {}", x.min_wall_clearance, x.spec.delta))
-                .collect::<Vec<_>>()
-                .join(", "),
-            a.iter()
-                .map(|x| format!(
-                    "Δ = {}: {}",
-                    x.spec.delta,
-                    x.steps_to_goal
-                        .map_or("not in within the cap".to_string(), |s| s.to_string())
-                ))
-                .collect::<Vec<_>>()
-                .join(", ")
-        )?;
-    }
-    let bcd: Vec<&Fig6Run> = runs.iter().filter(|x| x.spec.panel != 'a').collect();
-    if let (Some(small), Some(large)) = (bcd.first(), bcd.last()) {
-        let (gx, _) = kworld.field.own_goal_mouth();
-        let end = large.poses.last().copied();
-        let waits_facing = end.is_some_and(|p| p.x < gx && p.theta_deg().abs() < 45.0);
-        let left = large.share_in_goal < 0.5;
-        let word = if left && waits_facing && small.share_in_goal >= 0.5 {
-            "**Reproduced**"
-        } else if left {
-            "**Reproduced in part**"
-        } else {
-            "**Not reproduced**"
-        };
-        writeln!(
-            r,
-            "- **§3.5 Fig. 6(b)–(d) (started in the goal, at Δ = 250 the robot leaves it and waits facing it).** {word}: share of the {} steps inside the goal \
-             {:.2} at Δ = {} and {:.2} at Δ = {}; at the end of the Δ = {} run the robot is at ({:.0}, {:.0}) heading {:.0}° ({}).",
-            large.poses.len() - 1,
-            small.share_in_goal,
-            small.spec.delta,
-            large.share_in_goal,
-            large.spec.delta,
-            large.spec.delta,
-            end.map_or(f64::NAN, |p| p.x),
-            end.map_or(f64::NAN, |p| p.y),
-            end.map_or(f64::NAN, |p| p.theta_deg()),
-            if waits_facing {
-                "outside, facing the goal"
-            } else if left {
-                "outside, not facing the goal"
-            } else {
-                "in or at the goal"
-            }
-        )?;
-    }
-    let finals = fig4
-        .iter()
-        .filter(|l| !l.contains("out_of_domain") && !l.contains("step_limit"))
-        .count();
-    writeln!(
-        r,
-        "- **Fig. 4 (π* with the state known reaches the final states).** {}: {} of {} rollouts end in a final state of Table 1(c).",
-        if finals == fig4.len() {
-            "**Reproduced in kind**"
-        } else {
-            "**Not reproduced**"
-        },
-        finals,
-        fig4.len()
-    )?;
-    let worst = timing
-        .scenarios
-        .iter()
-        .map(|s| s.rtqmdp_min_of_rounds_us.p99)
-        .fold(0.0, f64::max);
-    writeln!(
-        r,
-        "- **§3.3 (a decision within 63 ms on a 192 MHz CPU, cost ∝ particles, not states; 2 goals conceded in a 20-minute game).** The cost claim: \
-         **reproduced** — p99 {worst:.0} µs per decision (fastest of the rounds) on this machine over {} states, {} particles. The game: **not tested** \
-         here (no match simulation yet).\n",
-        keeper_states, timing.particles
-    )?;
-
-    // §3.4
-    writeln!(
-        r,
-        "## §3.4 Return to the goal: real-time Q_MDP against ignoring the uncertainty\n"
-    )?;
-    writeln!(
-        r,
-        "{} start poses × {} seeds × 3 methods × 2 filters, {} particles, belief uniform over the field at the start, cap {cap_s:.0} s ({} actions), real-time \
-         Q_MDP choosing among the 40 walking actions. Time is simulated time until the true pose is inside the goal (x > 2100 mm). Data: `trials.csv`.\n",
-        plan.starts.len(),
-        plan.repetitions,
-        plan.trial.particles,
-        plan.trial.max_steps
-    )?;
-    let means = trial_table(&mut r, results, true)?;
-    writeln!(r)?;
-    let get = |f: &str, m: &str| means.get(&(f, m)).and_then(|x| x.0);
-    writeln!(
-        r,
-        "The paper ran 2 trials per start on a real ERS-210; these are {} per start in the simulated world of `docs/world.md`, so absolute times are \
-         not expected to match; the ordering and the ratios are the comparison that carries over.\n",
-        plan.repetitions
-    )?;
-    if let (Some(qu), Some(qs)) = (get("uniform", "rtqmdp"), get("standard", "rtqmdp")) {
-        let (i1u, i1s) = (
-            get("uniform", "impl1").unwrap_or(f64::NAN),
-            get("standard", "impl1").unwrap_or(f64::NAN),
-        );
-        writeln!(
-            r,
-            "**The open question (§6): a distribution-representing filter.** With standard MCL instead of uniform MCL, real-time Q_MDP takes {qs:.1} s \
-             (uniform: {qu:.1} s, change {:+.1} s) and impl 1 {i1s:.1} s (uniform: {i1u:.1} s, change {:+.1} s).\n",
-            qs - qu,
-            i1s - i1u,
-        )?;
-    }
-
-    // Sensitivity
-    if let Some(st) = study {
-        sensitivity_section(&mut r, st, plan.starts.len())?;
-    }
-
-    // Mechanism
-    mechanism::report_section(&mut r, mech, kworld)?;
-
-    // Fig. 6
-    writeln!(
-        r,
-        "## §3.5 Behaviour against the degree of uncertainty (Fig. 6)\n"
-    )?;
-    writeln!(
-        r,
-        "Keeper policy, ball invisible; every step the belief is {} particles uniform in a square of half-width Δ about the true position with the true heading. Data: `fig6.csv`.\n",
-        plan.trial.particles
-    )?;
-    writeln!(r, "![Fig. 6(a)](fig6a.png)\n")?;
-    writeln!(
-        r,
-        "| panel | Δ [mm] | steps | steps to x > 2100 | collisions | closest approach to a wall after the start [mm] | share of poses in the goal | farthest from the goal centre [mm] |"
-    )?;
-    writeln!(r, "|---|---|---|---|---|---|---|---|")?;
-    for run in runs {
-        writeln!(
-            r,
-            "| {} | {} | {} | {} | {} | {:.0} | {:.2} | {:.0} |",
-            run.spec.panel,
-            run.spec.delta,
-            run.poses.len() - 1,
-            match (run.spec.stop_x_above, run.steps_to_goal) {
-                (None, _) => "–".to_string(),
-                (Some(_), None) => "not reached".into(),
-                (Some(_), Some(s)) => s.to_string(),
-            },
-            run.collisions,
-            run.min_wall_clearance,
-            run.share_in_goal,
-            run.max_distance_from_goal
-        )?;
-    }
-    writeln!(r)?;
-    if let Some(f) = a.first() {
-        let (x, y, t) = f.spec.start;
-        writeln!(
-            r,
-            "Panel (a) starts at ({x:.0}, {y:.0}, {t:.0}){}.\n",
-            if (x, y, t) == fig6::PAPER_PANEL_A_START {
-                ", the paper's start (free for the robot's footprint)"
-            } else {
-                ", the nearest free cell centre: the paper's (2000, −1000, 0) is not free for this footprint"
-            }
-        )?;
-    }
-    writeln!(
-        r,
-        "![Fig. 6(b)](fig6b.png) ![Fig. 6(c)](fig6c.png) ![Fig. 6(d)](fig6d.png)\n"
-    )?;
-
-    // Fig. 4
-    writeln!(r, "## Fig. 4: π* with the state known\n")?;
-    writeln!(r, "![Fig. 4](fig4.png)\n")?;
-    for l in fig4 {
-        writeln!(r, "- {l}")?;
-    }
-    writeln!(r, "\nData: `rollouts.csv`.\n")?;
-
-    // Timing
-    writeln!(r, "## §3.3 Decision time\n")?;
-    writeln!(
-        r,
-        "Keeper policy, {} particles, one thread of this machine (the paper: at most 63 ms on a 192 MHz MIPS). Data: `decide.json`.\n",
-        timing.particles
-    )?;
-    writeln!(
-        r,
-        "| belief | real-time Q_MDP p50 / p99 / max [µs] | same, fastest of the rounds per decision | exact Q_MDP p50 / p99 / max [µs] | candidates (mean) |"
-    )?;
-    writeln!(r, "|---|---|---|---|---|")?;
-    for s in &timing.scenarios {
-        let f = &s.rtqmdp_min_of_rounds_us;
-        writeln!(
-            r,
-            "| {} | {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} | {:.1} |",
-            s.name,
-            s.rtqmdp_us.p50,
-            s.rtqmdp_us.p99,
-            s.rtqmdp_us.max,
-            f.p50,
-            f.p99,
-            f.max,
-            s.exact_us.p50,
-            s.exact_us.p99,
-            s.exact_us.max,
-            s.candidates_mean
-        )?;
-    }
-    let m = &timing.machine;
-    writeln!(
-        r,
-        "\nWhile spinning, the benchmark thread was stalled {:.0} times per second for more than {} µs (mean {:.1} µs, longest {:.0} µs): a decision of t µs is hit with probability ≈ t × {:.0} / 10⁶, which is what separates the wall-clock p99 from the fastest-round p99.",
-        m.stalls_per_s,
-        rtqmdp_experiments::decide_bench::MachineStalls::THRESHOLD_US,
-        m.stall_mean_us,
-        m.stall_max_us,
-        m.stalls_per_s
-    )?;
-    writeln!(
-        r,
-        "\nReal-time and exact Q_MDP pick the same option for {:.1} % of {} random beliefs.",
-        100.0 * timing.agreement,
-        timing.agreement_beliefs
-    )?;
-    Ok(r)
-}
-
-/// The report's sensitivity section: one row per variant, the figure, Fig. 6(a) per variant.
-fn sensitivity_section(r: &mut String, st: &sensitivity::Study, starts: usize) -> Result<()> {
-    writeln!(r, "## Sensitivity: what each modelling choice does\n")?;
-    writeln!(
-        r,
-        "Each variant changes one choice of `docs/world.md` from the defaults (`first-defaults` is the project's first world, kept for comparison with \
-         earlier results), and runs §3.4 ({} seeds per start, {starts} starts, the methods and filters the change can affect; the defaults' row uses the \
-         main run's trials of the same seeds) and Fig. 6(a). Cells: mean time with a failure at the cap [s], failures in brackets; \"=\" where the \
-         variant cannot change the result and was not rerun. The verdict pairs real-time Q_MDP's uniform-MCL trials with each baseline's of the same start and seed (they share their random streams) and gives the mean difference with its 95 % interval; \"faster\" when both intervals lie above 0. \
-         Data: `sensitivity.csv`, `sensitivity_fig6.csv`; work folder `sensitivity/`.\n",
-        st.repetitions
-    )?;
-    writeln!(
-        r,
-        "| variant | change | uniform: Q_MDP | impl 1 | impl 2 | standard: Q_MDP | impl 1 | impl 2 | verdict (uniform, paired): impl 1 − Q_MDP / impl 2 − Q_MDP [s] |"
-    )?;
-    writeln!(r, "|---|---|---|---|---|---|---|---|---|")?;
-    for v in &st.variants {
-        let cell = |filter: &str, m: &str| {
-            st.rows
-                .iter()
-                .find(|x| x.variant == v.name && x.filter == filter && x.method == m)
-                .map_or("=".to_string(), |x| {
-                    format!("{:.1} ({})", x.mean_time_all_s, x.failures)
-                })
-        };
-        let trials = if v.name == rtqmdp_experiments::sensitivity::DEFAULTS {
-            st.defaults_trials.clone()
-        } else {
-            variant_trials(st, v.name, &st.defaults_trials)
-        };
-        let (verdict, d1, d2) = s34_verdict(&trials, FilterKind::UNIFORM);
-        let verdict = format!(
-            "{}; {} / {}",
-            verdict_word(verdict),
-            diff_text(d1),
-            diff_text(d2)
-        );
-        writeln!(
-            r,
-            "| {} | {} = {} | {} | {} | {} | {} | {} | {} | {} |",
-            v.name,
-            v.parameter,
-            v.value,
-            cell("uniform", "rtqmdp"),
-            cell("uniform", "impl1"),
-            cell("uniform", "impl2"),
-            cell("standard", "rtqmdp"),
-            cell("standard", "impl1"),
-            cell("standard", "impl2"),
-            verdict
-        )?;
-    }
-    writeln!(r, "\n![sensitivity](sensitivity.png)\n")?;
-    let deltas: Vec<f64> = st.fig6.first().map_or(Vec::new(), |f| {
-        f.runs.iter().map(|r| r.spec.delta).collect()
-    });
-    write!(
-        r,
-        "Fig. 6(a) per variant (steps to x > 2100, or \"out\" when not in within the cap; collisions in brackets):\n\n| variant |"
-    )?;
-    for d in &deltas {
-        write!(r, " Δ = {d} |")?;
-    }
-    writeln!(r, "\n|---|{}", "---|".repeat(deltas.len()))?;
-    for f in &st.fig6 {
-        write!(
-            r,
-            "| {}{} |",
-            f.variant,
-            if f.same_as_defaults && f.variant != rtqmdp_experiments::sensitivity::DEFAULTS {
-                " (=)"
-            } else {
-                ""
-            }
-        )?;
-        for run in &f.runs {
-            write!(
-                r,
-                " {} ({}) |",
-                run.steps_to_goal
-                    .map_or("out".to_string(), |s| s.to_string()),
-                run.collisions
-            )?;
-        }
-        writeln!(r)?;
-    }
-    writeln!(r)?;
-    Ok(())
 }

@@ -409,18 +409,6 @@ pub fn ensure_policy_reused(
     Ok((built, reused))
 }
 
-/// For reports: a warning when the solve in `dir` did not converge (it was reused with
-/// `--allow-unconverged`), else nothing.
-pub fn unconverged_note(dir: &Path) -> String {
-    match SolveFolder::new(dir).manifest() {
-        Ok(Some(m)) if !m.converged() => format!(
-            " — **NOT converged ({}); reused with --allow-unconverged, so its results are not those of the optimal policy**",
-            m.describe()
-        ),
-        _ => String::new(),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -453,13 +441,16 @@ mod tests {
     fn the_report_says_when_a_reused_policy_did_not_converge() {
         let dir = tempfile::tempdir().unwrap();
         write(dir.path(), "sweep_limit");
-        let note = unconverged_note(dir.path());
+        let note = SolveFolder::new(dir.path()).unconverged_note();
         assert!(
             note.contains("NOT converged") && note.contains("sweep_limit"),
             "{note}"
         );
         write(dir.path(), "converged");
-        assert_eq!(unconverged_note(dir.path()), "");
-        assert_eq!(unconverged_note(&dir.path().join("none")), "");
+        assert_eq!(SolveFolder::new(dir.path()).unconverged_note(), "");
+        assert_eq!(
+            SolveFolder::new(dir.path().join("none")).unconverged_note(),
+            ""
+        );
     }
 }

@@ -16,6 +16,15 @@ pub enum ExperimentError {
     /// Writing an output file, or a policy file or solve folder, failed.
     #[error(transparent)]
     Policy(#[from] rtqmdp_policy::PolicyError),
+    /// Writing text (a report) failed.
+    #[error("formatting: {0}")]
+    Fmt(#[from] std::fmt::Error),
+    /// Reading or writing JSON failed.
+    #[error("JSON: {0}")]
+    Json(#[from] serde_json::Error),
+    /// The program running an experiment failed to provide what it needs (a policy).
+    #[error("{0}")]
+    Host(String),
     /// Drawing a figure failed.
     #[error(transparent)]
     Plot(#[from] rtqmdp_plot::PlotError),

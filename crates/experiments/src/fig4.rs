@@ -12,6 +12,9 @@ use std::path::Path;
 /// A start pose (x mm, y mm, θ deg) and a static ball (field x, y mm; `None`: no ball in sight).
 pub type Fig4Start = ((f64, f64, f64), Option<(f64, f64)>);
 
+/// Step limit of a Fig. 4 rollout (the default of `rtqmdp plot rollouts`; `reproduce` uses it).
+pub const MAX_STEPS: usize = 200;
+
 /// The six starts of Fig. 4.
 pub const FIG4_STARTS: [Fig4Start; 6] = [
     ((1300.0, 0.0, 180.0), None),

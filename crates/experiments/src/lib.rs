@@ -10,6 +10,7 @@ pub mod fig6;
 pub mod localize;
 pub mod mechanism;
 pub mod model_error;
+pub mod reproduce;
 pub mod return_trials;
 pub mod sensitivity;
 pub mod soak;

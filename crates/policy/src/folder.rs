@@ -338,6 +338,19 @@ impl SolveFolder {
         Ok(files)
     }
 
+    /// A note for reports when the folder's solve did not converge (empty otherwise, or when
+    /// there is no readable manifest): it was reused with `--allow-unconverged`, so results
+    /// computed from it are not those of the optimal policy.
+    pub fn unconverged_note(&self) -> String {
+        match self.manifest() {
+            Ok(Some(m)) if !m.converged() => format!(
+                " — **NOT converged ({}); reused with --allow-unconverged, so its results are not those of the optimal policy**",
+                m.describe()
+            ),
+            _ => String::new(),
+        }
+    }
+
     /// What the folder holds, without verifying the files.
     pub fn contents(&self) -> Result<Contents, PolicyError> {
         match self.manifest() {

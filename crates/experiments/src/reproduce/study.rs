@@ -3,13 +3,13 @@
 //! policies solved anew where the MDP changes. Work already done is reused: policies by their
 //! configuration hash (`ensure_policy`), trials by a key of everything they depend on.
 
-use crate::solve::{Reuse, ensure_policy};
-use crate::tasks::{Task, TaskConfig, TaskName, load_config};
-use anyhow::{Context, Result};
+use super::{Host, Result};
+use crate::ExperimentError;
+use crate::error::io_error;
+use crate::fig6::{self, Fig6Run};
+use crate::return_trials::{self, TrialConfig, TrialResult};
+use crate::sensitivity::{self, DEFAULTS, SensitivityRow, Variant};
 use rtqmdp_decide::Solved;
-use rtqmdp_experiments::fig6::{self, Fig6Run};
-use rtqmdp_experiments::return_trials::{self, TrialConfig, TrialResult};
-use rtqmdp_experiments::sensitivity::{self, DEFAULTS, SensitivityRow, Variant};
 use rtqmdp_policy::write_atomically;
 use rtqmdp_tasks::{KeeperConfig, KeeperTask, ReturnConfig, ReturnTask};
 use rtqmdp_world::{World, WorldConfig};
@@ -23,8 +23,8 @@ pub struct StudyInputs<'a> {
     pub out: &'a Path,
     /// Worker threads for solves.
     pub threads: usize,
-    /// Who solves the variants' policies (`reproduce`) and the user's reuse flags.
-    pub reuse: Reuse,
+    /// Who solves (or reuses) the variants' policies.
+    pub host: &'a dyn Host,
     /// The pool the trials run in.
     pub pool: &'a rayon::ThreadPool,
     /// Base seed.
@@ -83,20 +83,6 @@ pub struct Study {
     pub seconds: f64,
 }
 
-fn return_base(file: Option<&Path>) -> Result<ReturnConfig> {
-    match load_config(TaskName::Return, file)? {
-        TaskConfig::Return(c) => Ok(*c),
-        TaskConfig::Keeper(_) => unreachable!("asked for the return task"),
-    }
-}
-
-fn keeper_base(file: Option<&Path>) -> Result<KeeperConfig> {
-    match load_config(TaskName::Keeper, file)? {
-        TaskConfig::Keeper(c) => Ok(*c),
-        TaskConfig::Return(_) => unreachable!("asked for the keeper"),
-    }
-}
-
 /// The world with the parts that only the filter, the camera and the simulator read taken from
 /// `base`: two variants whose `mdp_part` agree have the same MDP.
 fn mdp_part(world: &WorldConfig, base: &WorldConfig) -> WorldConfig {
@@ -107,25 +93,47 @@ fn mdp_part(world: &WorldConfig, base: &WorldConfig) -> WorldConfig {
     w
 }
 
-/// Solves (or reuses) the policy of `task` for a variant's configuration, written as TOML into
-/// the variant's folder; variants with the same MDP share the folder of the first of them.
-fn variant_policy(
-    task: TaskName,
+/// The folder of a variant's policy of task `name` (`"return"`, `"keeper"`): variants with the
+/// same MDP share the folder of the first of them. The variant's configuration is written
+/// there as TOML (`NAME.toml`); returns the folder and that file.
+fn variant_folder(
+    name: &str,
     toml_text: &str,
     mdp_key: String,
     own_dir: &Path,
     shared: &mut BTreeMap<String, PathBuf>,
-    threads: usize,
-    reuse: &Reuse,
-) -> Result<(Task, rtqmdp_policy::PolicyFile)> {
+) -> Result<(PathBuf, PathBuf)> {
     let dir = shared
         .entry(mdp_key)
-        .or_insert_with(|| own_dir.join(task.as_str()))
+        .or_insert_with(|| own_dir.join(name))
         .clone();
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let cfg = dir.join(format!("{}.toml", task.as_str()));
+    std::fs::create_dir_all(&dir).map_err(io_error(&dir))?;
+    let cfg = dir.join(format!("{name}.toml"));
     write_atomically(&cfg, |w| w.write_all(toml_text.as_bytes()))?;
-    ensure_policy(task, &dir, Some(&cfg), threads, reuse)
+    Ok((dir, cfg))
+}
+
+/// TOML of a configuration (for the variants' files and keys).
+fn to_toml<T: serde::Serialize>(value: &T, pretty: bool) -> Result<String> {
+    let text = if pretty {
+        toml::to_string_pretty(value)
+    } else {
+        toml::to_string(value)
+    };
+    text.map_err(|e| ExperimentError::Invalid {
+        field: "sensitivity variant",
+        expected: "a configuration that serialises as TOML",
+        got: e.to_string(),
+    })
+}
+
+/// A variant's world, checked.
+fn checked(world: &WorldConfig, variant: &str) -> Result<World> {
+    world.check().map_err(|e| ExperimentError::Invalid {
+        field: "sensitivity variant world",
+        expected: "a valid world",
+        got: format!("{variant}: {e}"),
+    })
 }
 
 /// Trials of a variant, reused from `dir/trials.json` when everything they depend on is the
@@ -157,7 +165,7 @@ fn cached_trials(
         return Ok(c.results);
     }
     let results = run()?;
-    std::fs::create_dir_all(dir)?;
+    std::fs::create_dir_all(dir).map_err(io_error(dir))?;
     let text = serde_json::to_string(&CacheRef {
         key,
         results: &results,
@@ -169,12 +177,12 @@ fn cached_trials(
 /// Runs the study.
 pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
     let t0 = Instant::now();
-    let rbase = return_base(inp.return_config)?;
-    let kbase = keeper_base(inp.keeper_config)?;
+    let rbase = inp.host.return_config(inp.return_config)?;
+    let kbase = inp.host.keeper_config(inp.keeper_config)?;
     let rvariants = sensitivity::variants(&rbase.world);
     let kvariants = sensitivity::variants(&kbase.world);
     let root = inp.out.join("sensitivity");
-    std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
+    std::fs::create_dir_all(&root).map_err(io_error(&root))?;
     let mut shared_r = BTreeMap::new();
     let mut shared_k = BTreeMap::new();
     let seeds_of_defaults: BTreeSet<u64> = return_trials::plan(
@@ -224,37 +232,27 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
             continue;
         }
         let dir = root.join(v.name);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(&dir).map_err(io_error(&dir))?;
         // §3.4
         let mut rcfg = rbase.clone();
         rcfg.world = v.world.clone();
         let owned_r = if v.changes_mdp {
-            let key = toml::to_string(&ReturnConfig {
-                world: mdp_part(&v.world, &rbase.world),
-                ..rbase.clone()
-            })?;
-            Some(variant_policy(
-                TaskName::Return,
-                &toml::to_string_pretty(&rcfg)?,
-                key,
-                &dir,
-                &mut shared_r,
-                inp.threads,
-                &inp.reuse,
-            )?)
+            let key = to_toml(
+                &ReturnConfig {
+                    world: mdp_part(&v.world, &rbase.world),
+                    ..rbase.clone()
+                },
+                false,
+            )?;
+            let (pdir, cfg) =
+                variant_folder("return", &to_toml(&rcfg, true)?, key, &dir, &mut shared_r)?;
+            Some(inp.host.return_policy(&pdir, Some(&cfg), inp.threads)?)
         } else {
             None
         };
-        let world: World = v
-            .world
-            .check()
-            .with_context(|| format!("variant {}", v.name))?;
+        let world = checked(&v.world, v.name)?;
         let (rsolved, policy_hash) = match &owned_r {
-            Some((Task::Return(t), f)) => (
-                Solved::from_file(t.as_ref(), f)?,
-                t.config_hash().to_string(),
-            ),
-            Some(_) => unreachable!("asked for the return task"),
+            Some((t, f)) => (Solved::from_file(t, f)?, t.config_hash().to_string()),
             None => (inp.rsolved, inp.rsolved.task().config_hash().to_string()),
         };
         let trial = TrialConfig {
@@ -269,47 +267,39 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
             inp.seed,
         );
         let key = serde_json::to_string(&(
-            &toml::to_string(&v.world)?,
+            &to_toml(&v.world, false)?,
             format!("{trial:?}"),
             &specs,
             &policy_hash,
         ))?;
         let results = cached_trials(&dir, &key, || {
             eprintln!("      {} trials", specs.len());
-            Ok(inp
-                .pool
-                .install(|| return_trials::run_all(rsolved, &world, &specs, &trial, &|| {}))?)
+            inp.pool
+                .install(|| return_trials::run_all(rsolved, &world, &specs, &trial, &|| {}))
         })?;
         rows.extend(sensitivity::rows(v, &results));
         all_results.push((v.name, results));
         // Fig. 6(a)
         if v.changes_fig6 {
-            let kworld: World = kv
-                .world
-                .check()
-                .with_context(|| format!("variant {} (keeper)", v.name))?;
+            let kworld = checked(&kv.world, v.name)?;
             let owned_k = if v.changes_mdp {
                 let mut kcfg = kbase.clone();
                 kcfg.world = kv.world.clone();
-                let key = toml::to_string(&KeeperConfig {
-                    world: mdp_part(&kv.world, &kbase.world),
-                    ..kbase.clone()
-                })?;
-                Some(variant_policy(
-                    TaskName::Keeper,
-                    &toml::to_string_pretty(&kcfg)?,
-                    key,
-                    &dir,
-                    &mut shared_k,
-                    inp.threads,
-                    &inp.reuse,
-                )?)
+                let key = to_toml(
+                    &KeeperConfig {
+                        world: mdp_part(&kv.world, &kbase.world),
+                        ..kbase.clone()
+                    },
+                    false,
+                )?;
+                let (pdir, cfg) =
+                    variant_folder("keeper", &to_toml(&kcfg, true)?, key, &dir, &mut shared_k)?;
+                Some(inp.host.keeper_policy(&pdir, Some(&cfg), inp.threads)?)
             } else {
                 None
             };
             let ksolved = match &owned_k {
-                Some((Task::Keeper(t), f)) => Solved::from_file(t.as_ref(), f)?,
-                Some(_) => unreachable!("asked for the keeper"),
+                Some((t, f)) => Solved::from_file(t, f)?,
                 None => inp.ksolved,
             };
             let panels: Vec<_> = fig6::paper_panels(&kworld.field, inp.seed)
@@ -350,7 +340,7 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
 /// `sensitivity_fig6.csv`: `variant, parameter, value, delta, steps_to_goal, collisions,
 /// min_wall_clearance_mm, same_as_defaults` (empty `steps_to_goal`: not in within the cap).
 pub fn fig6_csv(study: &Study) -> String {
-    let mut t = rtqmdp_experiments::table::CsvText::new(&[
+    let mut t = crate::table::CsvText::new(&[
         "variant",
         "parameter",
         "value",

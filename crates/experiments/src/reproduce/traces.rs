@@ -1,11 +1,11 @@
 //! The mechanism behind the §3.4 and Fig. 6(a) outcomes: traced reruns of telling runs, the
 //! cloud's width over time, and the option values of the decisions in front of the goal mouth.
 
-use anyhow::Result;
+use super::Result;
+use crate::fig6::Fig6Spec;
+use crate::mechanism::{self, TraceRow};
+use crate::return_trials::{Method, TrialConfig, TrialResult, TrialSpec};
 use rtqmdp_decide::Solved;
-use rtqmdp_experiments::fig6::Fig6Spec;
-use rtqmdp_experiments::mechanism::{self, TraceRow};
-use rtqmdp_experiments::return_trials::{Method, TrialConfig, TrialResult, TrialSpec};
 use rtqmdp_filter::FilterKind;
 use rtqmdp_plot::LineChart;
 use rtqmdp_policy::write_atomically;
