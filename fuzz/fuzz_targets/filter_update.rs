@@ -10,9 +10,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use rtqmdp_filter::{Detection, FilterKind, Odometry, PoseFilter, Support, Target, pose_filter};
+use rtqmdp_filter::{PoseFilter, Support, standard_mcl, uniform_mcl};
 use rtqmdp_fuzz::Bytes;
-use rtqmdp_world::{Motion, World, WorldConfig, rng_from_seed};
+use rtqmdp_world::{Detection, Motion, Odometry, Target, World, WorldConfig, rng_from_seed};
 
 /// Filter steps per input at most (keeps one execution in the milliseconds).
 const MAX_STEPS: usize = 64;
@@ -81,12 +81,15 @@ fn check_invariants(f: &PoseFilter, step: usize) {
 fuzz_target!(|data: &[u8]| {
     let mut b = Bytes::new(data);
     let flags = b.u8();
-    let kind = if flags & 1 == 0 { FilterKind::Uniform } else { FilterKind::Standard };
     let n = 50 + (b.u8() % 151) as usize;
     let mut rng = rng_from_seed(b.u64(), 0);
     let world = if flags & 2 == 0 { World::default() } else { fuzzed_world(&mut b) };
     let nl = world.landmarks.len();
-    let mut f = pose_filter(&world, kind, n, &mut rng);
+    let mut f = if flags & 1 == 0 {
+        uniform_mcl(&world, n, &mut rng)
+    } else {
+        standard_mcl(&world, n, &mut rng)
+    };
     check_invariants(&f, 0);
     let mut dets = Vec::with_capacity(4);
     for step in 1..=MAX_STEPS {
