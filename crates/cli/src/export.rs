@@ -56,7 +56,10 @@ fn export<M: Model + ?Sized>(model: &M, task: &Task, args: &ExportArgs) -> Resul
     let gib = bytes as f64 / (1u64 << 30) as f64;
     let limit = match args.max_gib {
         Some(g) if g.is_finite() && g > 0.0 => g,
-        Some(g) => bail!("--max-gib: expected a finite positive number of GiB, got {g}"),
+        Some(g) => bail!(
+            "--max-gib: expected a finite positive number of GiB, got {}",
+            crate::limits::short_number(g)
+        ),
         None => available_gib() / 2.0,
     };
     if gib > limit {

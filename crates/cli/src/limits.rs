@@ -66,10 +66,22 @@ pub fn check_threads(flag: &str, threads: usize) -> Result<()> {
 pub fn check_seconds(flag: &str, s: f64) -> Result<std::time::Duration> {
     if !(s.is_finite() && s > 0.0 && s <= MAX_TIME_LIMIT_S) {
         bail!(
-            "{flag}: expected a number of seconds in (0, {MAX_TIME_LIMIT_S:e}] (one year), got {s}"
+            "{flag}: expected a number of seconds in (0, {MAX_TIME_LIMIT_S:e}] (one year), got {}",
+            short_number(s)
         );
     }
     Ok(std::time::Duration::from_secs_f64(s))
+}
+
+/// A number as a user would write it: plain when short, in scientific notation when its
+/// plain form would be long (1e300 prints 301 digits plainly).
+pub fn short_number(x: f64) -> String {
+    let plain = x.to_string();
+    if plain.len() <= 20 {
+        plain
+    } else {
+        format!("{x:e}")
+    }
 }
 
 /// Reads a small text input file (a configuration or scenario): refuses anything but a
@@ -123,6 +135,12 @@ mod tests {
             check_seconds("--time-limit", 1.5).unwrap(),
             std::time::Duration::from_millis(1500)
         );
+        // the message quotes the number short, not as 301 digits
+        let e = check_seconds("--time-limit", 1e300)
+            .unwrap_err()
+            .to_string();
+        assert!(e.ends_with("got 1e300"), "{e}");
+        assert!(e.len() < 120, "{e}");
     }
 
     #[test]
