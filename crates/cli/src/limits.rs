@@ -88,6 +88,12 @@ pub fn short_number(x: f64) -> String {
 /// regular file, files over [`MAX_INPUT_FILE_BYTES`], and text that is not UTF-8 — before
 /// reading more than the limit.
 pub fn read_input_file(what: &str, path: &Path) -> Result<String> {
+    read_input_file_sized(what, path, MAX_INPUT_FILE_BYTES)
+}
+
+/// [`read_input_file`] with another size limit \[bytes\] (an episode log may be larger than
+/// a configuration).
+pub fn read_input_file_sized(what: &str, path: &Path, max_bytes: u64) -> Result<String> {
     let meta = std::fs::metadata(path)
         .map_err(|e| anyhow::anyhow!("reading {what} {}: {e}", path.display()))?;
     if !meta.is_file() {
@@ -96,20 +102,20 @@ pub fn read_input_file(what: &str, path: &Path) -> Result<String> {
             path.display()
         );
     }
-    if meta.len() > MAX_INPUT_FILE_BYTES {
+    if meta.len() > max_bytes {
         bail!(
-            "{what} {}: {} bytes, expected at most {MAX_INPUT_FILE_BYTES} (1 MiB)",
+            "{what} {}: {} bytes, expected at most {max_bytes}",
             path.display(),
             meta.len()
         );
     }
     let mut bytes = Vec::new();
     std::fs::File::open(path)
-        .and_then(|f| f.take(MAX_INPUT_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .and_then(|f| f.take(max_bytes + 1).read_to_end(&mut bytes))
         .map_err(|e| anyhow::anyhow!("reading {what} {}: {e}", path.display()))?;
-    if bytes.len() as u64 > MAX_INPUT_FILE_BYTES {
+    if bytes.len() as u64 > max_bytes {
         bail!(
-            "{what} {}: grew beyond {MAX_INPUT_FILE_BYTES} bytes while being read",
+            "{what} {}: grew beyond {max_bytes} bytes while being read",
             path.display()
         );
     }

@@ -7,6 +7,7 @@ mod limits;
 mod localize;
 mod plot;
 mod progress;
+mod replay;
 mod reproduce;
 mod solve;
 mod tasks;
@@ -41,6 +42,9 @@ enum Command {
     /// Benchmarks that print JSON.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Write an HTML page replaying a run: an episode log, or one §3.4 trial run and recorded
+    /// (`--trial START`).
+    Replay(replay::ReplayArgs),
     /// Check a solve folder against its manifest.json: exit 0 when every file it lists has
     /// its size and checksum, else name the first bad file.
     Verify {
@@ -85,6 +89,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Solve(args) => solve::run(args),
         Command::Reproduce(args) => reproduce::run(args),
+        Command::Replay(args) => replay::run(args),
         Command::Config(ConfigCommand::Show { task, config }) => {
             tasks::show_config(task, config.as_deref())
         }

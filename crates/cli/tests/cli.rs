@@ -296,6 +296,7 @@ fn reproduce_quick_is_complete_and_identical_with_1_2_and_4_threads() {
         "fig6a.png",
         "fig6a.svg",
         "fig6b.png",
+        "replays/fig6a-delta-250.html",
         "keeper/policy.rtqp",
         "return/policy.rtqp",
     ] {
@@ -812,4 +813,65 @@ fn input_that_was_silently_ignored_is_used_or_refused() {
     // --seed, when given, overrides the scenario's (documented precedence).
     let flag_zero = run(&format!("seed = 7\n{short}"), &["--seed", "0"], "flag0");
     assert!(flag_zero == zero);
+}
+
+#[test]
+fn replay_runs_a_trial_writes_its_log_and_replays_the_log_to_the_same_page() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let d = |name: &str| dir.path().join(name).display().to_string();
+    let o = rtqmdp(&[
+        "replay",
+        "--trial",
+        "9",
+        "--seed",
+        "2",
+        "--method",
+        "impl1",
+        "--particles",
+        "200",
+        "--policy",
+        &d("return"),
+        "--config",
+        &cfg,
+        "--out",
+        &d("a.html"),
+        "--log-out",
+        &d("a.json"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d("a.json")).unwrap()).unwrap();
+    assert_eq!(log["format"], "rtqmdp-episode");
+    let steps = log["steps"].as_array().unwrap();
+    assert!(!steps.is_empty());
+    // 200 particles, at most 300 kept: all of them, as (x, y, θ) triples
+    assert_eq!(steps[0]["particles"].as_array().unwrap().len(), 600);
+    let o = rtqmdp(&["replay", &d("a.json"), "--out", &d("b.html")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (
+        std::fs::read_to_string(d("a.html")).unwrap(),
+        std::fs::read_to_string(d("b.html")).unwrap(),
+    );
+    assert_eq!(a, b, "replaying the written log gives the same page");
+    assert!(a.contains("<canvas id=\"field\""));
+    // bad input: neither a log nor a trial, an out-of-range start, a log of another format
+    assert_refused(&rtqmdp(&["replay", "--out", &d("c.html")]), &["--trial"]);
+    assert_refused(
+        &rtqmdp(&[
+            "replay",
+            "--trial",
+            "10",
+            "--policy",
+            &d("return"),
+            "--config",
+            &cfg,
+        ]),
+        &["--trial", "0 to 9"],
+    );
+    std::fs::write(d("bad.json"), r#"{"format": "something else"}"#).unwrap();
+    assert_refused(
+        &rtqmdp(&["replay", &d("bad.json"), "--out", &d("c.html")]),
+        &["bad.json"],
+    );
 }

@@ -135,6 +135,19 @@ pub fn run_observed(
     particles: usize,
     observe: &mut dyn FnMut(&Fig6Step<'_>),
 ) -> Result<Fig6Run, ExperimentError> {
+    run_with(solved, world, spec, particles, observe, &mut [])
+}
+
+/// [`run_observed`] with further observers of the closed loop (an
+/// [`EpisodeRecorder`](crate::episode::EpisodeRecorder), say); they do not change the run.
+pub fn run_with(
+    solved: Solved<'_, KeeperTask>,
+    world: &World,
+    spec: &Fig6Spec,
+    particles: usize,
+    observe: &mut dyn FnMut(&Fig6Step<'_>),
+    observers: &mut [&mut dyn LoopObserver<BallEstimate>],
+) -> Result<Fig6Run, ExperimentError> {
     if !(spec.delta.is_finite() && spec.delta >= 0.0) {
         return Err(ExperimentError::Invalid {
             field: "delta",
@@ -160,6 +173,11 @@ pub fn run_observed(
         steps_to_goal: None,
         poses: vec![sim.pose()],
     };
+    let mut all: Vec<&mut dyn LoopObserver<BallEstimate>> = Vec::with_capacity(observers.len() + 1);
+    all.push(&mut track);
+    for o in observers.iter_mut() {
+        all.push(&mut **o);
+    }
     simulate(
         &mut sim,
         &mut belief,
@@ -167,7 +185,7 @@ pub fn run_observed(
         &mut policy,
         &mut rng,
         spec.max_steps as u64,
-        &mut [&mut track],
+        &mut all,
     )?;
     let (poses, mut steps_to_goal) = (track.poses, track.steps_to_goal);
     if steps_to_goal.is_none()

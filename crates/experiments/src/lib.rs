@@ -4,12 +4,14 @@
 //! results come back in a fixed order, so a run does not depend on the thread count.
 
 pub mod decide_bench;
+pub mod episode;
 mod error;
 pub mod fig4;
 pub mod fig6;
 pub mod localize;
 pub mod mechanism;
 pub mod model_error;
+pub mod replay;
 pub mod reproduce;
 pub mod return_trials;
 pub mod sensitivity;

@@ -209,6 +209,19 @@ pub fn run_trial_observed(
     cfg: &TrialConfig,
     observe: &mut dyn FnMut(&StepRecord<'_>),
 ) -> Result<TrialResult, ExperimentError> {
+    let mut records = Records(observe);
+    run_trial_with(solved, world, spec, cfg, &mut [&mut records])
+}
+
+/// [`run_trial`] with further observers of the closed loop (an
+/// [`EpisodeRecorder`](crate::episode::EpisodeRecorder), say); they do not change the run.
+pub fn run_trial_with(
+    solved: Solved<'_, ReturnTask>,
+    world: &World,
+    spec: &TrialSpec,
+    cfg: &TrialConfig,
+    observers: &mut [&mut dyn LoopObserver<()>],
+) -> Result<TrialResult, ExperimentError> {
     if cfg.particles == 0 {
         return Err(ExperimentError::Invalid {
             field: "particles",
@@ -224,7 +237,12 @@ pub fn run_trial_observed(
         .method
         .policy(solved, spec.seed, cfg.rtqmdp_stand_still)?;
     let task = solved.task();
-    let mut records = Records(observe);
+    let mut stop = StopWhen(|sim: &Simulator| task.is_final(&sim.pose()));
+    let mut all: Vec<&mut dyn LoopObserver<()>> = Vec::with_capacity(observers.len() + 1);
+    all.push(&mut stop);
+    for o in observers.iter_mut() {
+        all.push(&mut **o);
+    }
     let end = simulate(
         &mut sim,
         &mut filter,
@@ -232,10 +250,7 @@ pub fn run_trial_observed(
         policy.as_mut(),
         &mut frng,
         cfg.max_steps as u64,
-        &mut [
-            &mut StopWhen(|sim: &Simulator| task.is_final(&sim.pose())),
-            &mut records,
-        ],
+        &mut all,
     )?;
     let reached = task.is_final(&sim.pose());
     Ok(TrialResult {

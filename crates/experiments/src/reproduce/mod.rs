@@ -283,6 +283,19 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
     )?;
     traces::write(&mech, out)?;
 
+    // 5c. Replays of telling runs (HTML pages, docs/replay.md).
+    let replays = write_replays(
+        rcfg.as_deref(),
+        rsolved,
+        ret.world(),
+        &results,
+        &plan.trial,
+        ksolved,
+        keeper.world(),
+        &panels_a,
+        out,
+    )?;
+
     // 6. Fig. 4.
     eprintln!("[6/7] Fig. 4");
     let fig4 = crate::fig4::draw(
@@ -310,6 +323,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
         &mech,
         study.as_ref(),
         &fig4,
+        &replays,
         &timing,
         keeper.world(),
         ksolved.values().len(),
@@ -323,6 +337,139 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
         out.join("report.md").display()
     );
     Ok(out.join("report.md"))
+}
+
+/// One replay page written by [`write_replays`].
+struct Replay {
+    label: String,
+    what: String,
+    /// The command that replays the same run (empty when there is none).
+    command: String,
+    file: String,
+    steps: usize,
+    bytes: usize,
+}
+
+/// Particles kept per step in the replays (every k-th of the belief).
+const REPLAY_PARTICLES: usize = 300;
+
+/// Replays of telling runs into `out/replays/`: real-time Q_MDP's slowest §3.4 trial under
+/// uniform MCL (a failure if it has any), the baseline trial with the most collisions, and
+/// Fig. 6(a) at the largest Δ. The runs are rerun with a recorder; being seeded, they are the
+/// same runs.
+#[allow(clippy::too_many_arguments)]
+fn write_replays(
+    return_config: Option<&Path>,
+    rsolved: Solved<'_, ReturnTask>,
+    rworld: &rtqmdp_world::World,
+    results: &[TrialResult],
+    trial: &TrialConfig,
+    ksolved: Solved<'_, KeeperTask>,
+    kworld: &rtqmdp_world::World,
+    panels_a: &[fig6::Fig6Spec],
+    out: &Path,
+) -> Result<Vec<Replay>> {
+    use crate::episode::EpisodeRecorder;
+    let dir = out.join("replays");
+    std::fs::create_dir_all(&dir).map_err(io_error(&dir))?;
+    let mut picks: Vec<(String, &TrialResult)> = Vec::new();
+    let slowest = results
+        .iter()
+        .filter(|t| t.spec.method == Method::Rtqmdp && t.spec.filter == FilterKind::UNIFORM)
+        .max_by(|a, b| {
+            (!a.reached, a.time_s)
+                .partial_cmp(&(!b.reached, b.time_s))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+    if let Some(t) = slowest {
+        picks.push(("rtqmdp-slowest".into(), t));
+    }
+    let crashing = results
+        .iter()
+        .filter(|t| t.spec.method != Method::Rtqmdp)
+        .max_by_key(|t| (t.collisions, !t.reached));
+    if let Some(t) = crashing {
+        picks.push(("baseline-most-collisions".into(), t));
+    }
+    let mut written = Vec::new();
+    for (label, t) in picks {
+        let s = t.spec;
+        let what = format!(
+            "§3.4, {} with {} MCL, start {} ({}, {}, {}°), seed {}: {} after {:.1} s, {} collisions",
+            s.method.as_str(),
+            s.filter.name(),
+            s.start_index,
+            s.start.0,
+            s.start.1,
+            s.start.2,
+            s.seed,
+            if t.reached { "in the goal" } else { "not in" },
+            t.time_s,
+            t.collisions
+        );
+        let mut rec = EpisodeRecorder::new(rworld, what.clone(), REPLAY_PARTICLES);
+        return_trials::run_trial_with(rsolved, rworld, &s, trial, &mut [&mut rec])?;
+        let command = PAPER_STARTS
+            .iter()
+            .position(|&p| p == s.start)
+            .map_or(String::new(), |i| {
+                format!(
+                    "rtqmdp replay --trial {i} --seed {} --method {} --filter {} --particles {} --max-steps {} --policy {}{}",
+                    s.seed,
+                    s.method.as_str(),
+                    s.filter.name(),
+                    trial.particles,
+                    trial.max_steps,
+                    out.join("return").display(),
+                    return_config.map_or(String::new(), |c| format!(" --config {}", c.display()))
+                )
+            });
+        written.push(write_replay(&dir, &label, &what, command, rec.finish())?);
+    }
+    if let Some(spec) = panels_a.iter().max_by(|a, b| a.delta.total_cmp(&b.delta)) {
+        let what = format!(
+            "Fig. 6(a), Δ = {} mm, {} particles, from ({}, {}, {}°)",
+            spec.delta, trial.particles, spec.start.0, spec.start.1, spec.start.2
+        );
+        let mut rec = EpisodeRecorder::new(kworld, what.clone(), REPLAY_PARTICLES);
+        fig6::run_with(
+            ksolved,
+            kworld,
+            spec,
+            trial.particles,
+            &mut |_| {},
+            &mut [&mut rec],
+        )?;
+        let label = format!("fig6a-delta-{}", spec.delta);
+        written.push(write_replay(
+            &dir,
+            &label,
+            &what,
+            String::new(),
+            rec.finish(),
+        )?);
+    }
+    Ok(written)
+}
+
+fn write_replay(
+    dir: &Path,
+    label: &str,
+    what: &str,
+    command: String,
+    log: crate::episode::EpisodeLog,
+) -> Result<Replay> {
+    let page = crate::replay::html(&log)?;
+    let file = format!("{label}.html");
+    rtqmdp_policy::write_bytes_atomically(&dir.join(&file), page.as_bytes())?;
+    Ok(Replay {
+        label: label.to_string(),
+        what: what.to_string(),
+        command,
+        file: format!("replays/{file}"),
+        steps: log.steps.len(),
+        bytes: page.len(),
+    })
 }
 
 fn draw_fig6(world: &rtqmdp_world::World, runs: &[Fig6Run], out: &Path) -> Result<()> {
@@ -536,6 +683,7 @@ fn report(
     mech: &traces::Mechanism,
     study: Option<&study::Study>,
     fig4: &[String],
+    replays: &[Replay],
     timing: &BenchReport,
     kworld: &rtqmdp_world::World,
     keeper_states: usize,
@@ -891,6 +1039,30 @@ fn report(
         r,
         "![Fig. 6(b)](fig6b.png) ![Fig. 6(c)](fig6c.png) ![Fig. 6(d)](fig6d.png)\n"
     )?;
+
+    // Replays
+    writeln!(r, "## Replays\n")?;
+    writeln!(
+        r,
+        "Pages that replay a run step by step (particles, true and estimated pose, the options' Q and votes; open them in a browser, no network needed; `docs/replay.md`). Any §3.4 trial: `rtqmdp replay --trial START --seed S --method M --filter F` (START numbers the paper's ten start poses, 0–9; the seed is the trial's, as in `trials.csv`).\n"
+    )?;
+    for rp in replays {
+        writeln!(
+            r,
+            "- [{}]({}) — {} ({} steps, {:.2} MB){}",
+            rp.label,
+            rp.file,
+            rp.what,
+            rp.steps,
+            rp.bytes as f64 / 1e6,
+            if rp.command.is_empty() {
+                String::new()
+            } else {
+                format!("; the same run: `{}`", rp.command)
+            }
+        )?;
+    }
+    writeln!(r)?;
 
     // Fig. 4
     writeln!(r, "## Fig. 4: π* with the state known\n")?;

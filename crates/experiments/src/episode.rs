@@ -1,0 +1,288 @@
+//! Episode logs: what a closed-loop run believed and did, step by step, for replays
+//! (`rtqmdp replay`, [`crate::replay`]).
+//!
+//! [`EpisodeRecorder`] is a [`LoopObserver`] of the one closed loop, so any run — a §3.4
+//! trial, a Fig. 6 run, the soak — can record itself. The log is one JSON document
+//! ([`EpisodeLog`], format `rtqmdp-episode` version 1, `docs/replay.md`): the field drawn
+//! from the run's own world, the action names, and per decision the true pose, the ball,
+//! the estimate, a subsample of the particles, the decision's options (Q, standard error,
+//! votes), the action taken and the collisions so far.
+//!
+//! **Size.** Particles are kept at a stride so that at most
+//! [`EpisodeRecorder::max_particles`] are stored per step (every k-th particle of the belief;
+//! the belief's size and k are stored), with positions rounded to 1 mm and headings to 1°.
+//! At 300 particles a 360-step trial logs about 1.6 MB of JSON.
+
+use rtqmdp_decide::{Choice, Decision};
+use rtqmdp_filter::PoseEstimate;
+use rtqmdp_sim::Simulator;
+use rtqmdp_sim::closed_loop::{BeliefSource, DecisionView, Flow, LoopObserver, LoopParts};
+use rtqmdp_world::{Pose, World};
+use serde::{Deserialize, Serialize};
+
+/// The format name in every log.
+pub const FORMAT: &str = "rtqmdp-episode";
+/// The format version.
+pub const VERSION: u32 = 1;
+
+/// A landmark as drawn.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LandmarkLog {
+    /// Its name.
+    pub name: String,
+    /// x \[mm\].
+    pub x: f64,
+    /// y \[mm\].
+    pub y: f64,
+}
+
+/// The field as the replay draws it, from the run's own world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FieldLog {
+    /// The wall outline, a closed polygon \[mm\].
+    pub outline: Vec<[f64; 2]>,
+    /// Bounding box `[x_min, x_max, y_min, y_max]` \[mm\].
+    pub bounds: [f64; 4],
+    /// Robot disc radius \[mm\].
+    pub robot_radius: f64,
+    /// The landmarks.
+    pub landmarks: Vec<LandmarkLog>,
+}
+
+impl FieldLog {
+    /// The field of `world`.
+    pub fn of(world: &World) -> Self {
+        let f = &world.field;
+        let (x0, x1, y0, y1) = f.bounds();
+        Self {
+            outline: f.outline().iter().map(|&(x, y)| [x, y]).collect(),
+            bounds: [x0, x1, y0, y1],
+            robot_radius: f.robot_radius(),
+            landmarks: world
+                .landmarks
+                .iter()
+                .map(|l| LandmarkLog {
+                    name: l.name.clone(),
+                    x: l.x,
+                    y: l.y,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// One option of a decision: `[name, Q, standard error, votes]` ("stand" = standing still);
+/// a number that is not finite (no standard error from one particle, no votes from a
+/// baseline) is `None` (`null` in the JSON).
+pub type OptionLog = (String, Option<f64>, Option<f64>, Option<f64>);
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// One decision.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DecisionLog {
+    /// The choice (an action name, or "stand").
+    pub choice: String,
+    /// Its value (`None` when not finite).
+    pub value: Option<f64>,
+    /// Every option considered, best first.
+    pub options: Vec<OptionLog>,
+}
+
+/// One step: the state before the decision, the decision, and what the action did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepLog {
+    /// Simulated time at the decision \[s\].
+    pub t: f64,
+    /// True pose `[x mm, y mm, θ deg]`.
+    pub truth: [f64; 3],
+    /// The ball on the field `[x, y]` \[mm\], if any.
+    pub ball: Option<[f64; 2]>,
+    /// The estimate `[x, y, θ deg, std x, std y, std θ deg]` (`None` for a belief without
+    /// usable weights).
+    pub estimate: Option<[f64; 6]>,
+    /// Particles in the belief.
+    pub n_particles: usize,
+    /// Every `stride`-th particle as `[x, y, θ]` triples, mm and degrees, rounded.
+    pub particles: Vec<i32>,
+    /// The stride of `particles`.
+    pub stride: usize,
+    /// The decision, or `None` when the belief was refused (the robot stood still).
+    pub decision: Option<DecisionLog>,
+    /// The action taken (a name, or "stand").
+    pub action: String,
+    /// Wall collisions after the action.
+    pub collisions: u64,
+}
+
+/// A whole episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeLog {
+    /// [`FORMAT`].
+    pub format: String,
+    /// [`VERSION`].
+    pub version: u32,
+    /// What the run was (shown as the page title).
+    pub title: String,
+    /// The field.
+    pub field: FieldLog,
+    /// Action names by index.
+    pub actions: Vec<String>,
+    /// Duration of one action \[s\].
+    pub action_duration_s: f64,
+    /// How the particles were reduced (stated in the page).
+    pub particles_note: String,
+    /// The steps, one per decision.
+    pub steps: Vec<StepLog>,
+    /// The true pose after the last action `[x, y, θ deg]` (`None` before the first).
+    pub final_truth: Option<[f64; 3]>,
+}
+
+fn deg3(p: &Pose) -> [f64; 3] {
+    [p.x, p.y, p.theta.to_degrees()]
+}
+
+/// Records an episode from the closed loop.
+pub struct EpisodeRecorder {
+    log: EpisodeLog,
+    max_particles: usize,
+    ball: Option<[f64; 2]>,
+}
+
+impl EpisodeRecorder {
+    /// A recorder for a run in `world`, titled `title`, keeping at most `max_particles`
+    /// particles per step (at least 1).
+    pub fn new(world: &World, title: impl Into<String>, max_particles: usize) -> Self {
+        let max_particles = max_particles.max(1);
+        Self {
+            log: EpisodeLog {
+                format: FORMAT.into(),
+                version: VERSION,
+                title: title.into(),
+                field: FieldLog::of(world),
+                actions: (0..world.actions.len())
+                    .map(|a| world.actions.get(a).name.clone())
+                    .collect(),
+                action_duration_s: world.action_duration,
+                particles_note: format!(
+                    "at most {max_particles} particles per step (every k-th of the belief, k stated per step), positions rounded to 1 mm and headings to 1°"
+                ),
+                steps: Vec::new(),
+                final_truth: None,
+            },
+            max_particles,
+            ball: None,
+        }
+    }
+
+    /// The particle limit per step.
+    pub fn max_particles(&self) -> usize {
+        self.max_particles
+    }
+
+    /// The log so far.
+    pub fn log(&self) -> &EpisodeLog {
+        &self.log
+    }
+
+    /// The finished log.
+    pub fn finish(self) -> EpisodeLog {
+        self.log
+    }
+
+    fn name(&self, choice: Choice) -> String {
+        match choice {
+            Choice::Walk(a) => self
+                .log
+                .actions
+                .get(a)
+                .cloned()
+                .unwrap_or_else(|| format!("action {a}")),
+            Choice::StandStill => "stand".into(),
+        }
+    }
+
+    fn decision_log(&self, d: &Decision<'_>) -> DecisionLog {
+        let mut options: Vec<OptionLog> = d
+            .options
+            .iter()
+            .map(|o| {
+                (
+                    self.name(o.choice),
+                    finite(o.q),
+                    finite(o.std_error),
+                    finite(o.votes),
+                )
+            })
+            .collect();
+        options.sort_by(|a, b| {
+            b.1.unwrap_or(f64::NEG_INFINITY)
+                .total_cmp(&a.1.unwrap_or(f64::NEG_INFINITY))
+        });
+        DecisionLog {
+            choice: self.name(d.choice),
+            value: finite(d.value),
+            options,
+        }
+    }
+}
+
+impl<O> LoopObserver<O> for EpisodeRecorder {
+    fn before_step(&mut self, parts: &mut LoopParts<'_, O>) -> Result<Flow, rtqmdp_sim::SimError> {
+        self.ball = parts.sim.ball().map(|(x, y)| [x, y]);
+        Ok(Flow::Continue)
+    }
+
+    fn on_decision(&mut self, v: &DecisionView<'_, O>) {
+        let n = v.particles.len();
+        let stride = n.div_ceil(self.max_particles).max(1);
+        let mut particles = Vec::with_capacity(3 * n.div_ceil(stride));
+        for p in v.particles.iter().step_by(stride) {
+            particles.extend([
+                p.x.round() as i32,
+                p.y.round() as i32,
+                p.theta.to_degrees().round() as i32,
+            ]);
+        }
+        let estimate = PoseEstimate::from_particles(v.particles, v.weights).map(|e| {
+            [
+                e.mean.x,
+                e.mean.y,
+                e.mean.theta.to_degrees(),
+                e.std_x,
+                e.std_y,
+                e.std_theta.to_degrees(),
+            ]
+        });
+        let decision = v.decision.ok().map(|d| self.decision_log(d));
+        self.log.steps.push(StepLog {
+            t: v.t_s,
+            truth: deg3(&v.truth),
+            ball: self.ball,
+            estimate,
+            n_particles: n,
+            particles,
+            stride,
+            decision,
+            action: "stand".into(),
+            collisions: v.collisions,
+        });
+    }
+
+    fn after_step(
+        &mut self,
+        _step: u64,
+        action: Option<usize>,
+        sim: &Simulator,
+        _belief: &dyn BeliefSource,
+    ) {
+        let name = self.name(action.map_or(Choice::StandStill, Choice::Walk));
+        if let Some(s) = self.log.steps.last_mut() {
+            s.action = name;
+            s.collisions = sim.collisions();
+        }
+        self.log.final_truth = Some(deg3(&sim.pose()));
+    }
+}

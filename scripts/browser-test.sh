@@ -1,0 +1,125 @@
+#!/usr/bin/env bash
+# The replay page in a real browser (issue #17): headless Chromium (Debian's package, installed
+# here if missing) loads a generated page, steps through it, and must report no script error;
+# a screenshot at a known step must show the robot's marker at the pixel where the log puts it.
+#
+#   scripts/browser-test.sh [WORKDIR]
+#
+# Builds the release binary, solves the return task into WORKDIR (5 s), replays one §3.4
+# trial (impl 1 from start 9, seed 2), then checks with Chromium:
+#   1. at steps 0, K and the last (page.html#step=N): no script error, the page is at step N,
+#      and the true pose's marker pixel it reports equals the one computed here from the log;
+#   2. a screenshot at step K has the marker's red at that pixel.
+# Exits 0 when every check passes.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+work=${1:-/tmp/rtqmdp-browser-test}
+rm -rf "$work"
+mkdir -p "$work"
+
+browser=$(command -v chromium || command -v chromium-browser || true)
+if [[ -z "$browser" ]]; then
+    echo "installing chromium from Debian's packages ..." >&2
+    sudo_cmd=""
+    [[ $(id -u) -eq 0 ]] || sudo_cmd="sudo"
+    $sudo_cmd apt-get update -q >/dev/null
+    DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -q chromium >/dev/null
+    browser=$(command -v chromium)
+fi
+echo "browser: $browser" >&2
+
+cargo build --release -q -p rtqmdp
+bin=${CARGO_TARGET_DIR:-target}/release/rtqmdp
+"$bin" solve return --out "$work/return" >"$work/solve.log" 2>&1
+"$bin" replay --trial 9 --seed 2 --method impl1 --policy "$work/return" \
+    --out "$work/page.html" --log-out "$work/log.json" 2>"$work/replay.log"
+cat "$work/replay.log" >&2
+
+chrome() {
+    timeout 120 "$browser" --headless --no-sandbox --disable-gpu --hide-scrollbars \
+        --force-device-scale-factor=1 --window-size=1300,900 --virtual-time-budget=3000 "$@" \
+        2>>"$work/chromium.log"
+}
+
+steps=$(python3 -c "import json,sys; print(len(json.load(open(sys.argv[1]))['steps']))" "$work/log.json")
+k=$((steps / 2))
+for s in 0 "$k" $((steps - 1)); do
+    chrome --dump-dom "file://$work/page.html#step=$s" >"$work/dom-$s.html"
+done
+chrome --screenshot="$work/step-$k.png" "file://$work/page.html#step=$k" >/dev/null
+
+python3 - "$work" "$k" "$steps" <<'PY'
+import json, re, struct, sys, zlib
+
+work, k, steps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+log = json.load(open(f"{work}/log.json"))
+x0, x1, y0, y1 = log["field"]["bounds"]
+pad = 20.0
+s = (800 - 2 * pad) / (x1 - x0)
+
+def expected(step):
+    x, y, _ = log["steps"][step]["truth"]
+    return pad + (x - x0) * s, pad + (y1 - y) * s
+
+failures = []
+for step in (0, k, steps - 1):
+    dom = open(f"{work}/dom-{step}.html").read()
+    body = re.search(r"<body([^>]*)>", dom)
+    attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body.group(1))) if body else {}
+    errors = re.search(r'<div id="errors">([^<]*)', dom)
+    if attrs.get("errors") != "0" or (errors and errors.group(1).strip()):
+        failures.append(f"step {step}: script errors: {attrs.get('errors')} {errors.group(1) if errors else ''}")
+    if attrs.get("step") != str(step):
+        failures.append(f"step {step}: the page is at step {attrs.get('step')}")
+    ex, ey = expected(step)
+    mx, my = float(attrs.get("marker-x", "nan")), float(attrs.get("marker-y", "nan"))
+    if not (abs(mx - ex) < 0.6 and abs(my - ey) < 0.6):
+        failures.append(f"step {step}: marker at ({mx}, {my}), the log puts it at ({ex:.1f}, {ey:.1f})")
+    print(f"step {step}: no script error, marker ({mx}, {my}) = log ({ex:.1f}, {ey:.1f})")
+
+def png_pixels(path):
+    data = open(path, "rb").read()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
+    pos, idat, w = 8, b"", 0
+    while pos < len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        chunk = data[pos + 8:pos + 8 + n]
+        if kind == b"IHDR":
+            w, h, depth, ctype = struct.unpack(">IIBB", chunk[:10])
+            assert depth == 8 and ctype in (2, 6), f"unsupported PNG ({depth}, {ctype})"
+            bpp = 3 if ctype == 2 else 4
+        elif kind == b"IDAT":
+            idat += chunk
+        pos += 12 + n
+    raw = zlib.decompress(idat)
+    stride = w * bpp
+    rows, prev, i = [], bytearray(stride), 0
+    for _ in range(h):
+        f, line = raw[i], bytearray(raw[i + 1:i + 1 + stride])
+        i += 1 + stride
+        for x in range(stride):
+            a = line[x - bpp] if x >= bpp else 0
+            b = prev[x]
+            c = prev[x - bpp] if x >= bpp else 0
+            if f == 1: line[x] = (line[x] + a) & 255
+            elif f == 2: line[x] = (line[x] + b) & 255
+            elif f == 3: line[x] = (line[x] + (a + b) // 2) & 255
+            elif f == 4:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                line[x] = (line[x] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
+        rows.append(bytes(line))
+        prev = line
+    return lambda x, y: tuple(rows[y][x * bpp:x * bpp + 3])
+
+pixel = png_pixels(f"{work}/step-{k}.png")
+ex, ey = expected(k)
+rgb = pixel(int(round(ex)), int(round(ey)))
+print(f"screenshot step {k}: pixel ({round(ex)}, {round(ey)}) = rgb{rgb}")
+if not (rgb[0] > 200 and rgb[1] < 70 and rgb[2] < 70):
+    failures.append(f"screenshot step {k}: pixel at the marker is {rgb}, not the marker's red")
+if failures:
+    print("FAILED:\n  " + "\n  ".join(failures))
+    sys.exit(1)
+print("browser test passed")
+PY
