@@ -109,14 +109,6 @@ pub struct SolveArgs {
     pub force: bool,
 }
 
-/// Peak resident memory of this process in MiB (Linux), if known.
-pub fn peak_rss_mib() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
-}
-
 /// What `solve` produced.
 pub struct SolveOutcome {
     /// The solution.
@@ -314,7 +306,7 @@ fn write_outputs<M: Model + ?Sized>(
         "threads": s.threads,
         "mode": s.mode,
         "discount": model.discount(),
-        "peak_rss_mib": peak_rss_mib(),
+        "peak_rss_mib": rtqmdp_experiments::soak::proc_status_mib("VmHWM"),
         "transition_tables": tables,
     });
     let header = PolicyHeader {

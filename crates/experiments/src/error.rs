@@ -28,9 +28,6 @@ pub enum ExperimentError {
     /// Drawing a figure failed.
     #[error(transparent)]
     Plot(#[from] rtqmdp_plot::PlotError),
-    /// A filter name that is not registered.
-    #[error(transparent)]
-    UnknownFilter(#[from] rtqmdp_filter::UnknownFilter),
     /// A decision maker could not be built or failed.
     #[error("decision maker: {0}")]
     Decide(#[from] rtqmdp_decide::DecideError),

@@ -187,7 +187,7 @@ go(m ? Number(m[1]) : 0);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::episode::{EpisodeRecorder, FieldLog};
+    use crate::episode::EpisodeRecorder;
     use rtqmdp_world::World;
 
     /// A 360-step trial with 1000 particles and 41 options per decision (the worst case of
@@ -254,8 +254,7 @@ mod tests {
     #[test]
     fn the_page_embeds_the_log_and_escapes_script_ends() {
         let w = World::default();
-        let mut log = EpisodeRecorder::new(&w, "a </script> title & more", 10).finish();
-        log.field = FieldLog::of(&w);
+        let log = EpisodeRecorder::new(&w, "a </script> title & more", 10).finish();
         let page = html(&log).unwrap();
         assert!(page.starts_with("<!DOCTYPE html>"));
         // the title is escaped in <title>, and the JSON cannot close the script element

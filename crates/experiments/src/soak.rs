@@ -364,6 +364,7 @@ pub fn run(
         .window
         .min(usize::try_from(cfg.steps).unwrap_or(usize::MAX));
     let n_windows = cfg.steps.div_ceil(window as u64);
+    let rss_before = rss_mib();
     let mut probe = SoakProbe {
         task,
         cfg,
@@ -386,8 +387,6 @@ pub fn run(
         preempt_before: preemptions(),
         t0: Instant::now(),
     };
-    let rss_before = rss_mib();
-    probe.t0 = Instant::now();
     simulate(
         &mut sim,
         &mut filter,

@@ -251,11 +251,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
             .max_by_key(|x| x.0)
     });
     let failing_world = match failing {
-        Some((_, v, _)) => Some(v.world.check().map_err(|e| ExperimentError::Invalid {
-            field: "sensitivity variant world",
-            expected: "a valid world",
-            got: format!("{}: {e}", v.name),
-        })?),
+        Some((_, v, _)) => Some(study::checked(&v.world, v.name)?),
         None => None,
     };
     let mut sources = vec![traces::Source {

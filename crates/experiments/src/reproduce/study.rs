@@ -128,7 +128,7 @@ fn to_toml<T: serde::Serialize>(value: &T, pretty: bool) -> Result<String> {
 }
 
 /// A variant's world, checked.
-fn checked(world: &WorldConfig, variant: &str) -> Result<World> {
+pub(super) fn checked(world: &WorldConfig, variant: &str) -> Result<World> {
     world.check().map_err(|e| ExperimentError::Invalid {
         field: "sensitivity variant world",
         expected: "a valid world",
