@@ -4,6 +4,9 @@ pub enum ExperimentError {
     /// The simulator refused a start pose or scenario.
     #[error("simulator: {0}")]
     Sim(#[from] rtqmdp_sim::SimError),
+    /// A localiser could not be built for the world.
+    #[error("filter: {0}")]
+    Filter(#[from] rtqmdp_filter::FilterError),
     /// Reading or writing a file or folder failed.
     #[error("{}: {source}", path.display())]
     Io {

@@ -495,7 +495,7 @@ pub fn run_match_with(
             &mut truth_belief
         }
         _ => {
-            filter_belief = cfg.filter.build(world, cfg.particles, &mut rng);
+            filter_belief = cfg.filter.build(world, cfg.particles, &mut rng)?;
             let mut around = Vec::with_capacity(cfg.particles);
             scatter_square(
                 &start,

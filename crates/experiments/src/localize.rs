@@ -385,7 +385,7 @@ pub fn run_with_policy(
     sim.set_head(scenario.head);
     sim.set_ball(scenario.ball.map(|b| (b[0], b[1])));
     let mut frng = rng_from_seed(seed, 2);
-    let mut filter: Box<dyn Localiser> = scenario.filter.build(world, n, &mut frng);
+    let mut filter: Box<dyn Localiser> = scenario.filter.build(world, n, &mut frng)?;
     if scenario.belief == InitialBelief::Known {
         filter.set_particles(&[start], &mut frng);
     }

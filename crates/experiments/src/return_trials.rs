@@ -232,7 +232,7 @@ pub fn run_trial_with(
     let (x, y, t) = spec.start;
     let mut sim = Simulator::new(world, Pose::from_degrees(x, y, t), spec.seed)?;
     let mut frng = rng_from_seed(spec.seed, 2);
-    let mut filter: Box<dyn Localiser> = spec.filter.build(world, cfg.particles, &mut frng);
+    let mut filter: Box<dyn Localiser> = spec.filter.build(world, cfg.particles, &mut frng)?;
     let mut policy = spec
         .method
         .policy(solved, spec.seed, cfg.rtqmdp_stand_still)?;

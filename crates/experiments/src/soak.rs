@@ -357,7 +357,7 @@ pub fn run(
     let mut sim = Simulator::new(world, start, cfg.seed)?;
     sim.set_head(HeadMode::TrackBall);
     sim.set_ball(Some(ball));
-    let mut filter: Box<dyn Localiser> = cfg.filter.build(world, cfg.particles, &mut frng);
+    let mut filter: Box<dyn Localiser> = cfg.filter.build(world, cfg.particles, &mut frng)?;
     let mut policy = keeper_policy(solved, splitmix64(cfg.seed ^ 0x50a4))?;
 
     let window = cfg

@@ -186,7 +186,7 @@ fn bad_detections_never_break_the_filter() {
     let world = World::default();
     for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         let mut rng = rng_from_seed(9, 0);
-        let mut f = kind.build(&world, 500, &mut rng);
+        let mut f = kind.build(&world, 500, &mut rng).unwrap();
         let weird = [
             Detection {
                 target: Target::Landmark(0),

@@ -34,7 +34,7 @@ fn bench(c: &mut Criterion) {
     let odos = [fwd, back];
     for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         let mut rng = rng_from_seed(1, 0);
-        let mut f = kind.build(&world, 1000, &mut rng);
+        let mut f = kind.build(&world, 1000, &mut rng).unwrap();
         // a localised cloud around the truth (the steady state)
         let cloud: Vec<Pose> = (0..1000)
             .map(|i| {

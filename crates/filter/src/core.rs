@@ -82,6 +82,9 @@ pub trait Reweight<S, O: ?Sized> {
     fn screen(&self, _o: &O) -> Screening {
         Screening::Use
     }
+    /// Called once per used observation before the particles are reweighted (e.g. to choose a
+    /// scan's beams and compute their endpoints once, not per particle). Does nothing by default.
+    fn prepare(&mut self, _o: &O) {}
     /// The factor (≥ 0; 0 eliminates) by which a particle at `s` is reweighted after `o`.
     /// Negative or non-finite factors are treated as 0 by the filter.
     fn factor(&self, s: &S, o: &O) -> f64;
@@ -266,6 +269,7 @@ pub struct ParticleFilter<S, M, W, Rs, Pp, Sp> {
     indices: Vec<usize>,
     seen: Vec<bool>,
     stats: FilterStats,
+    last_likelihood: f64,
 }
 
 impl<S, M, W, Rs, Pp, Sp> ParticleFilter<S, M, W, Rs, Pp, Sp>
@@ -299,6 +303,7 @@ where
             indices: Vec::with_capacity(target),
             seen: Vec::with_capacity(target),
             stats: FilterStats::default(),
+            last_likelihood: 0.0,
         };
         f.reset_uniform(rng);
         f
@@ -324,6 +329,17 @@ where
     /// What the filter has done so far.
     pub fn stats(&self) -> FilterStats {
         self.stats
+    }
+    /// Counts one update (for a caller composing its own update from [`Self::predict`],
+    /// [`Self::observe`] and [`Self::resample`], as [`update`](Self::update) does).
+    pub fn count_update(&mut self) {
+        self.stats.updates += 1;
+    }
+    /// The weighted mean factor of the last used observation, `Σ wᵢ fᵢ` with the weights
+    /// before it (normalised): the observation's likelihood under the belief, which augmented
+    /// MCL averages (0 before any observation and when it left no weight).
+    pub fn last_likelihood(&self) -> f64 {
+        self.last_likelihood
     }
 
     /// Replaces the particle set by `particles` with equal weights. Invalid particles are
@@ -442,6 +458,7 @@ where
             }
         }
         self.stats.observations += 1;
+        self.measurement.prepare(o);
         let mut sum = 0.0;
         for (s, w) in self.particles.iter().zip(self.weights.iter_mut()) {
             let f = self.measurement.factor(s, o);
@@ -452,6 +469,7 @@ where
             };
             sum += *w;
         }
+        self.last_likelihood = if sum.is_finite() { sum } else { 0.0 };
         if sum.is_finite() && sum > 0.0 {
             if sum != 1.0 {
                 scale_to_unit_sum(&mut self.weights, sum);
@@ -486,6 +504,12 @@ where
         if !self.resampler.should_resample(&self.weights, self.target) {
             return false;
         }
+        self.resample_now(rng);
+        true
+    }
+
+    /// Resamples now, whatever the resampler's rule says, then postprocesses the drawn particles.
+    pub fn resample_now<R: rand::Rng + ?Sized>(&mut self, rng: &mut R) {
         self.stats.resamples += 1;
         self.postprocess.prepare(&self.particles, &self.weights);
         self.resampler
@@ -504,7 +528,6 @@ where
         let n = self.particles.len();
         self.weights.clear();
         self.weights.resize(n, 1.0 / n as f64);
-        true
     }
 
     /// One full update: predict with `control` (if any), observe every observation in order,

@@ -12,7 +12,8 @@
 
 use crate::core::{FilterStats, ParticleFilter, Postprocess, Predict, Resample, Reweight, Support};
 use crate::pose::{PoseEstimate, standard_mcl, uniform_mcl};
-use rtqmdp_world::{Detection, Odometry, Pose, Rng64, World};
+use crate::lidar::LidarFilter;
+use rtqmdp_world::{Detection, Odometry, Pose, Rng64, Scan, World};
 
 /// A pose localiser as the closed loop sees it: fed the simulator's (or a robot's) frames,
 /// asked for its weighted particles before each decision.
@@ -22,6 +23,17 @@ pub trait Localiser: Send {
     /// One frame: the odometry of the sub-step since the last frame (if any) and the frame's
     /// detections, in order.
     fn update(&mut self, odometry: Option<&Odometry>, detections: &[Detection], rng: &mut Rng64);
+    /// One frame with its lidar scan, if it has one (a map world's sensing). Landmark
+    /// localisers ignore the scan: the default is [`update`](Self::update).
+    fn update_frame(
+        &mut self,
+        odometry: Option<&Odometry>,
+        detections: &[Detection],
+        _scan: Option<&Scan>,
+        rng: &mut Rng64,
+    ) {
+        self.update(odometry, detections, rng)
+    }
     /// The particle poses.
     fn particles(&self) -> &[Pose];
     /// One weight per particle (normalised).
@@ -78,10 +90,32 @@ pub struct UnknownFilter {
     pub known: String,
 }
 
+/// Why a localiser could not be built.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FilterError {
+    /// The kind is not registered.
+    #[error(transparent)]
+    Unknown(#[from] UnknownFilter),
+    /// The kind needs another sensor than the world has (a lidar on a map, or the keeper
+    /// field's landmarks).
+    #[error("filter {kind:?} needs {needs}; use one of: {use_instead}")]
+    WrongWorld {
+        /// The kind asked for.
+        kind: &'static str,
+        /// What it needs.
+        needs: &'static str,
+        /// The kinds that work in this world.
+        use_instead: String,
+    },
+}
+
+type Build = fn(&World, usize, &mut Rng64) -> Result<Box<dyn Localiser>, FilterError>;
+
 struct FilterEntry {
     name: &'static str,
     about: &'static str,
-    build: fn(&World, usize, &mut Rng64) -> Box<dyn Localiser>,
+    on_map: bool,
+    build: Build,
 }
 
 /// A registered localiser: its name, a one-line description and its constructor. Cheap to
@@ -98,12 +132,50 @@ struct FilterEntry {
 #[derive(Clone, Copy)]
 pub struct FilterKind(&'static FilterEntry);
 
-fn build_uniform(world: &World, n: usize, rng: &mut Rng64) -> Box<dyn Localiser> {
-    Box::new(uniform_mcl(world, n, rng))
+fn wrong_world(kind: &'static str, on_map: bool) -> FilterError {
+    FilterError::WrongWorld {
+        kind,
+        needs: if on_map {
+            "a world on a map with a lidar"
+        } else {
+            "the keeper field's landmarks (not a map world)"
+        },
+        use_instead: FilterKind::for_world(!on_map)
+            .map(|k| k.name())
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
 }
 
-fn build_standard(world: &World, n: usize, rng: &mut Rng64) -> Box<dyn Localiser> {
-    Box::new(standard_mcl(world, n, rng))
+fn build_uniform(world: &World, n: usize, rng: &mut Rng64) -> Result<Box<dyn Localiser>, FilterError> {
+    if world.map.is_some() {
+        return Err(wrong_world("uniform", false));
+    }
+    Ok(Box::new(uniform_mcl(world, n, rng)))
+}
+
+fn build_standard(world: &World, n: usize, rng: &mut Rng64) -> Result<Box<dyn Localiser>, FilterError> {
+    if world.map.is_some() {
+        return Err(wrong_world("standard", false));
+    }
+    Ok(Box::new(standard_mcl(world, n, rng)))
+}
+
+fn build_lidar(world: &World, n: usize, rng: &mut Rng64) -> Result<Box<dyn Localiser>, FilterError> {
+    let map = world.map.as_ref().ok_or_else(|| wrong_world("lidar", true))?;
+    Ok(Box::new(LidarFilter::new(world, map, n, false, rng)))
+}
+
+fn build_lidar_uniform(
+    world: &World,
+    n: usize,
+    rng: &mut Rng64,
+) -> Result<Box<dyn Localiser>, FilterError> {
+    let map = world
+        .map
+        .as_ref()
+        .ok_or_else(|| wrong_world("lidar-uniform", true))?;
+    Ok(Box::new(LidarFilter::new(world, map, n, true, rng)))
 }
 
 impl FilterKind {
@@ -112,6 +184,7 @@ impl FilterKind {
     pub const UNIFORM: FilterKind = FilterKind(&FilterEntry {
         name: "uniform",
         about: "uniform MCL: eliminate inconsistent particles, equal weights",
+        on_map: false,
         build: build_uniform,
     });
 
@@ -120,11 +193,45 @@ impl FilterKind {
     pub const STANDARD: FilterKind = FilterKind(&FilterEntry {
         name: "standard",
         about: "standard MCL: Gaussian likelihood weights, resampling below an ESS threshold",
+        on_map: false,
         build: build_standard,
     });
 
+    /// Likelihood-field MCL with a lidar on a map: beam subsampling, resampling below an ESS
+    /// threshold, augmented MCL's recovery ([`LidarFilter`]).
+    pub const LIDAR: FilterKind = FilterKind(&FilterEntry {
+        name: "lidar",
+        about: "lidar likelihood-field MCL on a map, augmented MCL recovery",
+        on_map: true,
+        build: build_lidar,
+    });
+
+    /// Uniform MCL with a lidar on a map: bounded-error elimination with a tolerated number of
+    /// outlier beams, equal weights ([`LidarFilter`]).
+    pub const LIDAR_UNIFORM: FilterKind = FilterKind(&FilterEntry {
+        name: "lidar-uniform",
+        about: "uniform MCL with a lidar on a map: eliminate inconsistent particles",
+        on_map: true,
+        build: build_lidar_uniform,
+    });
+
     /// Every registered kind, in the order tools list them: **the one registration point**.
-    pub const ALL: &'static [FilterKind] = &[FilterKind::UNIFORM, FilterKind::STANDARD];
+    pub const ALL: &'static [FilterKind] = &[
+        FilterKind::UNIFORM,
+        FilterKind::STANDARD,
+        FilterKind::LIDAR,
+        FilterKind::LIDAR_UNIFORM,
+    ];
+
+    /// The kinds for a world on a map (`true`) or on the keeper field (`false`).
+    pub fn for_world(on_map: bool) -> impl Iterator<Item = FilterKind> {
+        Self::ALL.iter().copied().filter(move |k| k.0.on_map == on_map)
+    }
+
+    /// Whether this kind localises on a map (with a lidar) rather than on the keeper field.
+    pub fn on_map(self) -> bool {
+        self.0.on_map
+    }
 
     /// The kind registered under `name`.
     pub fn named(name: &str) -> Result<FilterKind, UnknownFilter> {
@@ -153,8 +260,18 @@ impl FilterKind {
     }
 
     /// A localiser of this kind with `n` particles, uniform over the free poses, with the
-    /// world's filter parameters (section `filter` of the world configuration).
-    pub fn build(self, world: &World, n: usize, rng: &mut Rng64) -> Box<dyn Localiser> {
+    /// world's filter parameters (section `filter` of the world configuration; a map world's
+    /// `localisation` for the lidar kinds).
+    ///
+    /// # Errors
+    /// [`FilterError::WrongWorld`] when the kind needs another world (a lidar kind on the
+    /// keeper field, a landmark kind on a map).
+    pub fn build(
+        self,
+        world: &World,
+        n: usize,
+        rng: &mut Rng64,
+    ) -> Result<Box<dyn Localiser>, FilterError> {
         (self.0.build)(world, n, rng)
     }
 }

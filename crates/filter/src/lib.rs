@@ -45,13 +45,15 @@
 pub mod core;
 pub mod fastmath;
 pub mod kinds;
+pub mod lidar;
 pub mod pose;
 
 pub use crate::core::{
     FilterStats, NoPostprocess, ParticleFilter, Postprocess, Predict, Rejection, RejectionCounts,
     Resample, Reweight, Screening, Support, Systematic, effective_sample_size,
 };
-pub use crate::kinds::{FilterKind, Localiser, UnknownFilter};
+pub use crate::kinds::{FilterError, FilterKind, Localiser, UnknownFilter};
+pub use crate::lidar::{LidarFilter, LidarGate, LidarLikelihood, MapSupport};
 pub use crate::pose::{
     FreeSpace, Jitter, LandmarkGate, LandmarkGaussian, LandmarkModel, LandmarkSensor, PoseEstimate,
     PoseFilter, PoseMotion, scatter_square, standard_mcl, uniform_mcl,

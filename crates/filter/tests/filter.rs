@@ -167,7 +167,7 @@ fn steady_state_updates_do_not_allocate() {
     let world = World::default();
     for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
         let mut rng = rng_from_seed(5, 0);
-        let mut f = kind.build(&world, 1000, &mut rng);
+        let mut f = kind.build(&world, 1000, &mut rng).unwrap();
         let mut truth = Pose::from_degrees(1500.0, -300.0, 170.0);
         f.set_particles(&[truth], &mut rng);
         let m = Motion::from_degrees(100.0, 0.0, 0.0);
@@ -242,7 +242,7 @@ fn malformed_inputs_are_screened_out_and_counted_by_reason() {
     let world = World::default();
     let mut rng = rng_from_seed(9, 0);
     for kind in [FilterKind::UNIFORM, FilterKind::STANDARD] {
-        let mut f = kind.build(&world, 200, &mut rng);
+        let mut f = kind.build(&world, 200, &mut rng).unwrap();
         let truth = Pose::from_degrees(1200.0, 300.0, 20.0);
         let start: Vec<Pose> = (0..200)
             .map(|i| Pose::from_degrees(1100.0 + i as f64, 300.0, 20.0))

@@ -13,10 +13,16 @@
 //! to the nearest centre of an obstacle cell (Felzenszwalb and Huttenlocher's two-pass
 //! algorithm, O(cells)).
 //!
+//! [`ObstacleGrid`] and [`FreeSpaceMap`] say where a robot may stand; [`Lidar`] is a simulated
+//! 2-D laser range finder on the grid (ray casting with the beam model's noise; `lidar`).
+//!
 //! Every error names the file and, where there is one, the field.
 
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+
+mod lidar;
+pub use lidar::{FreeSpaceMap, Lidar, LidarConfig, ObstacleGrid, Scan};
 
 /// Largest map accepted, in cells (a 32 768 × 32 768 map).
 pub const MAX_CELLS: usize = 1 << 30;
@@ -47,6 +53,16 @@ pub enum MapError {
         path: PathBuf,
         /// The field.
         field: &'static str,
+        /// What was expected.
+        expected: &'static str,
+        /// The value found.
+        got: String,
+    },
+    /// A configuration field (of the lidar, say) has a bad value.
+    #[error("field `{field}`: expected {expected}, got {got}")]
+    Invalid {
+        /// The field.
+        field: String,
         /// What was expected.
         expected: &'static str,
         /// The value found.

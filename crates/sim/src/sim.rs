@@ -2,7 +2,7 @@
 
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
-use rtqmdp_world::{CollisionModel, Field, Motion, Pose, Rng64, World, rng_from_seed, wrap_angle};
+use rtqmdp_world::{CollisionModel, Motion, Pose, Rng64, Scan, World, rng_from_seed, wrap_angle};
 use rtqmdp_world::{Detection, Odometry, Target};
 use serde::{Deserialize, Serialize};
 
@@ -58,6 +58,9 @@ pub struct Frame<'a> {
     pub ball: Option<(f64, f64)>,
     /// Total wall collisions so far.
     pub collisions: u64,
+    /// The lidar scan taken at this frame, on a map world (at the lidar's rate: not every
+    /// frame has one); `None` on the keeper field.
+    pub scan: Option<&'a Scan>,
 }
 
 /// What one action did.
@@ -90,12 +93,14 @@ pub struct Simulator {
     detections: Vec<Detection>,
     play: Option<Box<Play>>,
     aim: Option<HeadAim>,
+    scan: Scan,
+    next_scan_t: f64,
 }
 
 impl Simulator {
     /// A simulator at `start` (must be free) at time 0.
     pub fn new(world: &World, start: Pose, seed: u64) -> Result<Self, SimError> {
-        if !start.is_finite() || !world.field.is_pose_free(&start) {
+        if !start.is_finite() || !world.is_pose_free(&start) {
             return Err(SimError::NotFree {
                 x: start.x,
                 y: start.y,
@@ -113,6 +118,8 @@ impl Simulator {
             detections: Vec::with_capacity(world.landmarks.len() + 1),
             play: None,
             aim: None,
+            scan: Scan::default(),
+            next_scan_t: 0.0,
         })
     }
 
@@ -179,7 +186,7 @@ impl Simulator {
     }
     /// Moves the robot to `pose` without telling odometry (the kidnapped robot).
     pub fn kidnap(&mut self, pose: Pose) -> Result<(), SimError> {
-        if !pose.is_finite() || !self.world.field.is_pose_free(&pose) {
+        if !pose.is_finite() || !self.world.is_pose_free(&pose) {
             return Err(SimError::NotFree {
                 x: pose.x,
                 y: pose.y,
@@ -259,10 +266,10 @@ impl Simulator {
             if stuck && slide {
                 // after the collision: this frame's increment of the path, in the robot frame
                 let m = realised.segment(i as f64 / k as f64, s);
-                self.pose = advance(&self.world.field, self.pose, &m);
+                self.pose = advance(&self.world, self.pose, &m);
             } else if !stuck && action.is_some() {
                 let next = start.compose(&scale(&realised, s));
-                if self.world.field.is_pose_free(&next) {
+                if self.world.is_pose_free(&next) {
                     self.pose = next;
                     last_s = s;
                 } else {
@@ -271,7 +278,6 @@ impl Simulator {
                         let mid = 0.5 * (lo + hi);
                         if self
                             .world
-                            .field
                             .is_pose_free(&start.compose(&scale(&realised, mid)))
                         {
                             lo = mid;
@@ -283,7 +289,7 @@ impl Simulator {
                     stuck = true;
                     self.collisions += 1;
                     if slide {
-                        self.pose = slide_to(&self.world.field, self.pose, &next);
+                        self.pose = slide_to(&self.world, self.pose, &next);
                     }
                 }
             }
@@ -297,7 +303,7 @@ impl Simulator {
                 Some(aim) => self.aimed_pan(&aim, &nominal, s, (i + 1) as f64 * dt),
                 None => self.pan_at(self.t),
             };
-            self.observe(pan);
+            let scanned = self.observe(pan);
             let frame = Frame {
                 t_s: self.t,
                 index: i,
@@ -310,6 +316,7 @@ impl Simulator {
                 detections: &self.detections,
                 ball: self.ball,
                 collisions: self.collisions,
+                scan: scanned.then_some(&self.scan),
             };
             on_frame(&frame);
         }
@@ -326,8 +333,25 @@ impl Simulator {
     /// `near_range` and `far_probability` up to `far_range`; bearing + N(0, σ_b²), distance
     /// × (1 + N(0, ratio²)). (The spec's "the ball is seen the same way" is read as the same
     /// detection probabilities and noise.)
-    fn observe(&mut self, pan: f64) {
+    ///
+    /// On a map world there are no landmarks: a lidar scan is taken instead whenever the
+    /// lidar's period has passed since the last one (the first at time 0 or the first frame);
+    /// returns whether this frame has one.
+    fn observe(&mut self, pan: f64) -> bool {
         self.detections.clear();
+        if let Some(m) = self.world.map.clone() {
+            if self.t + 1e-9 < self.next_scan_t {
+                return false;
+            }
+            let period = 1.0 / m.lidar.config().rate_hz;
+            while self.next_scan_t <= self.t + 1e-9 {
+                self.next_scan_t += period;
+            }
+            let pose = rtqmdp_world::MapWorld::in_metres(&self.pose);
+            m.lidar
+                .scan(m.space.grid(), pose, &mut self.camera_rng, &mut self.scan.ranges);
+            return true;
+        }
         let cam = self.world.camera;
         let rng = &mut self.camera_rng;
         let pose = self.pose;
@@ -354,6 +378,7 @@ impl Simulator {
         if let Some((bx, by)) = self.ball {
             detect(Target::Ball, bx, by, &mut self.detections);
         }
+        false
     }
 }
 
@@ -373,7 +398,7 @@ const BISECTION_STEPS: usize = 20;
 /// cut both parts may be blocked and the robot then stops. The heading always becomes
 /// `target.theta`: whether a pose is free depends only on its position (the robot is a disc),
 /// so the turn is never blocked.
-fn slide_to(field: &Field, from: Pose, target: &Pose) -> Pose {
+fn slide_to(field: &World, from: Pose, target: &Pose) -> Pose {
     let (ex, ey) = (target.x - from.x, target.y - from.y);
     let along_x = Pose {
         x: from.x + ex,
@@ -406,7 +431,7 @@ fn slide_to(field: &Field, from: Pose, target: &Pose) -> Pose {
 /// One frame's step `m` (robot frame) from the free pose `from` under
 /// [`CollisionModel::Slide`]: the full step when it ends free; otherwise the straight move to
 /// the last free point (bisection), then [`slide_to`] for the rest. Always returns a free pose.
-fn advance(field: &Field, from: Pose, m: &Motion) -> Pose {
+fn advance(field: &World, from: Pose, m: &Motion) -> Pose {
     let target = from.compose(m);
     if field.is_pose_free(&target) {
         return target;

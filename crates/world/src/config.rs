@@ -735,6 +735,7 @@ impl WorldConfig {
             filter,
             collision: self.collision,
             play: self.play,
+            map: None,
             config: self.clone(),
         })
     }

@@ -10,6 +10,7 @@ mod config;
 mod field;
 mod geometry;
 mod model;
+mod on_map;
 mod play;
 mod rng;
 pub mod sensing;
@@ -25,6 +26,8 @@ pub use model::{
     Action, ActionSet, Ball, Camera, FilterParams, Jitter, Landmark, MotionNoise, World,
     goal_bearing,
 };
+pub use on_map::{LidarFilterConfig, MapWorld};
+pub use rtqmdp_map::{Scan, OccupancyMap};
 pub use play::{AttackerConfig, BallTrackerConfig, PlayConfig};
 pub use rng::{FNV1A64_OFFSET, Rng64, fnv1a64, fnv1a64_step, rng_from_seed, splitmix64};
 pub use sensing::{Detection, Odometry, Target};

@@ -226,6 +226,10 @@ pub struct World {
     /// The match: ball physics, attacker and the keeper's ball tracker (checked; only the
     /// match simulation reads it).
     pub play: crate::PlayConfig,
+    /// The map, when the world is on an occupancy-grid map ([`World::on_map`]): free space,
+    /// collisions and sensing then come from it (a lidar instead of the camera's landmarks),
+    /// and the field is not used. `None` for the keeper field.
+    pub map: Option<std::sync::Arc<crate::MapWorld>>,
     pub(crate) config: WorldConfig,
 }
 
@@ -233,6 +237,33 @@ impl World {
     /// The configuration this world was checked from (to print or save it).
     pub fn config(&self) -> &WorldConfig {
         &self.config
+    }
+    /// This world on `map`: the same actions, noise and timing; free space, collisions and
+    /// sensing from the map.
+    pub fn on_map(mut self, map: crate::MapWorld) -> Self {
+        self.map = Some(std::sync::Arc::new(map));
+        self
+    }
+    /// Whether the robot may stand at `pose`: the map's free space when the world is on a
+    /// map, the field's otherwise ([`Field::is_pose_free`](crate::Field::is_pose_free)).
+    #[inline]
+    pub fn is_pose_free(&self, pose: &Pose) -> bool {
+        match &self.map {
+            Some(m) => m.is_pose_free(pose),
+            None => self.field.is_pose_free(pose),
+        }
+    }
+    /// A free pose drawn uniformly (from the map's free space when on a map; the centre of
+    /// the map's bounds if the map has none, which [`is_pose_free`](Self::is_pose_free) refuses).
+    pub fn sample_free_pose<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Pose {
+        match &self.map {
+            Some(m) => m.sample_free_pose(rng).unwrap_or(Pose::new(
+                m.map.origin()[0] * 1000.0,
+                m.map.origin()[1] * 1000.0,
+                0.0,
+            )),
+            None => self.field.sample_free_pose(rng),
+        }
     }
     /// Index of the landmark named `name`.
     pub fn landmark_index(&self, name: &str) -> Option<usize> {

@@ -1,0 +1,586 @@
+//! Monte Carlo localisation with a 2-D lidar on an occupancy-grid map.
+//!
+//! Two observation models over the same precomputed fields and the same beam subsampling:
+//!
+//! - [`LidarLikelihood`]: the **likelihood field** (Thrun, Burgard and Fox, *Probabilistic
+//!   Robotics*, Table 6.3, as ROS AMCL and nav2 implement it): each used beam's endpoint is
+//!   looked up in a field of `z_hit · exp(−d² / 2σ²) + z_rand / max_range` with `d` the distance
+//!   to the nearest obstacle (capped at `max_distance`), and the factor is the product over the
+//!   beams of that value divided by its best (`z_hit + z_rand / max_range`), so that a perfect
+//!   match scores 1 whatever the number of beams.
+//! - [`LidarGate`]: **uniform MCL's bounded-error elimination** with a lidar: a beam is
+//!   consistent when its endpoint lies within `gate_sigmas` σ of the lidar's hit noise (plus the
+//!   field's cell quantisation, √2 cells) of an obstacle; a pose is consistent (factor 1) when
+//!   at most `q` of the used beams are not, `q` being the binomial quantile of the sensor's
+//!   outlier rate (a *q-relaxed* intersection, Jaulin, "Robust set-membership state
+//!   estimation", *Automatica* 2009), otherwise it is eliminated (factor 0).
+//!
+//! Both skip max-range readings (no return carries no endpoint) and use at most `max_beams`
+//! readings, evenly spaced among the valid ones. Scans of the wrong length, with NaN or
+//! infinite ranges, or with ranges outside `[0, max_range]` are refused and counted.
+//!
+//! **Recovery** ([`LidarFilter`] of kind `lidar`): augmented MCL (*Probabilistic Robotics*
+//! Table 8.3, AMCL's `recovery_alpha_slow`/`recovery_alpha_fast`): short- and long-term
+//! averages of the measurement likelihood, and when the short one falls below the long one,
+//! a fraction `1 − w_fast / w_slow` of the resampled particles is drawn uniformly from the free
+//! poses. The averages are taken of the likelihood **per beam** (the scan's mean factor to the
+//! power 1 / beams): the product over 60 beams swings by orders of magnitude from scan to scan
+//! with the number of outlier readings alone, which would trigger injections at random. The
+//! kind `lidar-uniform` recovers as the paper's uniform MCL does: when every particle is
+//! eliminated it resets from the scan (uniform free poses tried until consistent, then a
+//! uniform free pose).
+
+use crate::core::{
+    ParticleFilter, Postprocess, Rejection, Reweight, Screening, Support, Systematic,
+};
+use crate::fastmath::sin_cos;
+use crate::pose::{Jitter, PoseMotion};
+use crate::{FilterStats, Localiser};
+use rand::RngExt;
+use rtqmdp_world::{Detection, MapWorld, Odometry, Pose, Rng64, Scan, World};
+use std::sync::Arc;
+
+/// A field over the map's cells, padded by one cell of `far` on every side: a point's value
+/// is that of its cell, points off the map read `far`.
+#[derive(Debug, Clone)]
+pub struct CellField<T> {
+    /// Padded cells along y (`height + 2`).
+    stride: usize,
+    /// Padded cells along x (`width + 2`).
+    nx: usize,
+    inv_res: f32,
+    origin: [f32; 2],
+    values: Vec<T>,
+}
+
+impl<T: Copy> CellField<T> {
+    fn new(world: &MapWorld, far: T, value: impl Fn(f64) -> T) -> Self {
+        let g = world.space.grid();
+        let (w, h) = (g.width(), g.height());
+        let clearance = world.space.clearance();
+        let (nx, stride) = (w + 2, h + 2);
+        let mut values = vec![far; nx * stride];
+        for ix in 0..w {
+            for iy in 0..h {
+                values[(ix + 1) * stride + iy + 1] = value(clearance[ix * h + iy]);
+            }
+        }
+        let o = g.origin();
+        Self {
+            stride,
+            nx,
+            inv_res: (1.0 / g.resolution()) as f32,
+            origin: [o[0] as f32, o[1] as f32],
+            values,
+        }
+    }
+
+    /// The padded index of the cell of point `(x, y)` \[m\] (the border for points off the map).
+    #[inline(always)]
+    fn index(&self, x: f32, y: f32) -> usize {
+        let max_x = (self.nx - 1) as f32;
+        let max_y = (self.stride - 1) as f32;
+        let fx = ((x - self.origin[0]) * self.inv_res + 1.0).clamp(0.0, max_x);
+        let fy = ((y - self.origin[1]) * self.inv_res + 1.0).clamp(0.0, max_y);
+        fx as usize * self.stride + fy as usize
+    }
+
+    /// The value at point `(x, y)` \[m\].
+    #[inline(always)]
+    pub fn at(&self, x: f32, y: f32) -> T {
+        let i = self.index(x, y);
+        debug_assert!(i < self.values.len());
+        // SAFETY: `index` clamps both coordinates into the padded grid.
+        unsafe { *self.values.get_unchecked(i) }
+    }
+}
+
+/// The used beams of the current scan as endpoints in the robot frame \[m\].
+#[derive(Debug, Clone, Default)]
+struct Endpoints {
+    x: Vec<f32>,
+    y: Vec<f32>,
+}
+
+/// Beam subsampling and endpoints shared by both lidar models.
+#[derive(Debug, Clone)]
+struct BeamSelector {
+    max_beams: usize,
+    beams: usize,
+    max_range: f64,
+    /// Beam angles in the robot frame (beam angle + the laser's yaw).
+    angles: Vec<f64>,
+    offset: [f64; 2],
+    valid: Vec<usize>,
+    ends: Endpoints,
+}
+
+impl BeamSelector {
+    fn new(world: &MapWorld) -> Self {
+        let l = &world.lidar;
+        let [ox, oy, ot] = l.config().offset;
+        let n = world.localisation.max_beams;
+        Self {
+            max_beams: n,
+            beams: l.beams(),
+            max_range: l.max_range(),
+            angles: l.angles().iter().map(|a| a + ot).collect(),
+            offset: [ox, oy],
+            valid: Vec::with_capacity(l.beams()),
+            ends: Endpoints {
+                x: Vec::with_capacity(n),
+                y: Vec::with_capacity(n),
+            },
+        }
+    }
+
+    fn screen(&self, scan: &Scan) -> Screening {
+        if scan.ranges.len() != self.beams {
+            return Screening::Reject(Rejection::OutOfRange);
+        }
+        if scan.ranges.iter().any(|r| !r.is_finite()) {
+            return Screening::Reject(Rejection::NonFinite);
+        }
+        let max = self.max_range * (1.0 + 1e-9);
+        if scan.ranges.iter().any(|&r| !(0.0..=max).contains(&r)) {
+            return Screening::Reject(Rejection::OutOfRange);
+        }
+        if scan.ranges.iter().all(|&r| r >= self.max_range) {
+            // no return at all: nothing to weigh
+            return Screening::Ignore;
+        }
+        Screening::Use
+    }
+
+    /// Chooses the beams of `scan` (evenly spaced among the readings below max range) and
+    /// computes their endpoints in the robot frame.
+    fn prepare(&mut self, scan: &Scan) {
+        self.valid.clear();
+        self.valid.extend(
+            scan.ranges
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| r.is_finite() && **r >= 0.0 && **r < self.max_range)
+                .map(|(i, _)| i),
+        );
+        let n = self.valid.len().min(self.max_beams);
+        self.ends.x.clear();
+        self.ends.y.clear();
+        for k in 0..n {
+            let i = self.valid[k * self.valid.len() / n];
+            let r = scan.ranges[i];
+            let (s, c) = self.angles[i].sin_cos();
+            self.ends.x.push((self.offset[0] + r * c) as f32);
+            self.ends.y.push((self.offset[1] + r * s) as f32);
+        }
+    }
+
+    fn used(&self) -> usize {
+        self.ends.x.len()
+    }
+}
+
+/// The sum over the used beams of `field` at each endpoint transformed to `pose`.
+#[inline(always)]
+fn sum_over_beams<T: Copy + Into<f32>>(field: &CellField<T>, ends: &Endpoints, pose: &Pose) -> f32 {
+    let (sn, cs) = sin_cos(pose.theta);
+    let (sn, cs) = (sn as f32, cs as f32);
+    let px = (pose.x / 1000.0) as f32;
+    let py = (pose.y / 1000.0) as f32;
+    let mut sum = 0.0f32;
+    for (&ex, &ey) in ends.x.iter().zip(&ends.y) {
+        let x = px + cs * ex - sn * ey;
+        let y = py + sn * ex + cs * ey;
+        sum += field.at(x, y).into();
+    }
+    sum
+}
+
+/// The likelihood-field observation model (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct LidarLikelihood {
+    beams: BeamSelector,
+    /// ln(p(d) / p(0)) per cell.
+    log_ratio: CellField<f32>,
+}
+
+impl LidarLikelihood {
+    /// The model of `world`'s lidar with its `localisation` parameters.
+    pub fn new(world: &MapWorld) -> Self {
+        let p = &world.localisation;
+        let floor = p.z_rand / world.lidar.max_range();
+        let best = p.z_hit + floor;
+        let value = |d: f64| {
+            let d = d.min(p.max_distance);
+            ((p.z_hit * (-d * d / (2.0 * p.sigma_hit * p.sigma_hit)).exp() + floor) / best).ln()
+                as f32
+        };
+        Self {
+            beams: BeamSelector::new(world),
+            log_ratio: CellField::new(world, value(p.max_distance), value),
+        }
+    }
+    /// Beams used from the last prepared scan.
+    pub fn used_beams(&self) -> usize {
+        self.beams.used()
+    }
+    /// ln(likelihood ratio) of a beam ending at `(x, y)` \[m\] (0 on an obstacle cell).
+    pub fn log_ratio_at(&self, x: f64, y: f64) -> f64 {
+        self.log_ratio.at(x as f32, y as f32) as f64
+    }
+}
+
+impl Reweight<Pose, Scan> for LidarLikelihood {
+    fn screen(&self, o: &Scan) -> Screening {
+        self.beams.screen(o)
+    }
+    fn prepare(&mut self, o: &Scan) {
+        self.beams.prepare(o);
+    }
+    #[inline]
+    fn factor(&self, s: &Pose, _o: &Scan) -> f64 {
+        (sum_over_beams(&self.log_ratio, &self.beams.ends, s) as f64).exp()
+    }
+    fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(
+        &self,
+        _o: &Scan,
+        _support: &P,
+        _rng: &mut R,
+    ) -> Option<Pose> {
+        None
+    }
+}
+
+/// Uniform MCL's bounded-error model with a lidar (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct LidarGate {
+    beams: BeamSelector,
+    /// 1 where an endpoint is beyond the gate from every obstacle.
+    outside: CellField<u8>,
+    outlier_rate: f64,
+    tail: f64,
+    tolerated: usize,
+    reset_tries: usize,
+    /// The gate \[m\].
+    gate: f64,
+}
+
+/// The smallest `k` with P(Binomial(n, p) > k) ≤ `tail`.
+fn binomial_quantile(n: usize, p: f64, tail: f64) -> usize {
+    let q = 1.0 - p;
+    let mut pmf = q.powi(n as i32);
+    let mut cdf = pmf;
+    for k in 0..n {
+        if 1.0 - cdf <= tail {
+            return k;
+        }
+        pmf *= (n - k) as f64 / (k + 1) as f64 * p / q;
+        cdf += pmf;
+    }
+    n
+}
+
+impl LidarGate {
+    /// The model of `world`'s lidar: the gate is `gate_sigmas` × the lidar's `sigma_hit` + √2
+    /// cells; the outlier rate of a reading below max range is
+    /// `(z_short + z_rand) / (z_hit + z_short + z_rand)` of the lidar's mixture.
+    pub fn new(world: &MapWorld) -> Self {
+        let p = &world.localisation;
+        let l = world.lidar.config();
+        let gate = p.gate_sigmas * l.sigma_hit + std::f64::consts::SQRT_2 * world.map.resolution();
+        let [hit, short, _max, rand] = world.lidar.weights();
+        Self {
+            beams: BeamSelector::new(world),
+            outside: CellField::new(world, 1u8, |d| u8::from(d > gate)),
+            outlier_rate: (short + rand) / (hit + short + rand).max(f64::MIN_POSITIVE),
+            tail: p.outlier_tail,
+            tolerated: 0,
+            reset_tries: p.reset_tries,
+            gate,
+        }
+    }
+    /// The gate \[m\].
+    pub fn gate(&self) -> f64 {
+        self.gate
+    }
+    /// Inconsistent beams tolerated for the last prepared scan.
+    pub fn tolerated(&self) -> usize {
+        self.tolerated
+    }
+    /// Beams used from the last prepared scan.
+    pub fn used_beams(&self) -> usize {
+        self.beams.used()
+    }
+}
+
+impl Reweight<Pose, Scan> for LidarGate {
+    fn screen(&self, o: &Scan) -> Screening {
+        self.beams.screen(o)
+    }
+    fn prepare(&mut self, o: &Scan) {
+        self.beams.prepare(o);
+        self.tolerated = binomial_quantile(self.beams.used(), self.outlier_rate, self.tail);
+    }
+    #[inline]
+    fn factor(&self, s: &Pose, _o: &Scan) -> f64 {
+        let outside = sum_over_beams(&self.outside, &self.beams.ends, s);
+        if outside as usize <= self.tolerated {
+            1.0
+        } else {
+            0.0
+        }
+    }
+    fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(
+        &self,
+        o: &Scan,
+        support: &P,
+        rng: &mut R,
+    ) -> Option<Pose> {
+        (0..self.reset_tries)
+            .map(|_| support.sample_uniform(rng))
+            .find(|s| self.factor(s, o) > 0.0)
+    }
+}
+
+/// Either lidar model.
+#[derive(Debug, Clone)]
+pub enum LidarModel {
+    /// The likelihood field.
+    Likelihood(LidarLikelihood),
+    /// Bounded-error elimination.
+    Gate(LidarGate),
+}
+
+impl LidarModel {
+    fn used_beams(&self) -> usize {
+        match self {
+            LidarModel::Likelihood(m) => m.used_beams(),
+            LidarModel::Gate(m) => m.used_beams(),
+        }
+    }
+}
+
+impl Reweight<Pose, Scan> for LidarModel {
+    fn screen(&self, o: &Scan) -> Screening {
+        match self {
+            LidarModel::Likelihood(m) => m.screen(o),
+            LidarModel::Gate(m) => m.screen(o),
+        }
+    }
+    fn prepare(&mut self, o: &Scan) {
+        match self {
+            LidarModel::Likelihood(m) => m.prepare(o),
+            LidarModel::Gate(m) => m.prepare(o),
+        }
+    }
+    #[inline]
+    fn factor(&self, s: &Pose, o: &Scan) -> f64 {
+        match self {
+            LidarModel::Likelihood(m) => m.factor(s, o),
+            LidarModel::Gate(m) => m.factor(s, o),
+        }
+    }
+    fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(
+        &self,
+        o: &Scan,
+        support: &P,
+        rng: &mut R,
+    ) -> Option<Pose> {
+        match self {
+            LidarModel::Likelihood(m) => m.sample_consistent(o, support, rng),
+            LidarModel::Gate(m) => m.sample_consistent(o, support, rng),
+        }
+    }
+}
+
+/// The free poses of a map world.
+#[derive(Debug, Clone)]
+pub struct MapSupport(pub Arc<MapWorld>);
+
+impl Support<Pose> for MapSupport {
+    #[inline]
+    fn is_valid(&self, s: &Pose) -> bool {
+        self.0.is_pose_free(s)
+    }
+    fn sample_uniform<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Pose {
+        self.0.sample_free_pose(rng).unwrap_or(Pose::new(0.0, 0.0, 0.0))
+    }
+}
+
+/// Jitter after resampling, and augmented MCL's injection of uniform free poses.
+#[derive(Debug, Clone, Copy)]
+pub struct InjectOrJitter {
+    /// The jitter of the particles that are not replaced.
+    pub jitter: Jitter,
+    /// Probability that a resampled particle is replaced by a uniform free pose.
+    pub inject: f64,
+}
+
+impl Postprocess<Pose> for InjectOrJitter {
+    fn prepare(&mut self, particles: &[Pose], weights: &[f64]) {
+        self.jitter.prepare(particles, weights);
+    }
+    #[inline]
+    fn postprocess<R: rand::Rng + ?Sized, P: Support<Pose>>(
+        &self,
+        s: &mut Pose,
+        duplicate: bool,
+        support: &P,
+        rng: &mut R,
+    ) {
+        if self.inject > 0.0 && rng.random::<f64>() < self.inject {
+            *s = support.sample_uniform(rng);
+        } else {
+            self.jitter.postprocess(s, duplicate, support, rng);
+        }
+    }
+}
+
+/// The particle filter inside a [`LidarFilter`].
+pub type LidarParticles =
+    ParticleFilter<Pose, PoseMotion, LidarModel, Systematic, InjectOrJitter, MapSupport>;
+
+/// A lidar localiser on a map world: the filter kinds `lidar` (likelihood field, resampling
+/// below the ESS threshold, augmented MCL's recovery) and `lidar-uniform` (bounded-error
+/// elimination, resampling after any elimination, resets from the scan).
+#[derive(Debug, Clone)]
+pub struct LidarFilter {
+    /// The particle filter.
+    pub filter: LidarParticles,
+    alpha_slow: f64,
+    alpha_fast: f64,
+    w_slow: f64,
+    w_fast: f64,
+    injections: u64,
+}
+
+impl LidarFilter {
+    /// A filter of `n` particles uniform over the free poses of `map` (the world's motion
+    /// noise ×`filter.motion_noise_inflation`); `uniform` picks the bounded-error model.
+    pub fn new(world: &World, map: &Arc<MapWorld>, n: usize, uniform: bool, rng: &mut Rng64) -> Self {
+        let p = &map.localisation;
+        let (model, threshold, alpha_slow) = if uniform {
+            (LidarModel::Gate(LidarGate::new(map)), 1.0, 0.0)
+        } else {
+            (
+                LidarModel::Likelihood(LidarLikelihood::new(map)),
+                p.ess_threshold,
+                p.alpha_slow,
+            )
+        };
+        let m = &map.map;
+        let diagonal = (m.width() as f64 * m.resolution()).hypot(m.height() as f64 * m.resolution());
+        let filter = ParticleFilter::new(
+            n,
+            PoseMotion {
+                noise: world.noise,
+                inflation: world.filter.motion_noise_inflation,
+                max_step: diagonal * 1000.0,
+            },
+            model,
+            Systematic { threshold },
+            InjectOrJitter {
+                jitter: Jitter::fixed(p.jitter_xy * 1000.0, p.jitter_theta, true),
+                inject: 0.0,
+            },
+            MapSupport(map.clone()),
+            rng,
+        );
+        Self {
+            filter,
+            alpha_slow,
+            alpha_fast: p.alpha_fast,
+            w_slow: 0.0,
+            w_fast: 0.0,
+            injections: 0,
+        }
+    }
+    /// The short- and long-term averages of the per-beam likelihood (0 before the first scan
+    /// and after each injection).
+    pub fn averages(&self) -> (f64, f64) {
+        (self.w_fast, self.w_slow)
+    }
+    /// Resamplings that injected uniform poses.
+    pub fn injections(&self) -> u64 {
+        self.injections
+    }
+}
+
+impl Localiser for LidarFilter {
+    fn update(&mut self, odometry: Option<&Odometry>, detections: &[Detection], rng: &mut Rng64) {
+        self.update_frame(odometry, detections, None, rng)
+    }
+    fn update_frame(
+        &mut self,
+        odometry: Option<&Odometry>,
+        _detections: &[Detection],
+        scan: Option<&Scan>,
+        rng: &mut Rng64,
+    ) {
+        let f = &mut self.filter;
+        f.count_update();
+        if let Some(u) = odometry {
+            f.predict(u, rng);
+        }
+        let mut inject = 0.0;
+        if let Some(scan) = scan
+            && f.observe(scan, rng)
+            && self.alpha_slow > 0.0
+        {
+            let n = f.measurement.used_beams().max(1) as f64;
+            let mean = f.last_likelihood();
+            if mean > 0.0 && mean.is_finite() {
+                let w = (mean.ln() / n).exp();
+                if self.w_slow == 0.0 {
+                    self.w_slow = w;
+                    self.w_fast = w;
+                } else {
+                    self.w_slow += self.alpha_slow * (w - self.w_slow);
+                    self.w_fast += self.alpha_fast * (w - self.w_fast);
+                }
+                inject = (1.0 - self.w_fast / self.w_slow).max(0.0);
+            }
+        }
+        f.postprocess.inject = inject;
+        if inject > 0.0 {
+            f.resample_now(rng);
+            self.injections += 1;
+            self.w_slow = 0.0;
+            self.w_fast = 0.0;
+        } else {
+            f.resample(rng);
+        }
+        f.postprocess.inject = 0.0;
+    }
+    fn particles(&self) -> &[Pose] {
+        self.filter.particles()
+    }
+    fn weights(&self) -> &[f64] {
+        self.filter.weights()
+    }
+    fn set_particles(&mut self, poses: &[Pose], rng: &mut Rng64) -> usize {
+        self.filter.set_particles(poses, rng)
+    }
+    fn reset_uniform(&mut self, rng: &mut Rng64) {
+        self.filter.reset_uniform(rng);
+        self.w_slow = 0.0;
+        self.w_fast = 0.0;
+    }
+    fn stats(&self) -> FilterStats {
+        self.filter.stats()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn binomial_quantiles() {
+        assert_eq!(binomial_quantile(10, 0.0, 1e-3), 0);
+        assert_eq!(binomial_quantile(10, 1.0 - 1e-12, 1e-3), 10);
+        // n = 60, p = 0.072: P(X > 12) ≈ 6e-4 ≤ 1e-3 < P(X > 11) ≈ 2e-3
+        let q = binomial_quantile(60, 0.072, 1e-3);
+        assert!((11..=13).contains(&q), "{q}");
+    }
+}
