@@ -8,6 +8,7 @@ mod export;
 mod limits;
 mod localize;
 mod matchcmd;
+mod navigate;
 mod plot;
 mod progress;
 mod replay;
@@ -42,6 +43,10 @@ enum Command {
     /// Simulated matches of the keeper against a shooting attacker (paper §3.3): goals
     /// conceded per decision maker; writes match.csv, match_shots.csv, match.json and shot maps.
     Match(matchcmd::MatchArgs),
+    /// Navigation trials on an occupancy-grid map with a simulated lidar and a lidar
+    /// localiser, per decision maker; writes navigate.csv, navigate.json, report.md and
+    /// trajectory pictures (the policy is solved into OUT/policy or reused).
+    Navigate(navigate::NavigateArgs),
     /// Figures.
     #[command(subcommand)]
     Plot(plot::PlotCommand),
@@ -107,6 +112,7 @@ fn main() -> std::process::ExitCode {
         Command::ExportMdp(args) => export::run(args),
         Command::Localize(args) => localize::run_cmd(args),
         Command::Match(args) => matchcmd::run(args),
+        Command::Navigate(args) => navigate::run(args),
         Command::Plot(cmd) => plot::run(cmd),
         Command::Decide(args) => decide::run(args),
         Command::Verify { dir } => verify(&dir),

@@ -174,7 +174,7 @@ pub fn solve_to_dir(args: &SolveArgs, written_by: &str) -> Result<SolveOutcome> 
 }
 
 /// Solves the built `task` into `args.out` (see [`solve_to_dir`]).
-fn solve_task(args: &SolveArgs, task: &Task, written_by: &str) -> Result<SolveOutcome> {
+pub(crate) fn solve_task(args: &SolveArgs, task: &Task, written_by: &str) -> Result<SolveOutcome> {
     check_flags(args)?;
     let folder = SolveFolder::new(&args.out);
     folder.check_writable(&Request {

@@ -12,6 +12,7 @@ pub mod keeper_match;
 pub mod localize;
 pub mod match_sensitivity;
 pub mod mechanism;
+pub mod navigate_trials;
 pub mod model_error;
 pub mod replay;
 pub mod reproduce;

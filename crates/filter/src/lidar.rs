@@ -22,17 +22,24 @@
 //! **Recovery** ([`LidarFilter`] of kind `lidar`): augmented MCL (*Probabilistic Robotics*
 //! Table 8.3, AMCL's `recovery_alpha_slow`/`recovery_alpha_fast`): short- and long-term
 //! averages of the measurement likelihood, and when the short one falls below the long one,
-//! a fraction `1 − w_fast / w_slow` of the resampled particles is drawn uniformly from the free
-//! poses. The averages are taken of the likelihood **per beam** (the scan's mean factor to the
-//! power 1 / beams): the product over 60 beams swings by orders of magnitude from scan to scan
-//! with the number of outlier readings alone, which would trigger injections at random. The
-//! kind `lidar-uniform` recovers as the paper's uniform MCL does: when every particle is
+//! each resampled particle is replaced with probability `1 − w_fast / w_slow`. Two choices
+//! of ours:
+//!
+//! - The averages are taken of the likelihood **per beam** (the scan's mean factor to the
+//!   power 1 / beams): the product over 60 beams swings by orders of magnitude from scan to
+//!   scan with the number of outlier readings alone, which would trigger injections at random.
+//! - The replacements are drawn from the poses **consistent with the scan** ([`LidarGate`]'s
+//!   bounded-error set; `reset_tries` uniform free poses tried, then a uniform free pose), as
+//!   sensor-resetting localisation does (Lenser and Veloso, 2000; *Probabilistic Robotics*
+//!   §8.3.5 discusses both proposals), rather than uniformly: on the shipped map uniform
+//!   replacements recovered from a kidnapping in 9 of 20 runs, consistent ones in 19 of 20
+//!   (`examples/map_localise.rs`).
+//!
+//! The kind `lidar-uniform` recovers as the paper's uniform MCL does: when every particle is
 //! eliminated it resets from the scan (uniform free poses tried until consistent, then a
 //! uniform free pose).
 
-use crate::core::{
-    ParticleFilter, Postprocess, Rejection, Reweight, Screening, Support, Systematic,
-};
+use crate::core::{ParticleFilter, Rejection, Reweight, Screening, Support, Systematic};
 use crate::fastmath::sin_cos;
 use crate::pose::{Jitter, PoseMotion};
 use crate::{FilterStats, Localiser};
@@ -407,38 +414,9 @@ impl Support<Pose> for MapSupport {
     }
 }
 
-/// Jitter after resampling, and augmented MCL's injection of uniform free poses.
-#[derive(Debug, Clone, Copy)]
-pub struct InjectOrJitter {
-    /// The jitter of the particles that are not replaced.
-    pub jitter: Jitter,
-    /// Probability that a resampled particle is replaced by a uniform free pose.
-    pub inject: f64,
-}
-
-impl Postprocess<Pose> for InjectOrJitter {
-    fn prepare(&mut self, particles: &[Pose], weights: &[f64]) {
-        self.jitter.prepare(particles, weights);
-    }
-    #[inline]
-    fn postprocess<R: rand::Rng + ?Sized, P: Support<Pose>>(
-        &self,
-        s: &mut Pose,
-        duplicate: bool,
-        support: &P,
-        rng: &mut R,
-    ) {
-        if self.inject > 0.0 && rng.random::<f64>() < self.inject {
-            *s = support.sample_uniform(rng);
-        } else {
-            self.jitter.postprocess(s, duplicate, support, rng);
-        }
-    }
-}
-
 /// The particle filter inside a [`LidarFilter`].
 pub type LidarParticles =
-    ParticleFilter<Pose, PoseMotion, LidarModel, Systematic, InjectOrJitter, MapSupport>;
+    ParticleFilter<Pose, PoseMotion, LidarModel, Systematic, Jitter, MapSupport>;
 
 /// A lidar localiser on a map world: the filter kinds `lidar` (likelihood field, resampling
 /// below the ESS threshold, augmented MCL's recovery) and `lidar-uniform` (bounded-error
@@ -447,11 +425,14 @@ pub type LidarParticles =
 pub struct LidarFilter {
     /// The particle filter.
     pub filter: LidarParticles,
+    /// Proposes the injected poses: consistent with the scan (kind `lidar` only).
+    proposal: Option<LidarGate>,
     alpha_slow: f64,
     alpha_fast: f64,
     w_slow: f64,
     w_fast: f64,
     injections: u64,
+    scratch: Vec<Pose>,
 }
 
 impl LidarFilter {
@@ -459,13 +440,14 @@ impl LidarFilter {
     /// noise ×`filter.motion_noise_inflation`); `uniform` picks the bounded-error model.
     pub fn new(world: &World, map: &Arc<MapWorld>, n: usize, uniform: bool, rng: &mut Rng64) -> Self {
         let p = &map.localisation;
-        let (model, threshold, alpha_slow) = if uniform {
-            (LidarModel::Gate(LidarGate::new(map)), 1.0, 0.0)
+        let (model, threshold, alpha_slow, proposal) = if uniform {
+            (LidarModel::Gate(LidarGate::new(map)), 1.0, 0.0, None)
         } else {
             (
                 LidarModel::Likelihood(LidarLikelihood::new(map)),
                 p.ess_threshold,
                 p.alpha_slow,
+                Some(LidarGate::new(map)),
             )
         };
         let m = &map.map;
@@ -479,20 +461,19 @@ impl LidarFilter {
             },
             model,
             Systematic { threshold },
-            InjectOrJitter {
-                jitter: Jitter::fixed(p.jitter_xy * 1000.0, p.jitter_theta, true),
-                inject: 0.0,
-            },
+            Jitter::fixed(p.jitter_xy * 1000.0, p.jitter_theta, true),
             MapSupport(map.clone()),
             rng,
         );
         Self {
             filter,
+            proposal,
             alpha_slow,
             alpha_fast: p.alpha_fast,
             w_slow: 0.0,
             w_fast: 0.0,
             injections: 0,
+            scratch: Vec::with_capacity(n),
         }
     }
     /// The short- and long-term averages of the per-beam likelihood (0 before the first scan
@@ -541,16 +522,31 @@ impl Localiser for LidarFilter {
                 inject = (1.0 - self.w_fast / self.w_slow).max(0.0);
             }
         }
-        f.postprocess.inject = inject;
         if inject > 0.0 {
             f.resample_now(rng);
             self.injections += 1;
-            self.w_slow = 0.0;
-            self.w_fast = 0.0;
+            // The injected poses: each resampled particle is replaced with probability
+            // `inject` by a pose consistent with the scan (sensor resetting), or a uniform
+            // free pose when `reset_tries` draws find none.
+            if let (Some(gate), Some(scan)) = (self.proposal.as_mut(), scan) {
+                gate.prepare(scan);
+                let support = f.support.clone();
+                let mut replaced = std::mem::take(&mut self.scratch);
+                replaced.clear();
+                replaced.extend_from_slice(f.particles());
+                for p in replaced.iter_mut() {
+                    if rng.random::<f64>() < inject {
+                        *p = gate
+                            .sample_consistent(scan, &support, rng)
+                            .unwrap_or_else(|| support.sample_uniform(rng));
+                    }
+                }
+                f.set_particles(&replaced, rng);
+                self.scratch = replaced;
+            }
         } else {
             f.resample(rng);
         }
-        f.postprocess.inject = 0.0;
     }
     fn particles(&self) -> &[Pose] {
         self.filter.particles()

@@ -14,7 +14,9 @@
 //! ```
 
 mod heatmap;
+mod map;
 pub use heatmap::HeatMapGrid;
+pub use map::MapPlot;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;

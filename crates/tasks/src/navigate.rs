@@ -21,9 +21,12 @@ use crate::config::{TransitionConfig, check_discount, check_positive, check_rewa
 use crate::error::{TaskError, invalid};
 use crate::transitions::PoseStencils;
 use rtqmdp_grid::{Axis, GridSpace, StateSpace};
-use rtqmdp_map::{Occupancy, OccupancyMap, distance_transform};
+use rtqmdp_map::{FreeSpaceMap, LidarConfig, Occupancy, OccupancyMap, distance_transform};
 use rtqmdp_mdp::{ActionInfo, CellKind, Model, StencilBackup, StencilModel, Successor};
-use rtqmdp_world::{ActionConfig, MotionNoiseConfig, Pose, World, WorldConfig, wrap_angle};
+use rtqmdp_world::{
+    ActionConfig, LidarFilterConfig, MapWorld, MotionNoiseConfig, Pose, World, WorldConfig,
+    wrap_angle,
+};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -134,6 +137,10 @@ pub struct NavigateConfig {
     pub motion_noise: NavigateNoise,
     /// Monte Carlo estimation of the stencils (`ball_samples` is unused).
     pub transitions: TransitionConfig,
+    /// The simulated lidar of `rtqmdp navigate` (not part of the MDP: not in the hash).
+    pub lidar: LidarConfig,
+    /// The lidar localisers' parameters (not part of the MDP: not in the hash).
+    pub localisation: LidarFilterConfig,
 }
 
 impl Default for NavigateConfig {
@@ -169,6 +176,8 @@ impl Default for NavigateConfig {
                 pose_samples: 4000,
                 ..TransitionConfig::default()
             },
+            lidar: LidarConfig::default(),
+            localisation: LidarFilterConfig::default(),
         }
     }
 }
@@ -291,6 +300,18 @@ impl NavigateTask {
             ));
         }
         c.transitions.check("transitions")?;
+        let lidar = c.lidar.check("lidar").map_err(|e| match e {
+            rtqmdp_map::MapError::Invalid {
+                field,
+                expected,
+                got,
+            } => TaskError::Invalid {
+                field,
+                expected: expected.into(),
+                got,
+            },
+            other => map_error(other),
+        })?;
         let world = crate::error::check_world(&world_config(c)?)?;
 
         let (w, h, nt) = (map.width(), map.height(), c.heading_cells);
@@ -309,6 +330,13 @@ impl NavigateTask {
             o == Occupancy::Occupied || (c.unknown_is_obstacle && o == Occupancy::Unknown)
         };
         let dt = distance_transform(&map, obstacle);
+        let space = FreeSpaceMap::new(&map, obstacle, covering.clone());
+        let world = world.on_map(MapWorld::new(
+            map.clone(),
+            space,
+            lidar,
+            c.localisation.clone(),
+        )?);
         let r = map.resolution();
         // The obstacle cell's half-width, and the disc centre's distance from its cell centre.
         let margin = r / 2.0;
@@ -434,6 +462,10 @@ impl NavigateTask {
         })
     }
 
+    /// The goal pose (mm, mm, rad).
+    pub fn goal(&self) -> [f64; 3] {
+        self.goal
+    }
     /// The configuration.
     pub fn config(&self) -> &NavigateConfig {
         &self.config

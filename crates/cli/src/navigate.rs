@@ -1,0 +1,242 @@
+//! `rtqmdp navigate`: seeded navigation trials on an occupancy-grid map with a simulated lidar
+//! and a lidar localiser, per decision maker (`rtqmdp_experiments::navigate_trials`).
+
+use crate::solve::{ModeArg, ReuseFlags, SolveArgs};
+use crate::tasks::{Task, TaskName, build, load_config};
+use anyhow::{Context, Result, bail};
+use rtqmdp_experiments::navigate_trials::{self, NavMethod, NavigateConfig, StartKnowledge};
+use rtqmdp_experiments::reproduce::Progress;
+use rtqmdp_filter::FilterKind;
+use rtqmdp_policy::{Request, SolveFolder, write_atomically};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Flags of `rtqmdp navigate`.
+#[derive(Debug, clap::Args)]
+pub struct NavigateArgs {
+    /// The map: a ROS map_server YAML file (its image beside it).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// The goal pose `X,Y,THETA` (metres, metres, radians).
+    #[arg(long, allow_hyphen_values = true)]
+    pub goal: Option<String>,
+    /// Trials per method, filter and start knowledge (seeds `--seed` ..).
+    #[arg(long, default_value_t = 50)]
+    pub trials: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder for navigate.csv, navigate.json, report.md and the trajectory pictures.
+    #[arg(long, default_value = "results/navigate")]
+    pub out: PathBuf,
+    /// A navigation configuration (TOML; `[lidar]` and `[localisation]` set the sensor and the
+    /// localisers).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// A `solve navigate` folder of this configuration, verified and reused; without it the
+    /// policy is solved into OUT/policy (or reused from there).
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// Particles N of the localiser.
+    #[arg(long, default_value_t = 1000)]
+    pub particles: usize,
+    /// Localisers, comma-separated (lidar, lidar-uniform).
+    #[arg(long, value_delimiter = ',', value_parser = crate::localize::filter_kind, default_value = "lidar,lidar-uniform")]
+    pub filters: Vec<FilterKind>,
+    /// Decision makers, comma-separated (rtqmdp, impl1, impl2, oracle).
+    #[arg(long, value_delimiter = ',', value_parser = method, default_value = "rtqmdp,impl1,impl2,oracle")]
+    pub methods: Vec<NavMethod>,
+    /// Start knowledge, comma-separated (unknown, known).
+    #[arg(long, value_delimiter = ',', value_parser = start, default_value = "unknown,known")]
+    pub start: Vec<StartKnowledge>,
+    /// Simulated seconds before a trial is given up.
+    #[arg(long, default_value_t = 300.0)]
+    pub max_time: f64,
+    /// Worker threads (0: one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// What to do with a policy folder holding something else.
+    #[command(flatten)]
+    pub reuse: ReuseFlags,
+}
+
+/// Parses a navigation method name.
+pub fn method(name: &str) -> Result<NavMethod, String> {
+    NavMethod::named(name).ok_or_else(|| {
+        let names: Vec<&str> = NavMethod::ALL.iter().map(|m| m.as_str()).collect();
+        format!("expected one of {}, got {name:?}", names.join(", "))
+    })
+}
+
+/// Parses `unknown` or `known`.
+pub fn start(name: &str) -> Result<StartKnowledge, String> {
+    match name {
+        "unknown" => Ok(StartKnowledge::Unknown),
+        "known" => Ok(StartKnowledge::Known),
+        _ => Err(format!("expected unknown or known, got {name:?}")),
+    }
+}
+
+/// `rtqmdp navigate`.
+pub fn run(args: NavigateArgs) -> Result<ExitCode> {
+    if !(1..=100_000).contains(&args.trials) {
+        bail!("--trials: expected 1 to 100000, got {}", args.trials);
+    }
+    crate::bench::check_particles(args.particles)?;
+    crate::limits::check_threads("--threads", args.threads)?;
+    if !(args.max_time.is_finite() && args.max_time > 0.0 && args.max_time <= 86_400.0) {
+        bail!(
+            "--max-time: expected seconds in (0, 86400], got {}",
+            args.max_time
+        );
+    }
+    if args.methods.is_empty() || args.filters.is_empty() || args.start.is_empty() {
+        bail!("--methods, --filters and --start each need at least one value");
+    }
+    if let Some(k) = args.filters.iter().find(|k| !k.on_map()) {
+        let on_map: Vec<&str> = FilterKind::for_world(true).map(|k| k.name()).collect();
+        bail!(
+            "--filters: {:?} localises on the keeper field's landmarks; on a map use one of {}",
+            k.name(),
+            on_map.join(", ")
+        );
+    }
+    let mut config = load_config(TaskName::Navigate, args.config.as_deref())?;
+    config.set_map_goal(args.map.as_deref(), args.goal.as_deref())?;
+    eprintln!("building the navigate task (map, stencils) ...");
+    let built = build(config, args.config.as_deref())?;
+    let Task::Navigate(task) = &built else {
+        unreachable!("asked for the navigate task")
+    };
+    let policy_dir = args
+        .policy
+        .clone()
+        .unwrap_or_else(|| args.out.join("policy"));
+    let folder = SolveFolder::new(&policy_dir);
+    let req = Request {
+        task: "navigate",
+        config_hash: built.config_hash(),
+        command: "navigate",
+        explicit: args.policy.is_some(),
+        force: args.reuse.force,
+        allow_unconverged: args.reuse.allow_unconverged,
+    };
+    let reused = folder.use_or_solve::<anyhow::Error>(&req, &mut |l| eprintln!("{l}"), || {
+        let solve = SolveArgs {
+            task: TaskName::Navigate,
+            out: policy_dir.clone(),
+            config: args.config.clone(),
+            map: args.map.clone(),
+            goal: args.goal.clone(),
+            threads: args.threads,
+            tolerance: 0.01,
+            discount: None,
+            max_sweeps: 100_000,
+            time_limit: None,
+            mode: ModeArg::GaussSeidel,
+            block: crate::solve::DEFAULT_BLOCK,
+            explicit: false,
+            checkpoint_every: 10,
+            resume: false,
+            force: true,
+        };
+        crate::solve::solve_task(&solve, &built, "navigate")?;
+        Ok(())
+    })?;
+    if let Some(w) = reused.unconverged_warning() {
+        eprintln!("warning: {w}");
+    }
+    let solved = rtqmdp_decide::Solved::from_file(task.as_ref(), &reused.file)?;
+    let cfg = NavigateConfig {
+        trials: args.trials,
+        first_seed: args.seed,
+        particles: args.particles,
+        methods: args.methods.clone(),
+        filters: args.filters.clone(),
+        starts: args.start.clone(),
+        max_time_s: args.max_time,
+        ..NavigateConfig::default()
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("starting the thread pool")?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating output folder {}", args.out.display()))?;
+    let n = navigate_trials::trial_count(&cfg);
+    eprintln!(
+        "navigate: {n} trials ({} methods, {} filters, {} starts, {} seeds), {} particles",
+        cfg.methods.len(),
+        cfg.filters.len(),
+        cfg.starts.len(),
+        cfg.trials,
+        cfg.particles
+    );
+    let t0 = std::time::Instant::now();
+    let bar = crate::reproduce::Bar::new(n, "trials");
+    let tick = || bar.inc();
+    let rows = pool.install(|| navigate_trials::run_all(solved, &cfg, &tick))?;
+    bar.finish();
+    let wall_s = t0.elapsed().as_secs_f64();
+    let out = &args.out;
+    let write = |name: &str, text: &str| -> Result<()> {
+        write_atomically(&out.join(name), |w| w.write_all(text.as_bytes()))?;
+        Ok(())
+    };
+    write("navigate.csv", &navigate_trials::to_csv(&rows))?;
+    let summary = navigate_trials::summarize(&rows);
+    let table = navigate_trials::summary_table(&summary);
+    let [gx, gy, gt] = task.goal();
+    let mut pictures = Vec::new();
+    for &f in &cfg.filters {
+        for &s in &cfg.starts {
+            let stem = out.join(format!("trajectories-{}-{}", f.name(), s.as_str()));
+            navigate_trials::draw_trajectories(
+                task,
+                &rows,
+                f.name(),
+                s,
+                2,
+                &format!(
+                    "first two trials per method, {} filter, {} start",
+                    f.name(),
+                    s.as_str()
+                ),
+                &stem,
+            )?;
+            pictures.push(stem.with_extension("png"));
+        }
+    }
+    let map_name = task.config().map.display().to_string();
+    let mut report = format!(
+        "# Navigation trials on {map_name}\n\nGoal ({:.2} m, {:.2} m, {:.2} rad); {} trials per row from seeded random free starts at least {:.1} m from the goal; {} particles; given up after {} s. Policy: {}.\n\n",
+        gx / 1000.0,
+        gy / 1000.0,
+        gt,
+        cfg.trials,
+        cfg.min_start_distance / 1000.0,
+        cfg.particles,
+        cfg.max_time_s,
+        reused.manifest.describe()
+    );
+    report.push_str(&table);
+    report.push_str("\nThe oracle decides with π\\* of the true pose and has no localiser. Rates are the share of trials that reached the goal, with Wilson 95 % intervals.\n\n");
+    for p in &pictures {
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        report.push_str(&format!("![{name}]({name})\n\n"));
+    }
+    write("report.md", &report)?;
+    let json = serde_json::json!({
+        "config": cfg,
+        "map": map_name,
+        "goal_m_rad": [gx / 1000.0, gy / 1000.0, gt],
+        "wall_s": wall_s,
+        "threads": pool.current_num_threads(),
+        "policy": reused.manifest.describe(),
+        "summary": summary,
+    });
+    write("navigate.json", &serde_json::to_string_pretty(&json)?)?;
+    print!("{table}");
+    eprintln!("wrote {} in {wall_s:.1} s", out.join("navigate.csv").display());
+    Ok(ExitCode::SUCCESS)
+}

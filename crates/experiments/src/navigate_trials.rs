@@ -1,0 +1,679 @@
+//! Navigation trials on a map (`rtqmdp navigate`): the closed loop of the project on a map
+//! world — the simulator casts the lidar, a lidar localiser tracks the pose, a decision maker
+//! picks each step on the solved navigation task — from seeded random free starts, with an
+//! unknown start (particles uniform over the free poses) or a known one (a ±100 mm square
+//! about the start, its true heading).
+//!
+//! A trial ends when the true pose is within the goal's tolerances (reached) or after
+//! `max_time_s` simulated seconds. Methods: real-time Q_MDP, the mean-pose policy (impl 1),
+//! impl 2, and π\* of the true pose (`oracle`, no localiser). Trials run in parallel; each is
+//! seeded by its own seed alone, so results do not depend on the thread count, and every
+//! method and filter meets the same starts.
+
+use crate::ExperimentError;
+use crate::return_trials::Method;
+use rayon::prelude::*;
+use rtqmdp_decide::{BeliefPolicy, MeanPosePolicy, Solved, StandStillRule};
+use rtqmdp_filter::{FilterKind, Localiser};
+use rtqmdp_mdp::{CellKind, Model};
+use rtqmdp_sim::closed_loop::{BeliefSource, Fixed, LoopObserver, StopWhen, simulate};
+use rtqmdp_sim::{Frame, Simulator};
+use rtqmdp_tasks::NavigateTask;
+use rtqmdp_world::{Pose, Rng64, rng_from_seed};
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// A decision maker of the navigation trials.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NavMethod {
+    /// Real-time Q_MDP over the localiser's particles.
+    Rtqmdp,
+    /// π\* of the weighted mean pose.
+    Impl1,
+    /// The same, standing still while the belief is too wide.
+    Impl2,
+    /// π\* of the true pose (no localiser).
+    Oracle,
+}
+
+impl NavMethod {
+    /// All four, in table order.
+    pub const ALL: [NavMethod; 4] = [
+        NavMethod::Rtqmdp,
+        NavMethod::Impl1,
+        NavMethod::Impl2,
+        NavMethod::Oracle,
+    ];
+    /// The name in `navigate.csv`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            NavMethod::Rtqmdp => "rtqmdp",
+            NavMethod::Impl1 => "impl1",
+            NavMethod::Impl2 => "impl2",
+            NavMethod::Oracle => "oracle",
+        }
+    }
+    /// The method named `name`.
+    pub fn named(name: &str) -> Option<NavMethod> {
+        Self::ALL.into_iter().find(|m| m.as_str() == name)
+    }
+}
+
+/// What the localiser knows of the start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StartKnowledge {
+    /// Particles uniform over the free poses.
+    Unknown,
+    /// Particles in a ±`known_spread` square about the start, with its heading.
+    Known,
+}
+
+impl StartKnowledge {
+    /// The name in `navigate.csv`'s `start` column.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StartKnowledge::Unknown => "unknown",
+            StartKnowledge::Known => "known",
+        }
+    }
+}
+
+/// The trials' parameters.
+#[derive(Debug, Clone, Serialize)]
+pub struct NavigateConfig {
+    /// Trials (seeds `first_seed ..`) per method, filter and start knowledge.
+    pub trials: u64,
+    /// First seed.
+    pub first_seed: u64,
+    /// Particles of the localiser.
+    pub particles: usize,
+    /// Decision makers.
+    pub methods: Vec<NavMethod>,
+    /// Localisers (lidar kinds).
+    pub filters: Vec<FilterKind>,
+    /// Start knowledge.
+    pub starts: Vec<StartKnowledge>,
+    /// Simulated seconds before a trial is given up.
+    pub max_time_s: f64,
+    /// Half-width of the known start's square \[mm\].
+    pub known_spread: f64,
+    /// Least straight-line distance of a start from the goal \[mm\].
+    pub min_start_distance: f64,
+}
+
+impl Default for NavigateConfig {
+    fn default() -> Self {
+        Self {
+            trials: 50,
+            first_seed: 1,
+            particles: 1000,
+            methods: NavMethod::ALL.to_vec(),
+            filters: vec![FilterKind::LIDAR, FilterKind::LIDAR_UNIFORM],
+            starts: vec![StartKnowledge::Unknown, StartKnowledge::Known],
+            max_time_s: 300.0,
+            known_spread: 100.0,
+            min_start_distance: 2000.0,
+        }
+    }
+}
+
+/// One trial's result (`navigate.csv` holds all but the path; metres and radians there).
+#[derive(Debug, Clone)]
+pub struct NavigateRow {
+    /// Decision maker.
+    pub method: NavMethod,
+    /// Localiser (`"none"` for the oracle).
+    pub filter: &'static str,
+    /// Start knowledge.
+    pub start: StartKnowledge,
+    /// Seed.
+    pub seed: u64,
+    /// Start pose (mm, mm, rad).
+    pub start_pose: Pose,
+    /// Simulated time to the goal, or until given up \[s\].
+    pub time_s: f64,
+    /// Whether the goal was reached.
+    pub reached: bool,
+    /// Collisions.
+    pub collisions: u64,
+    /// True positions after every step \[m\] (for the pictures).
+    pub path: Vec<(f64, f64)>,
+}
+
+/// A seeded random start: a uniform free pose of a regular state (not final, not out of the
+/// domain) whose V\* beats colliding at once (`−time_per_step − collision_cost`: the goal is
+/// reachable from it), at least `min_distance` \[mm\] from the goal.
+pub fn start_pose(
+    solved: &Solved<'_, NavigateTask>,
+    seed: u64,
+    min_distance: f64,
+) -> Result<Pose, ExperimentError> {
+    let task = solved.task();
+    let world = task.world();
+    let model = task.backup().model();
+    let grid = task.grid();
+    let [gx, gy, _] = task.goal();
+    let c = task.config();
+    let crash = -(c.time_per_step + c.collision_cost) + 1e-6;
+    let mut rng = rng_from_seed(seed, 11);
+    for _ in 0..100_000 {
+        let p = world.sample_free_pose(&mut rng);
+        if !world.is_pose_free(&p) || (p.x - gx).hypot(p.y - gy) < min_distance {
+            continue;
+        }
+        let Some(cell) = grid
+            .locate(&[p.x, p.y, rtqmdp_world::wrap_angle(p.theta).to_degrees()])
+            .cell()
+        else {
+            continue;
+        };
+        if model.cell_kind(cell) == CellKind::Regular && f64::from(solved.values()[cell]) > crash {
+            return Ok(p);
+        }
+    }
+    Err(ExperimentError::Invalid {
+        field: "start",
+        expected: "a free pose from which the goal is reachable",
+        got: format!("none found for seed {seed}"),
+    })
+}
+
+/// Whether `pose` lies in the goal as the solved MDP defines it: a final state's cell (cell
+/// centre within the goal's distance tolerance; heading cell within the heading tolerance
+/// plus half a cell), or within the tolerances themselves. The decision makers stop in a
+/// final cell, so this is where a trial ends.
+pub fn in_goal(task: &NavigateTask, pose: &Pose) -> bool {
+    if task.is_final(pose) {
+        return true;
+    }
+    let p = [
+        pose.x,
+        pose.y,
+        rtqmdp_world::wrap_angle(pose.theta).to_degrees(),
+    ];
+    task.grid()
+        .locate(&p)
+        .cell()
+        .is_some_and(|c| matches!(task.backup().model().cell_kind(c), CellKind::Final(_)))
+}
+
+/// The belief of the oracle: the true pose alone, drawn before each decision.
+struct AtTruth {
+    cloud: [Pose; 1],
+    weights: [f64; 1],
+}
+
+impl BeliefSource for AtTruth {
+    fn frame(&mut self, _frame: &Frame<'_>, _rng: &mut Rng64) {}
+    fn before_decision(&mut self, truth: &Pose, _rng: &mut Rng64) {
+        self.cloud[0] = *truth;
+    }
+    fn reset(&mut self, _rng: &mut Rng64) {}
+    fn particles(&self) -> &[Pose] {
+        &self.cloud
+    }
+    fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+}
+
+/// Records the true position after every step.
+struct PathRecorder(Vec<(f64, f64)>);
+
+impl LoopObserver<()> for PathRecorder {
+    fn after_step(
+        &mut self,
+        _step: u64,
+        _action: Option<usize>,
+        sim: &Simulator,
+        _belief: &dyn BeliefSource,
+    ) {
+        let p = sim.pose();
+        self.0.push((p.x / 1000.0, p.y / 1000.0));
+    }
+}
+
+/// One trial.
+///
+/// # Errors
+/// A filter that needs another world, or a start that cannot be found.
+pub fn run_trial(
+    solved: Solved<'_, NavigateTask>,
+    method: NavMethod,
+    filter: FilterKind,
+    start: StartKnowledge,
+    seed: u64,
+    cfg: &NavigateConfig,
+) -> Result<NavigateRow, ExperimentError> {
+    let task = solved.task();
+    let world = task.world();
+    let start_pose = start_pose(&solved, seed, cfg.min_start_distance)?;
+    let mut sim = Simulator::new(world, start_pose, seed)?;
+    let mut rng = rng_from_seed(seed, 3);
+    let mut localiser: Box<dyn Localiser>;
+    let mut truth = AtTruth {
+        cloud: [start_pose],
+        weights: [1.0],
+    };
+    let belief: &mut dyn BeliefSource = if method == NavMethod::Oracle {
+        &mut truth
+    } else {
+        localiser = filter.build(world, cfg.particles, &mut rng)?;
+        if start == StartKnowledge::Known {
+            use rand::RngExt;
+            let h = cfg.known_spread;
+            let around: Vec<Pose> = (0..cfg.particles)
+                .map(|_| {
+                    Pose::new(
+                        start_pose.x + rng.random_range(-h..=h),
+                        start_pose.y + rng.random_range(-h..=h),
+                        start_pose.theta,
+                    )
+                })
+                .collect();
+            localiser.set_particles(&around, &mut rng);
+        }
+        &mut localiser
+    };
+    let mut policy: Box<dyn BeliefPolicy<()> + '_> = match method {
+        NavMethod::Rtqmdp => Method::Rtqmdp.policy(solved, seed, StandStillRule::Voted)?,
+        NavMethod::Impl1 => Method::Impl1.policy(solved, seed, StandStillRule::Voted)?,
+        NavMethod::Impl2 => Method::Impl2.policy(solved, seed, StandStillRule::Voted)?,
+        NavMethod::Oracle => Box::new(MeanPosePolicy::impl1(solved)),
+    };
+    let mut stop = StopWhen(|s: &Simulator| in_goal(task, &s.pose()));
+    let mut path = PathRecorder(vec![(start_pose.x / 1000.0, start_pose.y / 1000.0)]);
+    let max_steps = (cfg.max_time_s / world.action_duration).ceil() as u64;
+    let end = simulate(
+        &mut sim,
+        belief,
+        &mut Fixed(()),
+        policy.as_mut(),
+        &mut rng,
+        max_steps,
+        &mut [&mut stop, &mut path],
+    )?;
+    Ok(NavigateRow {
+        method,
+        filter: if method == NavMethod::Oracle {
+            "none"
+        } else {
+            filter.name()
+        },
+        start,
+        seed,
+        start_pose,
+        time_s: sim.time(),
+        reached: end.stopped,
+        collisions: sim.collisions(),
+        path: path.0,
+    })
+}
+
+/// Every trial of `cfg`, in a fixed order (method, filter, start, seed; the oracle once per
+/// seed), in parallel; `tick` is called after each.
+///
+/// # Errors
+/// The first failing trial's error.
+pub fn run_all(
+    solved: Solved<'_, NavigateTask>,
+    cfg: &NavigateConfig,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<NavigateRow>, ExperimentError> {
+    let mut specs = Vec::new();
+    for &m in &cfg.methods {
+        if m == NavMethod::Oracle {
+            let f = cfg.filters.first().copied().unwrap_or(FilterKind::LIDAR);
+            for k in 0..cfg.trials {
+                specs.push((m, f, StartKnowledge::Known, cfg.first_seed + k));
+            }
+            continue;
+        }
+        for &f in &cfg.filters {
+            for &s in &cfg.starts {
+                for k in 0..cfg.trials {
+                    specs.push((m, f, s, cfg.first_seed + k));
+                }
+            }
+        }
+    }
+    specs
+        .into_par_iter()
+        .map(|(m, f, s, seed)| {
+            let r = run_trial(solved, m, f, s, seed, cfg);
+            tick();
+            r
+        })
+        .collect()
+}
+
+/// The number of trials [`run_all`] runs.
+pub fn trial_count(cfg: &NavigateConfig) -> u64 {
+    cfg.methods
+        .iter()
+        .map(|&m| {
+            if m == NavMethod::Oracle {
+                cfg.trials
+            } else {
+                cfg.trials * (cfg.filters.len() * cfg.starts.len()) as u64
+            }
+        })
+        .sum()
+}
+
+/// `navigate.csv`: `method, filter, seed, start_x, start_y, start_theta, time_s, reached,
+/// collisions, start` (the start pose in m, m, rad; `start` is `unknown` or `known`).
+pub fn to_csv(rows: &[NavigateRow]) -> String {
+    let mut s = String::from(
+        "method,filter,seed,start_x,start_y,start_theta,time_s,reached,collisions,start\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{},{},{},{:.4},{:.4},{:.4},{:.2},{},{},{}",
+            r.method.as_str(),
+            r.filter,
+            r.seed,
+            r.start_pose.x / 1000.0,
+            r.start_pose.y / 1000.0,
+            r.start_pose.theta,
+            r.time_s,
+            r.reached,
+            r.collisions,
+            r.start.as_str()
+        );
+    }
+    s
+}
+
+/// The Wilson score interval (95 %) of `k` successes in `n` trials.
+pub fn wilson95(k: u64, n: u64) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let z = 1.959_963_984_540_054_f64;
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let d = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / d;
+    let h = z * ((p * (1.0 - p) + z * z / (4.0 * n)) / n).sqrt() / d;
+    ((c - h).max(0.0), (c + h).min(1.0))
+}
+
+/// One line of the summary table.
+#[derive(Debug, Clone, Serialize)]
+pub struct NavigateSummary {
+    /// Decision maker.
+    pub method: NavMethod,
+    /// Localiser.
+    pub filter: &'static str,
+    /// Start knowledge.
+    pub start: StartKnowledge,
+    /// Trials.
+    pub trials: u64,
+    /// Trials that reached the goal.
+    pub reached: u64,
+    /// The Wilson 95 % interval of the rate.
+    pub interval: (f64, f64),
+    /// Median time of the trials that reached the goal \[s\] (NaN if none).
+    pub median_time_s: f64,
+    /// Mean collisions per trial.
+    pub mean_collisions: f64,
+}
+
+/// The summary per (method, filter, start), in the rows' order.
+pub fn summarize(rows: &[NavigateRow]) -> Vec<NavigateSummary> {
+    let mut keys: Vec<(NavMethod, &'static str, StartKnowledge)> = Vec::new();
+    for r in rows {
+        let k = (r.method, r.filter, r.start);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|(m, f, s)| {
+            let sel: Vec<&NavigateRow> = rows
+                .iter()
+                .filter(|r| r.method == m && r.filter == f && r.start == s)
+                .collect();
+            let n = sel.len() as u64;
+            let k = sel.iter().filter(|r| r.reached).count() as u64;
+            let mut times: Vec<f64> = sel.iter().filter(|r| r.reached).map(|r| r.time_s).collect();
+            let median = if times.is_empty() {
+                f64::NAN
+            } else {
+                crate::stats::median(&mut times)
+            };
+            NavigateSummary {
+                method: m,
+                filter: f,
+                start: s,
+                trials: n,
+                reached: k,
+                interval: wilson95(k, n),
+                median_time_s: median,
+                mean_collisions: sel.iter().map(|r| r.collisions as f64).sum::<f64>()
+                    / n.max(1) as f64,
+            }
+        })
+        .collect()
+}
+
+/// The summary as a Markdown table.
+pub fn summary_table(summary: &[NavigateSummary]) -> String {
+    let mut s = String::from(
+        "| method | filter | start | trials | reached | rate [95 % Wilson] | median time to goal (s) | collisions / trial |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in summary {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.0} % [{:.0}, {:.0}] | {} | {:.2} |",
+            r.method.as_str(),
+            r.filter,
+            if r.method == NavMethod::Oracle {
+                "—"
+            } else {
+                r.start.as_str()
+            },
+            r.trials,
+            r.reached,
+            100.0 * r.reached as f64 / r.trials.max(1) as f64,
+            100.0 * r.interval.0,
+            100.0 * r.interval.1,
+            if r.median_time_s.is_finite() {
+                format!("{:.1}", r.median_time_s)
+            } else {
+                "—".into()
+            },
+            r.mean_collisions
+        );
+    }
+    s
+}
+
+/// Draws the paths of the first `per_method` seeds of each (method, filter, start) whose
+/// method is in `methods`, over the map, as `stem.png` and `stem.svg`.
+///
+/// # Errors
+/// A plot that cannot be written.
+pub fn draw_trajectories(
+    task: &NavigateTask,
+    rows: &[NavigateRow],
+    filter: &str,
+    start: StartKnowledge,
+    per_method: usize,
+    title: &str,
+    stem: &std::path::Path,
+) -> Result<(), ExperimentError> {
+    let mut plot = rtqmdp_plot::MapPlot::new(task.map(), title);
+    let [gx, gy, _] = task.goal();
+    plot.goal(gx / 1000.0, gy / 1000.0);
+    for m in NavMethod::ALL {
+        let sel = rows
+            .iter()
+            .filter(|r| {
+                r.method == m
+                    && (m == NavMethod::Oracle || (r.filter == filter && r.start == start))
+            })
+            .take(per_method);
+        for r in sel {
+            plot.add_path(
+                &r.path,
+                &format!(
+                    "{}, seed {}{}",
+                    m.as_str(),
+                    r.seed,
+                    if r.reached { "" } else { " (not reached)" }
+                ),
+            );
+        }
+    }
+    plot.save_png(stem.with_extension("png"))?;
+    plot.save_svg(stem.with_extension("svg"))?;
+    Ok(())
+}
+
+/// A localisation run on a map: the robot driven by π\* of its true pose (the oracle) from a
+/// seeded random start, a localiser beside it fed every frame, from particles uniform over
+/// the free poses; optionally kidnapped to another random start at `kidnap_s`.
+#[derive(Debug, Clone, Serialize)]
+pub struct LocalisationRun {
+    /// Seed.
+    pub seed: u64,
+    /// Localiser.
+    pub filter: &'static str,
+    /// Position error of the weighted mean \[m\] and heading error \[rad\] after every step.
+    pub errors: Vec<(f64, f64)>,
+    /// Simulated seconds per step.
+    pub step_s: f64,
+    /// Time of the kidnapping \[s\], if any.
+    pub kidnap_s: Option<f64>,
+}
+
+impl LocalisationRun {
+    /// Whether the estimate is within `xy` \[m\] and `theta` \[rad\] of the truth at the end
+    /// and stays there over the last `hold_s` seconds.
+    pub fn converged(&self, xy: f64, theta: f64, hold_s: f64) -> bool {
+        let k = ((hold_s / self.step_s).ceil() as usize).max(1);
+        self.errors.len() >= k
+            && self.errors[self.errors.len() - k..]
+                .iter()
+                .all(|&(e, t)| e <= xy && t <= theta)
+    }
+}
+
+/// Feeds a localiser every frame beside the loop (whose own belief is the truth).
+struct Beside<'a> {
+    localiser: &'a mut dyn Localiser,
+    rng: Rng64,
+    errors: Vec<(f64, f64)>,
+    kidnap: Option<(u64, Pose)>,
+}
+
+impl LoopObserver<()> for Beside<'_> {
+    fn before_step(
+        &mut self,
+        parts: &mut rtqmdp_sim::closed_loop::LoopParts<'_, ()>,
+    ) -> Result<rtqmdp_sim::closed_loop::Flow, rtqmdp_sim::SimError> {
+        if let Some((step, pose)) = self.kidnap
+            && parts.step == step
+        {
+            parts.sim.kidnap(pose)?;
+        }
+        Ok(rtqmdp_sim::closed_loop::Flow::Continue)
+    }
+    fn on_frame(&mut self, frame: &Frame<'_>, _belief: &dyn BeliefSource, _update_ns: u64) {
+        self.localiser.update_frame(
+            Some(&frame.odometry),
+            frame.detections,
+            frame.scan,
+            &mut self.rng,
+        );
+    }
+    fn after_step(
+        &mut self,
+        _step: u64,
+        _action: Option<usize>,
+        sim: &Simulator,
+        _belief: &dyn BeliefSource,
+    ) {
+        let t = sim.pose();
+        let e = self.localiser.estimate().mean;
+        self.errors.push((
+            (e.x - t.x).hypot(e.y - t.y) / 1000.0,
+            rtqmdp_world::wrap_angle(e.theta - t.theta).abs(),
+        ));
+    }
+}
+
+/// One [`LocalisationRun`] of `seconds` simulated seconds.
+///
+/// # Errors
+/// A filter that needs another world, or no start found.
+pub fn localisation_run(
+    solved: Solved<'_, NavigateTask>,
+    filter: FilterKind,
+    particles: usize,
+    seed: u64,
+    seconds: f64,
+    kidnap_s: Option<f64>,
+) -> Result<LocalisationRun, ExperimentError> {
+    let task = solved.task();
+    let world = task.world();
+    let start = start_pose(&solved, seed, 0.0)?;
+    let mut sim = Simulator::new(world, start, seed)?;
+    let mut frng = rng_from_seed(seed, 4);
+    let mut localiser = filter.build(world, particles, &mut frng)?;
+    let step_s = world.action_duration;
+    let kidnap = match kidnap_s {
+        Some(t) => Some((
+            (t / step_s).round() as u64,
+            start_pose(&solved, seed ^ 0x5eed_0000_0000, 1500.0)?,
+        )),
+        None => None,
+    };
+    let mut beside = Beside {
+        localiser: localiser.as_mut(),
+        rng: frng,
+        errors: Vec::new(),
+        kidnap,
+    };
+    let mut truth = AtTruth {
+        cloud: [start],
+        weights: [1.0],
+    };
+    let mut oracle = MeanPosePolicy::impl1(solved);
+    // Once at the goal the oracle stands still; the run goes on so the filter keeps sensing.
+    let mut rng = rng_from_seed(seed, 3);
+    simulate(
+        &mut sim,
+        &mut truth,
+        &mut Fixed(()),
+        &mut oracle,
+        &mut rng,
+        (seconds / step_s).ceil() as u64,
+        &mut [&mut beside],
+    )?;
+    Ok(LocalisationRun {
+        seed,
+        filter: filter.name(),
+        errors: beside.errors,
+        step_s,
+        kidnap_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_intervals() {
+        let (lo, hi) = wilson95(50, 50);
+        assert!((lo - 0.9287).abs() < 1e-3 && hi == 1.0, "{lo} {hi}");
+        let (lo, hi) = wilson95(0, 10);
+        assert!(lo == 0.0 && (hi - 0.2775).abs() < 1e-3, "{hi}");
+    }
+}
