@@ -84,6 +84,9 @@ pub enum BenchCommand {
     /// The serving paths on any policy folder: opening for decisions, the Rust call, the
     /// server's work per request line and a round trip through `rtqmdp decide`, as JSON.
     Serve(crate::bench_serve::ServeBenchArgs),
+    /// One lidar filter update (N particles, the used beams of one scan) on a map, both lidar
+    /// kinds, replaying a recorded walk: the fastest round's median and the percentiles, as JSON.
+    Lidar(crate::bench_lidar::LidarBenchArgs),
     /// Soak: consecutive filter + decision steps of the keeper's closed loop (simulator,
     /// uniform MCL, real-time Q_MDP), per window of steps the latency percentiles and the
     /// resident memory; prints the summary as JSON, writes soak.csv and soak.json.
@@ -223,6 +226,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             reuse,
         } => decide(policy, particles, seed, reuse),
         BenchCommand::Serve(args) => crate::bench_serve::run(args),
+        BenchCommand::Lidar(args) => crate::bench_lidar::run(args),
         BenchCommand::Soak {
             steps,
             seed,

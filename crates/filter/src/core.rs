@@ -481,6 +481,62 @@ where
         true
     }
 
+    /// As [`observe`](Self::observe), with the factors computed in parallel (rayon, chunks of
+    /// 128 particles) into `factors` (resized to the particle count; keep it to avoid
+    /// reallocating). The same result as `observe`, bit for bit, whatever the thread count:
+    /// each factor depends on its particle alone, and the weights are updated in order.
+    pub fn observe_parallel<O: ?Sized + Sync, R: rand::Rng + ?Sized>(
+        &mut self,
+        o: &O,
+        factors: &mut Vec<f64>,
+        rng: &mut R,
+    ) -> bool
+    where
+        S: Sync,
+        W: Reweight<S, O> + Sync,
+    {
+        use rayon::prelude::*;
+        match self.measurement.screen(o) {
+            Screening::Use => {}
+            Screening::Ignore => {
+                self.stats.ignored_observations += 1;
+                return false;
+            }
+            Screening::Reject(why) => {
+                self.stats.rejected_observations.count(why);
+                return false;
+            }
+        }
+        self.stats.observations += 1;
+        self.measurement.prepare(o);
+        factors.clear();
+        factors.resize(self.particles.len(), 0.0);
+        let m = &self.measurement;
+        factors
+            .par_chunks_mut(128)
+            .zip(self.particles.par_chunks(128))
+            .for_each(|(f, p)| {
+                for (fi, s) in f.iter_mut().zip(p) {
+                    *fi = m.factor(s, o);
+                }
+            });
+        let mut sum = 0.0;
+        for (&f, w) in factors.iter().zip(self.weights.iter_mut()) {
+            *w = if f.is_finite() && f > 0.0 { *w * f } else { 0.0 };
+            sum += *w;
+        }
+        self.last_likelihood = if sum.is_finite() { sum } else { 0.0 };
+        if sum.is_finite() && sum > 0.0 {
+            if sum != 1.0 {
+                scale_to_unit_sum(&mut self.weights, sum);
+            }
+        } else {
+            self.stats.resets += 1;
+            self.reset_from(o, rng);
+        }
+        true
+    }
+
     /// Draws `target` particles consistent with `o` (uniform fallback per particle), equal weights.
     pub fn reset_from<O: ?Sized, R: rand::Rng + ?Sized>(&mut self, o: &O, rng: &mut R)
     where

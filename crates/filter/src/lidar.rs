@@ -102,11 +102,14 @@ impl<T: Copy> CellField<T> {
     }
 }
 
-/// The used beams of the current scan as endpoints in the robot frame \[m\].
+/// The used beams of the current scan as endpoints in the robot frame \[m\], padded to a
+/// multiple of eight with masked-out entries (`m` is 1 for a beam, 0 for padding).
 #[derive(Debug, Clone, Default)]
 struct Endpoints {
     x: Vec<f32>,
     y: Vec<f32>,
+    m: Vec<f32>,
+    used: usize,
 }
 
 /// Beam subsampling and endpoints shared by both lidar models.
@@ -135,8 +138,10 @@ impl BeamSelector {
             offset: [ox, oy],
             valid: Vec::with_capacity(l.beams()),
             ends: Endpoints {
-                x: Vec::with_capacity(n),
-                y: Vec::with_capacity(n),
+                x: Vec::with_capacity(n + 8),
+                y: Vec::with_capacity(n + 8),
+                m: Vec::with_capacity(n + 8),
+                used: 0,
             },
         }
     }
@@ -171,36 +176,143 @@ impl BeamSelector {
                 .map(|(i, _)| i),
         );
         let n = self.valid.len().min(self.max_beams);
-        self.ends.x.clear();
-        self.ends.y.clear();
+        let e = &mut self.ends;
+        e.x.clear();
+        e.y.clear();
+        e.m.clear();
         for k in 0..n {
             let i = self.valid[k * self.valid.len() / n];
             let r = scan.ranges[i];
             let (s, c) = self.angles[i].sin_cos();
-            self.ends.x.push((self.offset[0] + r * c) as f32);
-            self.ends.y.push((self.offset[1] + r * s) as f32);
+            e.x.push((self.offset[0] + r * c) as f32);
+            e.y.push((self.offset[1] + r * s) as f32);
+            e.m.push(1.0);
+        }
+        e.used = n;
+        while e.x.len() % 8 != 0 {
+            e.x.push(0.0);
+            e.y.push(0.0);
+            e.m.push(0.0);
         }
     }
 
     fn used(&self) -> usize {
-        self.ends.x.len()
+        self.ends.used
     }
 }
 
 /// The sum over the used beams of `field` at each endpoint transformed to `pose`.
-#[inline(always)]
-fn sum_over_beams<T: Copy + Into<f32>>(field: &CellField<T>, ends: &Endpoints, pose: &Pose) -> f32 {
+///
+/// Eight lanes: beam `k` is added to lane `k mod 8` and the lanes are summed in order, with
+/// the same operations (no fused multiply-add) in the AVX2 kernel and the portable one, so
+/// both give the same bits.
+#[inline]
+fn sum_over_beams(field: &CellField<f32>, ends: &Endpoints, pose: &Pose) -> f32 {
     let (sn, cs) = sin_cos(pose.theta);
-    let (sn, cs) = (sn as f32, cs as f32);
-    let px = (pose.x / 1000.0) as f32;
-    let py = (pose.y / 1000.0) as f32;
-    let mut sum = 0.0f32;
-    for (&ex, &ey) in ends.x.iter().zip(&ends.y) {
-        let x = px + cs * ex - sn * ey;
-        let y = py + sn * ex + cs * ey;
-        sum += field.at(x, y).into();
+    let px = (pose.x / 1000.0) as f32 - field.origin[0];
+    let py = (pose.y / 1000.0) as f32 - field.origin[1];
+    if !(px.is_finite() && py.is_finite() && sn.is_finite()) {
+        return field.at(f32::INFINITY, f32::INFINITY) * ends.used as f32;
     }
-    sum
+    let frame = BeamFrame {
+        px,
+        py,
+        cs: cs as f32,
+        sn: sn as f32,
+    };
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 is present; `beam_lanes_avx2` clamps every index into the field.
+        return unsafe { beam_lanes_avx2(field, ends, &frame) };
+    }
+    beam_lanes(field, ends, &frame)
+}
+
+/// A particle's pose for the beam kernels: position relative to the field's origin \[m\].
+struct BeamFrame {
+    px: f32,
+    py: f32,
+    cs: f32,
+    sn: f32,
+}
+
+#[inline(always)]
+fn lane_index(field: &CellField<f32>, f: &BeamFrame, ex: f32, ey: f32) -> usize {
+    let x = f.px + f.cs * ex - f.sn * ey;
+    let y = f.py + f.sn * ex + f.cs * ey;
+    let fx = (x * field.inv_res + 1.0).max(0.0).min((field.nx - 1) as f32);
+    let fy = (y * field.inv_res + 1.0).max(0.0).min((field.stride - 1) as f32);
+    fx as usize * field.stride + fy as usize
+}
+
+fn beam_lanes(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    for (k, ((&ex, &ey), &m)) in ends.x.iter().zip(&ends.y).zip(&ends.m).enumerate() {
+        let i = lane_index(field, f, ex, ey);
+        debug_assert!(i < field.values.len());
+        // SAFETY: `lane_index` clamps both coordinates into the padded grid.
+        lanes[k % 8] += unsafe { *field.values.get_unchecked(i) } * m;
+    }
+    lanes.iter().fold(0.0, |a, &b| a + b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn beam_lanes_avx2(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
+    use std::arch::x86_64::*;
+    let n = ends.x.len();
+    debug_assert!(n % 8 == 0);
+    let mut lanes = [0.0f32; 8];
+    {
+        let (vpx, vpy) = (_mm256_set1_ps(f.px), _mm256_set1_ps(f.py));
+        let (vcs, vsn) = (_mm256_set1_ps(f.cs), _mm256_set1_ps(f.sn));
+        let vinv = _mm256_set1_ps(field.inv_res);
+        let one = _mm256_set1_ps(1.0);
+        let zero = _mm256_setzero_ps();
+        let max_x = _mm256_set1_ps((field.nx - 1) as f32);
+        let max_y = _mm256_set1_ps((field.stride - 1) as f32);
+        let stride = _mm256_set1_epi32(field.stride as i32);
+        let mut acc = _mm256_setzero_ps();
+        let mut k = 0;
+        while k < n {
+            // SAFETY: k + 8 <= n for the endpoint and mask arrays (padded to eights).
+            let (bx, by, bm) = unsafe {
+                (
+                    _mm256_loadu_ps(ends.x.as_ptr().add(k)),
+                    _mm256_loadu_ps(ends.y.as_ptr().add(k)),
+                    _mm256_loadu_ps(ends.m.as_ptr().add(k)),
+                )
+            };
+            let x = _mm256_sub_ps(
+                _mm256_add_ps(vpx, _mm256_mul_ps(vcs, bx)),
+                _mm256_mul_ps(vsn, by),
+            );
+            let y = _mm256_add_ps(
+                _mm256_add_ps(vpy, _mm256_mul_ps(vsn, bx)),
+                _mm256_mul_ps(vcs, by),
+            );
+            // max(v, 0) returns 0 for NaN, then min(.., max) keeps it in the grid
+            let fx = _mm256_min_ps(
+                _mm256_max_ps(_mm256_add_ps(_mm256_mul_ps(x, vinv), one), zero),
+                max_x,
+            );
+            let fy = _mm256_min_ps(
+                _mm256_max_ps(_mm256_add_ps(_mm256_mul_ps(y, vinv), one), zero),
+                max_y,
+            );
+            let idx = _mm256_add_epi32(
+                _mm256_mullo_epi32(_mm256_cvttps_epi32(fx), stride),
+                _mm256_cvttps_epi32(fy),
+            );
+            // SAFETY: every index is clamped into the padded grid.
+            let v = unsafe { _mm256_i32gather_ps::<4>(field.values.as_ptr(), idx) };
+            acc = _mm256_add_ps(acc, _mm256_mul_ps(v, bm));
+            k += 8;
+        }
+        // SAFETY: `lanes` holds eight f32.
+        unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), acc) };
+    }
+    lanes.iter().fold(0.0, |a, &b| a + b)
 }
 
 /// The likelihood-field observation model (see the module documentation).
@@ -246,7 +358,8 @@ impl Reweight<Pose, Scan> for LidarLikelihood {
     }
     #[inline]
     fn factor(&self, s: &Pose, _o: &Scan) -> f64 {
-        (sum_over_beams(&self.log_ratio, &self.beams.ends, s) as f64).exp()
+        // every log ratio is ≤ 0
+        crate::fastmath::exp_neg(sum_over_beams(&self.log_ratio, &self.beams.ends, s) as f64)
     }
     fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(
         &self,
@@ -262,8 +375,8 @@ impl Reweight<Pose, Scan> for LidarLikelihood {
 #[derive(Debug, Clone)]
 pub struct LidarGate {
     beams: BeamSelector,
-    /// 1 where an endpoint is beyond the gate from every obstacle.
-    outside: CellField<u8>,
+    /// 1 where an endpoint is beyond the gate from every obstacle, else 0.
+    outside: CellField<f32>,
     outlier_rate: f64,
     tail: f64,
     tolerated: usize,
@@ -298,7 +411,7 @@ impl LidarGate {
         let [hit, short, _max, rand] = world.lidar.weights();
         Self {
             beams: BeamSelector::new(world),
-            outside: CellField::new(world, 1u8, |d| u8::from(d > gate)),
+            outside: CellField::new(world, 1.0, |d| if d > gate { 1.0 } else { 0.0 }),
             outlier_rate: (short + rand) / (hit + short + rand).max(f64::MIN_POSITIVE),
             tail: p.outlier_tail,
             tolerated: 0,
@@ -331,7 +444,7 @@ impl Reweight<Pose, Scan> for LidarGate {
     #[inline]
     fn factor(&self, s: &Pose, _o: &Scan) -> f64 {
         let outside = sum_over_beams(&self.outside, &self.beams.ends, s);
-        if outside as usize <= self.tolerated {
+        if outside <= self.tolerated as f32 {
             1.0
         } else {
             0.0
@@ -433,6 +546,7 @@ pub struct LidarFilter {
     w_fast: f64,
     injections: u64,
     scratch: Vec<Pose>,
+    factors: Vec<f64>,
 }
 
 impl LidarFilter {
@@ -474,6 +588,7 @@ impl LidarFilter {
             w_fast: 0.0,
             injections: 0,
             scratch: Vec::with_capacity(n),
+            factors: Vec::with_capacity(n),
         }
     }
     /// The short- and long-term averages of the per-beam likelihood (0 before the first scan
@@ -505,7 +620,7 @@ impl Localiser for LidarFilter {
         }
         let mut inject = 0.0;
         if let Some(scan) = scan
-            && f.observe(scan, rng)
+            && f.observe_parallel(scan, &mut self.factors, rng)
             && self.alpha_slow > 0.0
         {
             let n = f.measurement.used_beams().max(1) as f64;

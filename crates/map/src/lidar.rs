@@ -151,6 +151,9 @@ pub struct FreeSpaceMap {
     clearance: Vec<f64>,
     discs: Vec<(f64, f64)>,
     free_cells: Vec<u32>,
+    /// For a single disc on the pose: whether each cell is free for it (one lookup per test).
+    centre_free: Option<Vec<bool>>,
+    inv_res: f64,
 }
 
 impl FreeSpaceMap {
@@ -168,11 +171,20 @@ impl FreeSpaceMap {
             .filter(|&i| clearance[i] >= need)
             .map(|i| i as u32)
             .collect();
+        let centre_free = match discs.as_slice() {
+            &[(off, rho)] if off == 0.0 => {
+                let need = rho + map.resolution() / 2.0;
+                Some(clearance.iter().map(|&c| c >= need).collect())
+            }
+            _ => None,
+        };
         Self {
+            inv_res: 1.0 / map.resolution(),
             grid,
             clearance,
             discs,
             free_cells,
+            centre_free,
         }
     }
     /// The blocked cells.
@@ -189,9 +201,20 @@ impl FreeSpaceMap {
         &self.discs
     }
     /// Whether the footprint at `(x, y, theta)` (m, m, rad) is free.
+    #[inline]
     pub fn is_free(&self, x: f64, y: f64, theta: f64) -> bool {
         if !(x.is_finite() && y.is_finite() && theta.is_finite()) {
             return false;
+        }
+        if let Some(free) = &self.centre_free {
+            let g = &self.grid;
+            let fx = (x - g.origin[0]) * self.inv_res;
+            let fy = (y - g.origin[1]) * self.inv_res;
+            return fx >= 0.0
+                && fy >= 0.0
+                && fx < g.width as f64
+                && fy < g.height as f64
+                && free[fx as usize * g.height + fy as usize];
         }
         let half = self.grid.resolution / 2.0;
         self.discs.iter().all(|&(off, rho)| {

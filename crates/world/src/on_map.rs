@@ -180,6 +180,7 @@ impl MapWorld {
     }
 
     /// Whether the footprint at `pose` (mm, mm, rad) is free.
+    #[inline]
     pub fn is_pose_free(&self, pose: &Pose) -> bool {
         self.space
             .is_free(pose.x / 1000.0, pose.y / 1000.0, pose.theta)
