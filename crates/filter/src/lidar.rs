@@ -685,6 +685,106 @@ impl Localiser for LidarFilter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rtqmdp_world::{LidarFilterConfig, Occupancy, OccupancyMap};
+
+    /// A 60 × 40 map at 0.1 m with one occupied column at ix = 10 (x ∈ [1.0, 1.1)).
+    fn wall_world() -> MapWorld {
+        let map = OccupancyMap::from_fn(60, 40, 0.1, [0.0, 0.0], |ix, _| {
+            if ix == 10 {
+                Occupancy::Occupied
+            } else {
+                Occupancy::Free
+            }
+        });
+        let obstacle = |o: Occupancy| o == Occupancy::Occupied;
+        let space = rtqmdp_map::FreeSpaceMap::new(&map, obstacle, vec![(0.0, 0.2)]);
+        let lidar = rtqmdp_map::LidarConfig::default().check("lidar").unwrap();
+        MapWorld::new(map, space, lidar, LidarFilterConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn the_likelihood_field_holds_the_model_at_known_distances() {
+        let w = wall_world();
+        let m = LidarLikelihood::new(&w);
+        let p = &w.localisation;
+        let floor = p.z_rand / w.lidar.max_range();
+        let expect = |d: f64| {
+            let d = d.min(p.max_distance);
+            ((p.z_hit * (-d * d / (2.0 * p.sigma_hit * p.sigma_hit)).exp() + floor)
+                / (p.z_hit + floor))
+                .ln()
+        };
+        // cell centres k cells right of the wall's centre (x = 1.05): distance k · 0.1 m
+        for k in 0..30 {
+            let x = 1.05 + k as f64 * 0.1;
+            let got = m.log_ratio_at(x, 2.0);
+            let want = expect(k as f64 * 0.1);
+            assert!((got - want).abs() < 1e-5, "k = {k}: {got} vs {want}");
+        }
+        assert_eq!(m.log_ratio_at(1.05, 2.0), 0.0);
+        // off the map: the value at max_distance
+        assert!((m.log_ratio_at(-5.0, 2.0) - expect(p.max_distance)).abs() < 1e-5);
+        assert!((m.log_ratio_at(2.0, 99.0) - expect(p.max_distance)).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_avx2_and_portable_kernels_agree_bit_for_bit() {
+        let w = wall_world();
+        let mut m = LidarLikelihood::new(&w);
+        let n = w.lidar.beams();
+        let ranges: Vec<f64> = (0..n).map(|k| 0.3 + (k % 37) as f64 * 0.11).collect();
+        m.prepare(&Scan { ranges });
+        assert_eq!(m.used_beams(), 60);
+        for i in 0..500 {
+            let a = i as f64 * 0.37;
+            let pose = Pose::new(500.0 + (i % 40) as f64 * 110.0, 300.0 + (i % 30) as f64 * 100.0, a);
+            let (sn, cs) = sin_cos(pose.theta);
+            let f = BeamFrame {
+                px: (pose.x / 1000.0) as f32 - m.log_ratio.origin[0],
+                py: (pose.y / 1000.0) as f32 - m.log_ratio.origin[1],
+                cs: cs as f32,
+                sn: sn as f32,
+            };
+            let portable = beam_lanes(&m.log_ratio, &m.beams.ends, &f);
+            assert_eq!(sum_over_beams(&m.log_ratio, &m.beams.ends, &pose), portable);
+        }
+    }
+
+    #[test]
+    fn the_gate_tolerates_the_binomial_outlier_count() {
+        let w = wall_world();
+        let mut g = LidarGate::new(&w);
+        // a robot at x = 2.05 facing −x (θ = π): the wall's near face is at x = 1.1
+        let lidar = &w.lidar;
+        let mut ranges: Vec<f64> = lidar
+            .angles()
+            .iter()
+            .map(|a| {
+                let c = (std::f64::consts::PI + a).cos();
+                if c < -0.5 { (1.1 - 2.05) / c } else { lidar.max_range() }
+            })
+            .collect();
+        let truth = Pose::new(2050.0, 2000.0, std::f64::consts::PI);
+        g.prepare(&Scan { ranges: ranges.clone() });
+        let used = g.used_beams();
+        assert!(used > 10);
+        assert_eq!(g.factor(&truth, &Scan::default()), 1.0);
+        // a pose 0.5 m off is inconsistent
+        assert_eq!(g.factor(&Pose::new(2550.0, 2000.0, std::f64::consts::PI), &Scan::default()), 0.0);
+        // spoil exactly `tolerated` of the used readings: still consistent; one more: not
+        let q = g.tolerated();
+        assert!(q >= 1 && q < used, "{q} of {used}");
+        let valid: Vec<usize> = (0..ranges.len()).filter(|&i| ranges[i] < lidar.max_range()).collect();
+        let used_idx: Vec<usize> = (0..used).map(|k| valid[k * valid.len() / used]).collect();
+        for &i in &used_idx[..q] {
+            ranges[i] *= 0.5;
+        }
+        g.prepare(&Scan { ranges: ranges.clone() });
+        assert_eq!(g.factor(&truth, &Scan::default()), 1.0);
+        ranges[used_idx[q]] *= 0.5;
+        g.prepare(&Scan { ranges });
+        assert_eq!(g.factor(&truth, &Scan::default()), 0.0);
+    }
 
     #[test]
     fn binomial_quantiles() {
