@@ -88,6 +88,14 @@ pub trait Reweight<S, O: ?Sized> {
     /// The factor (≥ 0; 0 eliminates) by which a particle at `s` is reweighted after `o`.
     /// Negative or non-finite factors are treated as 0 by the filter.
     fn factor(&self, s: &S, o: &O) -> f64;
+    /// The factors of `particles` into `out` (the same length), in order: by default
+    /// [`factor`](Self::factor) of each. A model may compute them in a batch (one kernel
+    /// call for many particles); it must give the same values.
+    fn factors(&self, particles: &[S], o: &O, out: &mut [f64]) {
+        for (f, s) in out.iter_mut().zip(particles) {
+            *f = self.factor(s, o);
+        }
+    }
     /// Draws a state consistent with `o` for a reset, or `None` when it cannot (the filter
     /// then draws from [`Support::sample_uniform`]). `support` tells valid states.
     fn sample_consistent<R: rand::Rng + ?Sized, P: Support<S>>(
@@ -515,11 +523,7 @@ where
         factors
             .par_chunks_mut(128)
             .zip(self.particles.par_chunks(128))
-            .for_each(|(f, p)| {
-                for (fi, s) in f.iter_mut().zip(p) {
-                    *fi = m.factor(s, o);
-                }
-            });
+            .for_each(|(f, p)| m.factors(p, o, f));
         let mut sum = 0.0;
         for (&f, w) in factors.iter().zip(self.weights.iter_mut()) {
             *w = if f.is_finite() && f > 0.0 { *w * f } else { 0.0 };

@@ -208,17 +208,8 @@ impl BeamSelector {
 /// both give the same bits.
 #[inline]
 fn sum_over_beams(field: &CellField<f32>, ends: &Endpoints, pose: &Pose) -> f32 {
-    let (sn, cs) = sin_cos(pose.theta);
-    let px = (pose.x / 1000.0) as f32 - field.origin[0];
-    let py = (pose.y / 1000.0) as f32 - field.origin[1];
-    if !(px.is_finite() && py.is_finite() && sn.is_finite()) {
+    let Some(frame) = frame_of(field, pose) else {
         return field.at(f32::INFINITY, f32::INFINITY) * ends.used as f32;
-    }
-    let frame = BeamFrame {
-        px,
-        py,
-        cs: cs as f32,
-        sn: sn as f32,
     };
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
@@ -226,6 +217,60 @@ fn sum_over_beams(field: &CellField<f32>, ends: &Endpoints, pose: &Pose) -> f32 
         return unsafe { beam_lanes_avx2(field, ends, &frame) };
     }
     beam_lanes(field, ends, &frame)
+}
+
+/// `finish(sum over the beams)` for every particle, into `out`: [`sum_over_beams`] in one
+/// kernel call for the whole batch (the same values).
+fn beam_sums(
+    field: &CellField<f32>,
+    ends: &Endpoints,
+    particles: &[Pose],
+    out: &mut [f64],
+    finish: impl Fn(f32) -> f64,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 is present.
+        unsafe { beam_sums_avx2(field, ends, particles, out, finish) };
+        return;
+    }
+    for (o, p) in out.iter_mut().zip(particles) {
+        *o = finish(sum_over_beams(field, ends, p));
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn beam_sums_avx2(
+    field: &CellField<f32>,
+    ends: &Endpoints,
+    particles: &[Pose],
+    out: &mut [f64],
+    finish: impl Fn(f32) -> f64,
+) {
+    let far = field.at(f32::INFINITY, f32::INFINITY) * ends.used as f32;
+    for (o, p) in out.iter_mut().zip(particles) {
+        let sum = match frame_of(field, p) {
+            // SAFETY: AVX2 is present (this function's feature); indices are clamped.
+            Some(frame) => unsafe { beam_lanes_avx2(field, ends, &frame) },
+            None => far,
+        };
+        *o = finish(sum);
+    }
+}
+
+/// The pose in the kernels' terms, or `None` when it is not finite.
+#[inline(always)]
+fn frame_of(field: &CellField<f32>, pose: &Pose) -> Option<BeamFrame> {
+    let (sn, cs) = sin_cos(pose.theta);
+    let px = (pose.x / 1000.0) as f32 - field.origin[0];
+    let py = (pose.y / 1000.0) as f32 - field.origin[1];
+    (px.is_finite() && py.is_finite() && sn.is_finite()).then_some(BeamFrame {
+        px,
+        py,
+        cs: cs as f32,
+        sn: sn as f32,
+    })
 }
 
 /// A particle's pose for the beam kernels: position relative to the field's origin \[m\].
@@ -258,6 +303,7 @@ fn beam_lanes(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
+#[inline]
 unsafe fn beam_lanes_avx2(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
     use std::arch::x86_64::*;
     let n = ends.x.len();
@@ -361,6 +407,11 @@ impl Reweight<Pose, Scan> for LidarLikelihood {
         // every log ratio is ≤ 0
         crate::fastmath::exp_neg(sum_over_beams(&self.log_ratio, &self.beams.ends, s) as f64)
     }
+    fn factors(&self, particles: &[Pose], _o: &Scan, out: &mut [f64]) {
+        beam_sums(&self.log_ratio, &self.beams.ends, particles, out, |v| {
+            crate::fastmath::exp_neg(v as f64)
+        });
+    }
     fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(
         &self,
         _o: &Scan,
@@ -450,6 +501,12 @@ impl Reweight<Pose, Scan> for LidarGate {
             0.0
         }
     }
+    fn factors(&self, particles: &[Pose], _o: &Scan, out: &mut [f64]) {
+        let q = self.tolerated as f32;
+        beam_sums(&self.outside, &self.beams.ends, particles, out, |v| {
+            if v <= q { 1.0 } else { 0.0 }
+        });
+    }
     fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(
         &self,
         o: &Scan,
@@ -498,6 +555,12 @@ impl Reweight<Pose, Scan> for LidarModel {
         match self {
             LidarModel::Likelihood(m) => m.factor(s, o),
             LidarModel::Gate(m) => m.factor(s, o),
+        }
+    }
+    fn factors(&self, particles: &[Pose], o: &Scan, out: &mut [f64]) {
+        match self {
+            LidarModel::Likelihood(m) => m.factors(particles, o, out),
+            LidarModel::Gate(m) => m.factors(particles, o, out),
         }
     }
     fn sample_consistent<R: rand::Rng + ?Sized, P: Support<Pose>>(
@@ -747,6 +810,10 @@ mod tests {
             };
             let portable = beam_lanes(&m.log_ratio, &m.beams.ends, &f);
             assert_eq!(sum_over_beams(&m.log_ratio, &m.beams.ends, &pose), portable);
+            let mut batch = [0.0];
+            m.factors(std::slice::from_ref(&pose), &Scan::default(), &mut batch);
+            assert_eq!(batch[0], m.factor(&pose, &Scan::default()));
+            assert_eq!(batch[0], crate::fastmath::exp_neg(portable as f64));
         }
     }
 
