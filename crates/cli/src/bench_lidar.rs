@@ -100,7 +100,11 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
                 .map(|i| {
                     let a = i as f64 * 2.399_963;
                     let r = 30.0 * ((i % 17) as f64 / 17.0);
-                    Pose::new(t0.x + r * a.cos(), t0.y + r * a.sin(), t0.theta + 0.01 * a.sin())
+                    Pose::new(
+                        t0.x + r * a.cos(),
+                        t0.y + r * a.sin(),
+                        t0.theta + 0.01 * a.sin(),
+                    )
                 })
                 .collect();
             filter.set_particles(&cloud, &mut rng);
@@ -155,7 +159,8 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
     // frames: predict (the frame's odometry), reweight (one scan), resample (forced).
     for uniform in [false, true] {
         let mut rng = rng_from_seed(7, 0);
-        let mut lf = rtqmdp_filter::LidarFilter::new(world, &map_world, args.particles, uniform, &mut rng);
+        let mut lf =
+            rtqmdp_filter::LidarFilter::new(world, &map_world, args.particles, uniform, &mut rng);
         let (mut pm, mut wm, mut rm) = (Vec::new(), Vec::new(), Vec::new());
         let mut factors = Vec::new();
         for _ in 0..args.rounds {
@@ -164,7 +169,11 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
                 .map(|i| {
                     let a = i as f64 * 2.399_963;
                     let r = 30.0 * ((i % 17) as f64 / 17.0);
-                    Pose::new(t0.x + r * a.cos(), t0.y + r * a.sin(), t0.theta + 0.01 * a.sin())
+                    Pose::new(
+                        t0.x + r * a.cos(),
+                        t0.y + r * a.sin(),
+                        t0.theta + 0.01 * a.sin(),
+                    )
                 })
                 .collect();
             lf.filter.set_particles(&cloud, &mut rng);

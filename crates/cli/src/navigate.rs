@@ -237,6 +237,9 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
     });
     write("navigate.json", &serde_json::to_string_pretty(&json)?)?;
     print!("{table}");
-    eprintln!("wrote {} in {wall_s:.1} s", out.join("navigate.csv").display());
+    eprintln!(
+        "wrote {} in {wall_s:.1} s",
+        out.join("navigate.csv").display()
+    );
     Ok(ExitCode::SUCCESS)
 }

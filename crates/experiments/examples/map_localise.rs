@@ -12,14 +12,18 @@ fn main() {
     let seeds: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1000);
     let secs: f64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(60.0);
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/maps/office.yaml");
+    let root =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/maps/office.yaml");
     let cfg = NavigateConfig {
         goal: Some([8.0, 3.75, 0.0]),
         ..NavigateConfig::default()
     }
     .with_map(&root);
     let task = NavigateTask::new(cfg).expect("office task");
-    let sol = ValueIteration::default().tolerance(0.01).solve(task.backup()).expect("solve");
+    let sol = ValueIteration::default()
+        .tolerance(0.01)
+        .solve(task.backup())
+        .expect("solve");
     assert_eq!(sol.stop_reason, StopReason::Converged);
     let solved = Solved::new(&task, &sol.values, &sol.policy).expect("solved");
     for kind in [FilterKind::LIDAR, FilterKind::LIDAR_UNIFORM] {
@@ -32,7 +36,12 @@ fn main() {
                     ok += 1;
                 } else {
                     let last = r.errors.last().unwrap();
-                    eprintln!("  {} seed {seed}: final error {:.2} m {:.2} rad", kind.name(), last.0, last.1);
+                    eprintln!(
+                        "  {} seed {seed}: final error {:.2} m {:.2} rad",
+                        kind.name(),
+                        last.0,
+                        last.1
+                    );
                 }
             }
             println!(

@@ -24,7 +24,9 @@ fn main() {
     let mut sim =
         Simulator::new(world, Pose::from_degrees(start.0, start.1, start.2), seed).unwrap();
     let mut frng = rng_from_seed(seed, 2);
-    let mut filter = kind.build(world, 1000, &mut frng).expect("a keeper-field filter kind");
+    let mut filter = kind
+        .build(world, 1000, &mut frng)
+        .expect("a keeper-field filter kind");
     let mut policy: Box<dyn BeliefPolicy> = match a[4].as_str() {
         "rtqmdp" => Box::new(
             RealTimeQmdp::new(

@@ -17,8 +17,8 @@ use std::sync::OnceLock;
 fn office() -> &'static (NavigateTask, Solution) {
     static SOLVED: OnceLock<(NavigateTask, Solution)> = OnceLock::new();
     SOLVED.get_or_init(|| {
-        let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../assets/maps/office.yaml");
+        let map =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/maps/office.yaml");
         let task = NavigateTask::new(
             NavigateConfig {
                 goal: Some([8.0, 3.75, 0.0]),
@@ -127,8 +127,14 @@ fn bad_scans_are_refused_and_counted() {
 fn filter_kinds_refuse_the_wrong_world_by_name() {
     let mut rng = rng_from_seed(1, 0);
     let keeper = World::default();
-    let e = FilterKind::LIDAR.build(&keeper, 10, &mut rng).err().unwrap();
-    assert!(matches!(e, FilterError::WrongWorld { kind: "lidar", .. }), "{e}");
+    let e = FilterKind::LIDAR
+        .build(&keeper, 10, &mut rng)
+        .err()
+        .unwrap();
+    assert!(
+        matches!(e, FilterError::WrongWorld { kind: "lidar", .. }),
+        "{e}"
+    );
     assert!(e.to_string().contains("uniform"), "{e}");
     let (task, _) = office();
     let e = FilterKind::UNIFORM
@@ -152,7 +158,12 @@ fn trials_reach_the_goal_and_write_the_columns() {
             (NavMethod::Rtqmdp, StartKnowledge::Unknown),
         ] {
             let r = run_trial(solved(), m, FilterKind::LIDAR_UNIFORM, s, seed, &cfg).unwrap();
-            assert!(r.reached, "{} {} seed {seed}: not reached", m.as_str(), s.as_str());
+            assert!(
+                r.reached,
+                "{} {} seed {seed}: not reached",
+                m.as_str(),
+                s.as_str()
+            );
             assert!(r.time_s > 0.0 && r.time_s < cfg.max_time_s);
             rows.push(r);
         }

@@ -526,7 +526,11 @@ where
             .for_each(|(f, p)| m.factors(p, o, f));
         let mut sum = 0.0;
         for (&f, w) in factors.iter().zip(self.weights.iter_mut()) {
-            *w = if f.is_finite() && f > 0.0 { *w * f } else { 0.0 };
+            *w = if f.is_finite() && f > 0.0 {
+                *w * f
+            } else {
+                0.0
+            };
             sum += *w;
         }
         self.last_likelihood = if sum.is_finite() { sum } else { 0.0 };

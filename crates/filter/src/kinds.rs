@@ -11,8 +11,8 @@
 //! `filter = "NAME"`, the world's `filter.kind`).
 
 use crate::core::{FilterStats, ParticleFilter, Postprocess, Predict, Resample, Reweight, Support};
-use crate::pose::{PoseEstimate, standard_mcl, uniform_mcl};
 use crate::lidar::LidarFilter;
+use crate::pose::{PoseEstimate, standard_mcl, uniform_mcl};
 use rtqmdp_world::{Detection, Odometry, Pose, Rng64, Scan, World};
 
 /// A pose localiser as the closed loop sees it: fed the simulator's (or a robot's) frames,
@@ -147,22 +147,37 @@ fn wrong_world(kind: &'static str, on_map: bool) -> FilterError {
     }
 }
 
-fn build_uniform(world: &World, n: usize, rng: &mut Rng64) -> Result<Box<dyn Localiser>, FilterError> {
+fn build_uniform(
+    world: &World,
+    n: usize,
+    rng: &mut Rng64,
+) -> Result<Box<dyn Localiser>, FilterError> {
     if world.map.is_some() {
         return Err(wrong_world("uniform", false));
     }
     Ok(Box::new(uniform_mcl(world, n, rng)))
 }
 
-fn build_standard(world: &World, n: usize, rng: &mut Rng64) -> Result<Box<dyn Localiser>, FilterError> {
+fn build_standard(
+    world: &World,
+    n: usize,
+    rng: &mut Rng64,
+) -> Result<Box<dyn Localiser>, FilterError> {
     if world.map.is_some() {
         return Err(wrong_world("standard", false));
     }
     Ok(Box::new(standard_mcl(world, n, rng)))
 }
 
-fn build_lidar(world: &World, n: usize, rng: &mut Rng64) -> Result<Box<dyn Localiser>, FilterError> {
-    let map = world.map.as_ref().ok_or_else(|| wrong_world("lidar", true))?;
+fn build_lidar(
+    world: &World,
+    n: usize,
+    rng: &mut Rng64,
+) -> Result<Box<dyn Localiser>, FilterError> {
+    let map = world
+        .map
+        .as_ref()
+        .ok_or_else(|| wrong_world("lidar", true))?;
     Ok(Box::new(LidarFilter::new(world, map, n, false, rng)))
 }
 
@@ -225,7 +240,10 @@ impl FilterKind {
 
     /// The kinds for a world on a map (`true`) or on the keeper field (`false`).
     pub fn for_world(on_map: bool) -> impl Iterator<Item = FilterKind> {
-        Self::ALL.iter().copied().filter(move |k| k.0.on_map == on_map)
+        Self::ALL
+            .iter()
+            .copied()
+            .filter(move |k| k.0.on_map == on_map)
     }
 
     /// Whether this kind localises on a map (with a lidar) rather than on the keeper field.

@@ -189,7 +189,7 @@ impl BeamSelector {
             e.m.push(1.0);
         }
         e.used = n;
-        while e.x.len() % 8 != 0 {
+        while !e.x.len().is_multiple_of(8) {
             e.x.push(0.0);
             e.y.push(0.0);
             e.m.push(0.0);
@@ -285,8 +285,12 @@ struct BeamFrame {
 fn lane_index(field: &CellField<f32>, f: &BeamFrame, ex: f32, ey: f32) -> usize {
     let x = f.px + f.cs * ex - f.sn * ey;
     let y = f.py + f.sn * ex + f.cs * ey;
-    let fx = (x * field.inv_res + 1.0).max(0.0).min((field.nx - 1) as f32);
-    let fy = (y * field.inv_res + 1.0).max(0.0).min((field.stride - 1) as f32);
+    let fx = (x * field.inv_res + 1.0)
+        .max(0.0)
+        .min((field.nx - 1) as f32);
+    let fy = (y * field.inv_res + 1.0)
+        .max(0.0)
+        .min((field.stride - 1) as f32);
     fx as usize * field.stride + fy as usize
 }
 
@@ -307,7 +311,7 @@ fn beam_lanes(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
 unsafe fn beam_lanes_avx2(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
     use std::arch::x86_64::*;
     let n = ends.x.len();
-    debug_assert!(n % 8 == 0);
+    debug_assert!(n.is_multiple_of(8));
     let mut lanes = [0.0f32; 8];
     {
         let (vpx, vpy) = (_mm256_set1_ps(f.px), _mm256_set1_ps(f.py));
@@ -586,7 +590,9 @@ impl Support<Pose> for MapSupport {
         self.0.is_pose_free(s)
     }
     fn sample_uniform<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Pose {
-        self.0.sample_free_pose(rng).unwrap_or(Pose::new(0.0, 0.0, 0.0))
+        self.0
+            .sample_free_pose(rng)
+            .unwrap_or(Pose::new(0.0, 0.0, 0.0))
     }
 }
 
@@ -615,7 +621,13 @@ pub struct LidarFilter {
 impl LidarFilter {
     /// A filter of `n` particles uniform over the free poses of `map` (the world's motion
     /// noise ×`filter.motion_noise_inflation`); `uniform` picks the bounded-error model.
-    pub fn new(world: &World, map: &Arc<MapWorld>, n: usize, uniform: bool, rng: &mut Rng64) -> Self {
+    pub fn new(
+        world: &World,
+        map: &Arc<MapWorld>,
+        n: usize,
+        uniform: bool,
+        rng: &mut Rng64,
+    ) -> Self {
         let p = &map.localisation;
         let (model, threshold, alpha_slow, proposal) = if uniform {
             (LidarModel::Gate(LidarGate::new(map)), 1.0, 0.0, None)
@@ -628,7 +640,8 @@ impl LidarFilter {
             )
         };
         let m = &map.map;
-        let diagonal = (m.width() as f64 * m.resolution()).hypot(m.height() as f64 * m.resolution());
+        let diagonal =
+            (m.width() as f64 * m.resolution()).hypot(m.height() as f64 * m.resolution());
         let filter = ParticleFilter::new(
             n,
             PoseMotion {
@@ -800,7 +813,11 @@ mod tests {
         assert_eq!(m.used_beams(), 60);
         for i in 0..500 {
             let a = i as f64 * 0.37;
-            let pose = Pose::new(500.0 + (i % 40) as f64 * 110.0, 300.0 + (i % 30) as f64 * 100.0, a);
+            let pose = Pose::new(
+                500.0 + (i % 40) as f64 * 110.0,
+                300.0 + (i % 30) as f64 * 100.0,
+                a,
+            );
             let (sn, cs) = sin_cos(pose.theta);
             let f = BeamFrame {
                 px: (pose.x / 1000.0) as f32 - m.log_ratio.origin[0],
@@ -828,25 +845,41 @@ mod tests {
             .iter()
             .map(|a| {
                 let c = (std::f64::consts::PI + a).cos();
-                if c < -0.5 { (1.1 - 2.05) / c } else { lidar.max_range() }
+                if c < -0.5 {
+                    (1.1 - 2.05) / c
+                } else {
+                    lidar.max_range()
+                }
             })
             .collect();
         let truth = Pose::new(2050.0, 2000.0, std::f64::consts::PI);
-        g.prepare(&Scan { ranges: ranges.clone() });
+        g.prepare(&Scan {
+            ranges: ranges.clone(),
+        });
         let used = g.used_beams();
         assert!(used > 10);
         assert_eq!(g.factor(&truth, &Scan::default()), 1.0);
         // a pose 0.5 m off is inconsistent
-        assert_eq!(g.factor(&Pose::new(2550.0, 2000.0, std::f64::consts::PI), &Scan::default()), 0.0);
+        assert_eq!(
+            g.factor(
+                &Pose::new(2550.0, 2000.0, std::f64::consts::PI),
+                &Scan::default()
+            ),
+            0.0
+        );
         // spoil exactly `tolerated` of the used readings: still consistent; one more: not
         let q = g.tolerated();
         assert!(q >= 1 && q < used, "{q} of {used}");
-        let valid: Vec<usize> = (0..ranges.len()).filter(|&i| ranges[i] < lidar.max_range()).collect();
+        let valid: Vec<usize> = (0..ranges.len())
+            .filter(|&i| ranges[i] < lidar.max_range())
+            .collect();
         let used_idx: Vec<usize> = (0..used).map(|k| valid[k * valid.len() / used]).collect();
         for &i in &used_idx[..q] {
             ranges[i] *= 0.5;
         }
-        g.prepare(&Scan { ranges: ranges.clone() });
+        g.prepare(&Scan {
+            ranges: ranges.clone(),
+        });
         assert_eq!(g.factor(&truth, &Scan::default()), 1.0);
         ranges[used_idx[q]] *= 0.5;
         g.prepare(&Scan { ranges });

@@ -172,7 +172,7 @@ impl FreeSpaceMap {
             .map(|i| i as u32)
             .collect();
         let centre_free = match discs.as_slice() {
-            &[(off, rho)] if off == 0.0 => {
+            &[(0.0, rho)] => {
                 let need = rho + map.resolution() / 2.0;
                 Some(clearance.iter().map(|&c| c >= need).collect())
             }
@@ -329,7 +329,11 @@ impl LidarConfig {
             if v.is_finite() && v > 0.0 && v <= max {
                 Ok(v)
             } else {
-                Err(bad(field, "a positive finite number in range", v.to_string()))
+                Err(bad(
+                    field,
+                    "a positive finite number in range",
+                    v.to_string(),
+                ))
             }
         };
         let fov = pos("field_of_view", self.field_of_view, std::f64::consts::TAU)?;
@@ -353,7 +357,7 @@ impl LidarConfig {
             }
         }
         let sum: f64 = w.iter().sum();
-        if !(sum > 0.0) {
+        if sum <= 0.0 {
             return Err(bad(
                 "z_hit",
                 "weights z_hit + z_short + z_max + z_rand > 0",
@@ -511,7 +515,10 @@ mod tests {
             match (fast, slow) {
                 (Some(f), Some(b)) => {
                     hits += 1;
-                    assert!(f <= b + 1e-9 && b - f <= h + 1e-9, "{x} {y} {a}: {f} vs {b}");
+                    assert!(
+                        f <= b + 1e-9 && b - f <= h + 1e-9,
+                        "{x} {y} {a}: {f} vs {b}"
+                    );
                 }
                 (None, None) => {}
                 // within one marching step of the range limit

@@ -128,10 +128,7 @@ impl MapPlot {
                 };
                 let x0 = ox + ix as f64 * r;
                 runs.push(Rectangle::new(
-                    [
-                        (x0, oy + start as f64 * r),
-                        (x0 + r, oy + iy as f64 * r),
-                    ],
+                    [(x0, oy + start as f64 * r), (x0 + r, oy + iy as f64 * r)],
                     color.filled(),
                 ));
             }
@@ -146,7 +143,9 @@ impl MapPlot {
                 )))
                 .map_err(e)?
                 .label(label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
             if let Some(&p) = pts.first() {
                 chart
                     .draw_series(std::iter::once(Circle::new(p, 5, c.filled())))
@@ -155,7 +154,11 @@ impl MapPlot {
         }
         if let Some((gx, gy)) = self.goal {
             chart
-                .draw_series(std::iter::once(Cross::new((gx, gy), 8, BLACK.stroke_width(3))))
+                .draw_series(std::iter::once(Cross::new(
+                    (gx, gy),
+                    8,
+                    BLACK.stroke_width(3),
+                )))
                 .map_err(e)?
                 .label("goal")
                 .legend(|(x, y)| Cross::new((x + 9, y), 5, BLACK.stroke_width(2)));

@@ -348,8 +348,12 @@ impl Simulator {
                 self.next_scan_t += period;
             }
             let pose = rtqmdp_world::MapWorld::in_metres(&self.pose);
-            m.lidar
-                .scan(m.space.grid(), pose, &mut self.camera_rng, &mut self.scan.ranges);
+            m.lidar.scan(
+                m.space.grid(),
+                pose,
+                &mut self.camera_rng,
+                &mut self.scan.ranges,
+            );
             return true;
         }
         let cam = self.world.camera;

@@ -27,7 +27,7 @@ pub use model::{
     goal_bearing,
 };
 pub use on_map::{LidarFilterConfig, MapWorld};
-pub use rtqmdp_map::{Occupancy, OccupancyMap, Scan};
 pub use play::{AttackerConfig, BallTrackerConfig, PlayConfig};
 pub use rng::{FNV1A64_OFFSET, Rng64, fnv1a64, fnv1a64_step, rng_from_seed, splitmix64};
+pub use rtqmdp_map::{Occupancy, OccupancyMap, Scan};
 pub use sensing::{Detection, Odometry, Target};

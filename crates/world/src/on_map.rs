@@ -83,7 +83,7 @@ impl LidarFilterConfig {
                 return Err(bad(f, "a weight >= 0", v.to_string()));
             }
         }
-        if !(self.z_rand > 0.0) {
+        if self.z_rand <= 0.0 {
             return Err(bad(
                 "z_rand",
                 "a weight > 0 (no beam may have likelihood 0)",
@@ -121,8 +121,7 @@ impl LidarFilterConfig {
                 self.gate_sigmas.to_string(),
             ));
         }
-        if !(self.outlier_tail.is_finite() && self.outlier_tail > 0.0 && self.outlier_tail < 1.0)
-        {
+        if !(self.outlier_tail.is_finite() && self.outlier_tail > 0.0 && self.outlier_tail < 1.0) {
             return Err(bad(
                 "outlier_tail",
                 "a probability in (0, 1)",
