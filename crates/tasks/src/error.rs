@@ -43,18 +43,29 @@ pub(crate) fn invalid(
 }
 
 /// The world section as a task checks it: [`WorldConfig::check`](rtqmdp_world::WorldConfig::check),
-/// and the default filter named in `world.filter.kind` must be registered
-/// (`rtqmdp_filter::FilterKind::ALL`).
+/// and the default filter named in `world.filter.kind` must be a registered filter of the
+/// keeper field (`rtqmdp_filter::FilterKind::for_world(false)`; the lidar kinds need a map).
 pub(crate) fn check_world(
     world: &rtqmdp_world::WorldConfig,
 ) -> Result<rtqmdp_world::World, TaskError> {
     let checked = world.check()?;
-    rtqmdp_filter::FilterKind::named(&world.filter.kind).map_err(|e| {
-        invalid(
+    let known = || {
+        rtqmdp_filter::FilterKind::for_world(false)
+            .map(|k| k.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match rtqmdp_filter::FilterKind::named(&world.filter.kind) {
+        Ok(k) if !k.on_map() => Ok(checked),
+        Ok(k) => Err(invalid(
             "world.filter.kind",
-            format!("a registered filter ({})", e.known),
+            format!("a registered filter of the keeper field ({})", known()),
+            format!("{:?} (a filter for maps)", k.name()),
+        )),
+        Err(e) => Err(invalid(
+            "world.filter.kind",
+            format!("a registered filter of the keeper field ({})", known()),
             format!("{:?}", e.name),
-        )
-    })?;
-    Ok(checked)
+        )),
+    }
 }

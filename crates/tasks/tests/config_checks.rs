@@ -224,7 +224,12 @@ const KEEPER_CASES: &[(&str, &str, &str)] = &[
     (
         "world.filter.kind = \"kalman\"",
         "world.filter.kind",
-        "a registered filter (uniform, standard)",
+        "a registered filter of the keeper field (uniform, standard)",
+    ),
+    (
+        "world.filter.kind = \"lidar\"",
+        "world.filter.kind",
+        "a registered filter of the keeper field (uniform, standard)",
     ),
     (
         "world.camera.far_range = 100",
