@@ -264,11 +264,138 @@ pub struct StencilBackup {
     u_out: f64,
     /// The previous sweep's and this sweep's padded `u`.
     buffers: Mutex<(Vec<f64>, Vec<f64>)>,
+    /// The heading-major layout of the Jacobi kernel (see [`Lanes`]).
+    lanes: Lanes,
+    /// Which instruction set the Jacobi kernel runs with.
+    simd: Simd,
+}
+
+/// The heading-major padded layout of the vectorised Jacobi kernel: one padded x-y plane per
+/// heading cell, y fastest, each padded row `ny` rounded up to [`LANE`] plus `2 pad` long, so
+/// that a stencil entry read for a run of consecutive y cells of one heading is one contiguous
+/// load, and every lane of a run ending past `ny` still reads inside its row.
+struct Lanes {
+    /// Padded row length `round_up(ny, LANE) + 2 pad`.
+    pny: usize,
+    /// Cells per heading plane `(nx + 2 pad) · pny`.
+    plane: usize,
+    /// Entry offsets in this layout, `itheta · plane + dix · pny + diy` (the same entry order
+    /// as `StencilBackup::offsets`).
+    offsets: Vec<isize>,
+    /// Whether any state of the run of [`LANE`] y cells starting at `iy = LANE · c` of
+    /// x-slice `ix` and heading `it` is regular, at `(it · nx + ix) · ny_runs + c`.
+    live: Vec<bool>,
+    /// Runs of [`LANE`] y cells per row, `ceil(ny / LANE)`.
+    ny_runs: usize,
+    /// The padded `u` of the previous sweep in this layout.
+    u: Mutex<Vec<f64>>,
+}
+
+/// y cells per vector run of the Jacobi kernel (one AVX-512 register of `f64`).
+const LANE: usize = 8;
+
+/// y cells backed up together by the Jacobi kernel when the row has room: four independent
+/// runs of [`LANE`] (four dependency chains per entry).
+const WIDE: usize = 4 * LANE;
+
+/// The instruction set of the vectorised Jacobi kernel, detected once at run time. Every
+/// choice computes the same values bit for bit (separate IEEE multiplies and adds in the same
+/// order per lane; no fused multiply-add).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Simd {
+    /// Whatever the compilation target allows (SSE2 on x86-64).
+    Portable,
+    /// AVX2.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Simd {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Simd::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Portable
+    }
+
+    /// Every choice this machine supports (for the tests).
+    #[cfg(test)]
+    fn supported() -> Vec<Self> {
+        let mut all = vec![Simd::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                all.push(Simd::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                all.push(Simd::Avx512);
+            }
+        }
+        all
+    }
 }
 
 /// Jacobi sweeps split the work into chunks of this many x-slices at most (any split gives
 /// the same result).
 const JACOBI_SLICES: usize = 4;
+
+/// Where a run of the Jacobi kernel writes: the chunk's values and codes (state `first` at
+/// index 0), the previous values and the running max change.
+struct LaneOut<'a> {
+    first: usize,
+    v: &'a [f32],
+    vn: &'a mut [f32],
+    pn: &'a mut [u8],
+    max_change: &'a mut f32,
+}
+
+/// A pointer the tasks of [`StencilBackup::fill_lanes`] write through, each its own cells.
+struct SharedMut(*mut f64);
+// SAFETY: the tasks sharing it write disjoint cells (see `fill_lanes`).
+unsafe impl Sync for SharedMut {}
+
+/// The Jacobi kernel compiled for AVX2 (four y runs of [`LANE`] as 16-cell runs).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn jacobi_avx2(
+    b: &StencilBackup,
+    ix0: usize,
+    lu: &[f64],
+    v: &[f32],
+    vn: &mut [f32],
+    pn: &mut [u8],
+) -> f32 {
+    b.jacobi_lanes::<{ 2 * LANE }>(ix0, lu, v, vn, pn)
+}
+
+/// The Jacobi kernel compiled for AVX-512F (runs of [`WIDE`] y cells: four registers).
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn jacobi_avx512(
+    b: &StencilBackup,
+    ix0: usize,
+    lu: &[f64],
+    v: &[f32],
+    vn: &mut [f32],
+    pn: &mut [u8],
+) -> f32 {
+    b.jacobi_lanes::<WIDE>(ix0, lu, v, vn, pn)
+}
 
 impl StencilBackup {
     /// Compiles `model`: stencils into flat offsets of the padded array, the two padded
@@ -331,6 +458,37 @@ impl StencilBackup {
             })
             .collect();
         let u_out = model.out_reward as f64 + model.discount * model.out_value as f64;
+        let ny_runs = ny.div_ceil(LANE);
+        let lpny = ny_runs * LANE + 2 * pad;
+        let plane = (nx + 2 * pad) * lpny;
+        let lanes_len = plane.checked_mul(nt).ok_or(MdpError::BadParameter {
+            field: "grid",
+            expected: "a padded grid that fits in memory",
+            got: format!("{nx} x {ny} x {nt} with padding {pad}"),
+        })?;
+        let lane_offsets = model
+            .stencils
+            .iter()
+            .flatten()
+            .map(|e| {
+                e.itheta as isize * plane as isize + e.dix as isize * lpny as isize + e.diy as isize
+            })
+            .collect();
+        let mut live = vec![false; nt * nx * ny_runs];
+        for (s, &k) in kinds.iter().enumerate() {
+            if k == 0 {
+                let (ix, iy, it) = (s / (ny * nt), (s / nt) % ny, s % nt);
+                live[(it * nx + ix) * ny_runs + iy / LANE] = true;
+            }
+        }
+        let lanes = Lanes {
+            pny: lpny,
+            plane,
+            offsets: lane_offsets,
+            live,
+            ny_runs,
+            u: Mutex::new(vec![u_out; lanes_len]),
+        };
         Ok(Self {
             pad,
             pny,
@@ -341,6 +499,8 @@ impl StencilBackup {
             fixed,
             u_out,
             buffers: Mutex::new((vec![u_out; len], vec![u_out; len])),
+            lanes,
+            simd: Simd::detect(),
             model,
         })
     }
@@ -395,6 +555,183 @@ impl StencilBackup {
                     }
                 }
             });
+    }
+
+    /// Writes `u` of every state into the heading-major padded `lu` (padding cells, and the
+    /// lanes of a row past `ny`, stay constant).
+    fn fill_lanes(&self, v: &[f32], lu: &mut [f64]) {
+        let [nx, ny, nt] = self.model.dims;
+        let (pad, pny, plane) = (self.pad, self.lanes.pny, self.lanes.plane);
+        debug_assert_eq!(lu.len(), plane * nt);
+        let out = SharedMut(lu.as_mut_ptr());
+        (0..nx).into_par_iter().for_each(|ix| {
+            let out = &out;
+            for iy in 0..ny {
+                let xy = ix * ny + iy;
+                let row = (ix + pad) * pny + iy + pad;
+                for it in 0..nt {
+                    let s = xy * nt + it;
+                    let u = self.u_of(s, xy, v[s]);
+                    // SAFETY: `it * plane + row` is the cell of x-y cell (ix, iy) in plane
+                    // `it`, inside `lu` (len `plane * nt`), and only the task of `ix` writes
+                    // the cells of x-row `ix`, so no two tasks write the same cell.
+                    unsafe { *out.0.add(it * plane + row) = u };
+                }
+            }
+        });
+    }
+
+    /// Backs up the x-slices `ix0..` that `vn`/`pn` hold in Jacobi mode with the vectorised
+    /// kernel, reading the heading-major `lu`: for each x-slice and heading, runs of `WIDE`
+    /// (then [`LANE`]) consecutive y cells, each lane summing its own Q in the entry order of
+    /// the scalar kernel (so bit for bit the same values).
+    #[inline(always)]
+    fn jacobi_lanes<const WIDE: usize>(
+        &self,
+        ix0: usize,
+        lu: &[f64],
+        v: &[f32],
+        vn: &mut [f32],
+        pn: &mut [u8],
+    ) -> f32 {
+        let [_, ny, nt] = self.model.dims;
+        let first = ix0 * ny * nt;
+        let n_slices = vn.len() / (ny * nt);
+        let runs = self.lanes.ny_runs;
+        let mut max_change = 0.0f32;
+        for ix in ix0..ix0 + n_slices {
+            for it in 0..nt {
+                let mut run = 0;
+                while run < runs {
+                    let iy = run * LANE;
+                    let mut out = LaneOut {
+                        first,
+                        v,
+                        vn: &mut *vn,
+                        pn: &mut *pn,
+                        max_change: &mut max_change,
+                    };
+                    if run + WIDE / LANE <= runs {
+                        self.lane_run::<WIDE>(ix, iy, it, lu, &mut out);
+                        run += WIDE / LANE;
+                    } else {
+                        self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
+                        run += 1;
+                    }
+                }
+            }
+        }
+        max_change
+    }
+
+    /// Backs up the `W` states `(ix, iy + l, it)`, `l < W` (those with `iy + l < ny`), all
+    /// actions, reading the heading-major `lu`.
+    #[inline(always)]
+    fn lane_run<const W: usize>(
+        &self,
+        ix: usize,
+        iy: usize,
+        it: usize,
+        lu: &[f64],
+        out: &mut LaneOut<'_>,
+    ) {
+        let [nx, ny, nt] = self.model.dims;
+        let m = self.model.n_actions;
+        let r0 = (it * nx + ix) * self.lanes.ny_runs + iy / LANE;
+        let live = self.lanes.live[r0..r0 + W / LANE].contains(&true);
+        let mut best = [f64::NEG_INFINITY; W];
+        let mut best_a = [0u8; W];
+        if live {
+            let base = (ix + self.pad) * self.lanes.pny + iy + self.pad;
+            let (probs, offsets) = (&self.probs[..], &self.lanes.offsets[..]);
+            for a in 0..m {
+                let k = it * m + a;
+                let (lo, hi) = (self.starts[k], self.starts[k + 1]);
+                debug_assert!(hi <= probs.len() && hi <= offsets.len());
+                let mut q = [0.0f64; W];
+                for e in lo..hi {
+                    // SAFETY: e < starts[k + 1] <= probs.len() == offsets.len() (built
+                    // together in `new`).
+                    let (p, off) = unsafe { (*probs.get_unchecked(e), *offsets.get_unchecked(e)) };
+                    let j = base.wrapping_add_signed(off);
+                    debug_assert!(j + W <= lu.len());
+                    // SAFETY: every lane `iy + l` (l < W) is below `ny_runs · LANE`, every
+                    // entry moves at most `pad` cells in x and y to a heading plane < nt, and
+                    // a padded row is `ny_runs · LANE + 2 pad` long, so `j .. j + W` lies
+                    // inside one row of `lu`.
+                    let src = unsafe { &*(lu.as_ptr().add(j) as *const [f64; W]) };
+                    for l in 0..W {
+                        q[l] += p * src[l];
+                    }
+                }
+                for l in 0..W {
+                    if q[l] > best[l] {
+                        best[l] = q[l];
+                        best_a[l] = a as u8;
+                    }
+                }
+            }
+        }
+        for l in 0..W.min(ny - iy) {
+            let s = (ix * ny + iy + l) * nt + it;
+            let i = s - out.first;
+            match self.kinds[s] {
+                0 => {
+                    let val = best[l] as f32;
+                    out.vn[i] = val;
+                    out.pn[i] = best_a[l];
+                    *out.max_change = out.max_change.max((val - out.v[s]).abs());
+                }
+                1 => {
+                    out.vn[i] = self.fixed[s];
+                    out.pn[i] = FINAL_CODE;
+                }
+                _ => {
+                    out.vn[i] = self.fixed[s];
+                    out.pn[i] = OUT_OF_DOMAIN_CODE;
+                }
+            }
+        }
+    }
+
+    /// One Jacobi sweep with the vectorised kernel on `simd`.
+    fn sweep_jacobi(&self, simd: Simd, v: &[f32], v_next: &mut [f32], policy: &mut [u8]) -> f32 {
+        let [nx, ny, nt] = self.model.dims;
+        let per_slice = ny * nt;
+        let mut lu = self
+            .lanes
+            .u
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        self.fill_lanes(v, &mut lu);
+        let lu: &[f64] = &lu;
+        let slices = JACOBI_SLICES.min(nx.div_ceil(8)).max(1);
+        v_next
+            .par_chunks_mut(slices * per_slice)
+            .zip(policy.par_chunks_mut(slices * per_slice))
+            .enumerate()
+            .map(|(c, (vn, pn))| self.jacobi_chunk(simd, c * slices, lu, v, vn, pn))
+            .reduce(|| 0.0, f32::max)
+    }
+
+    /// [`jacobi_lanes`](Self::jacobi_lanes) with the instruction set `simd`.
+    fn jacobi_chunk(
+        &self,
+        simd: Simd,
+        ix0: usize,
+        lu: &[f64],
+        v: &[f32],
+        vn: &mut [f32],
+        pn: &mut [u8],
+    ) -> f32 {
+        match simd {
+            Simd::Portable => self.jacobi_lanes::<LANE>(ix0, lu, v, vn, pn),
+            // SAFETY: `Simd::detect` chose these only where the CPU has the feature.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, lu, v, vn, pn) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { jacobi_avx512(self, ix0, lu, v, vn, pn) },
+        }
     }
 
     /// Best (Q, action) of state `s` at padded base `base`, reading `u` through `read`.
@@ -538,24 +875,16 @@ impl Backup for StencilBackup {
         let [nx, ny, nt] = self.model.dims;
         let per_slice = ny * nt;
         let sl = self.slice_len();
-        let mut guard = self
-            .buffers
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        let (prev, cur) = &mut *guard;
-        self.fill(v, prev);
-        let prev: &[f64] = prev;
         match mode {
-            SweepMode::Jacobi => {
-                let slices = JACOBI_SLICES.min(nx.div_ceil(8)).max(1);
-                v_next
-                    .par_chunks_mut(slices * per_slice)
-                    .zip(policy.par_chunks_mut(slices * per_slice))
-                    .enumerate()
-                    .map(|(c, (vn, pn))| self.run_slices(c * slices, v, prev, vn, pn, None))
-                    .reduce(|| 0.0, f32::max)
-            }
+            SweepMode::Jacobi => self.sweep_jacobi(self.simd, v, v_next, policy),
             SweepMode::BlockGaussSeidel { block } => {
+                let mut guard = self
+                    .buffers
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                let (prev, cur) = &mut *guard;
+                self.fill(v, prev);
+                let prev: &[f64] = prev;
                 let slices = (block / per_slice).max(1);
                 let skip = self.pad * sl;
                 let cur = &mut cur[skip..skip + nx * sl];
@@ -840,6 +1169,38 @@ mod tests {
                     explicit.q_values(s, &a.values, &mut qa);
                     stencil.q_values(s, &a.values, &mut qb);
                     assert_eq!(qa, qb, "state {s}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_jacobi_kernel_equals_the_explicit_model_on_awkward_sizes() {
+        // ny not a multiple of the lane width (and below it, and spanning wide runs plus a
+        // tail), a single heading, a grid narrower than the stencil's reach.
+        for (nx, ny, nt) in [(13, 9, 6), (7, 37, 1), (5, 3, 4), (4, 70, 2), (9, 8, 3)] {
+            let m = model(nx, ny, nt);
+            let explicit = ExplicitBackup::new(&m).unwrap();
+            let mut stencil = StencilBackup::new(m.clone()).unwrap();
+            for threads in [1, 2] {
+                let vi = ValueIteration::default()
+                    .tolerance(1e-6)
+                    .mode(SweepMode::Jacobi)
+                    .threads(threads);
+                let a = vi.solve(&explicit).unwrap();
+                for simd in Simd::supported() {
+                    stencil.simd = simd;
+                    let b = vi.solve(&stencil).unwrap();
+                    let what = format!("{nx}x{ny}x{nt}, {simd:?}, {threads} threads");
+                    assert_eq!(a.sweeps, b.sweeps, "{what}");
+                    assert!(
+                        a.values
+                            .iter()
+                            .zip(&b.values)
+                            .all(|(x, y)| x.to_bits() == y.to_bits()),
+                        "{what}: values differ"
+                    );
+                    assert_eq!(a.policy, b.policy, "{what}");
                 }
             }
         }
