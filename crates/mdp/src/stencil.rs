@@ -358,12 +358,24 @@ struct LaneOut<'a> {
     max_change: &'a mut f32,
 }
 
+/// Per lane: when `q > best` (strictly: the lowest action wins ties), `best = q` and the best
+/// action becomes `a`.
+#[inline(always)]
+fn keep_best<const W: usize>(best: &mut [f64; W], best_a: &mut [f64; W], q: &[f64; W], a: usize) {
+    let af = a as f64;
+    for l in 0..W {
+        let gt = q[l] > best[l];
+        best[l] = if gt { q[l] } else { best[l] };
+        best_a[l] = if gt { af } else { best_a[l] };
+    }
+}
+
 /// A pointer the tasks of [`StencilBackup::fill_lanes`] write through, each its own cells.
 struct SharedMut(*mut f64);
 // SAFETY: the tasks sharing it write disjoint cells (see `fill_lanes`).
 unsafe impl Sync for SharedMut {}
 
-/// The Jacobi kernel compiled for AVX2 (four y runs of [`LANE`] as 16-cell runs).
+/// The Jacobi kernel compiled for AVX2 (runs of [`LANE`] y cells: two registers).
 ///
 /// # Safety
 /// The CPU must support AVX2.
@@ -377,7 +389,7 @@ unsafe fn jacobi_avx2(
     vn: &mut [f32],
     pn: &mut [u8],
 ) -> f32 {
-    b.jacobi_lanes::<{ 2 * LANE }>(ix0, lu, v, vn, pn)
+    b.jacobi_lanes::<LANE>(ix0, lu, v, vn, pn)
 }
 
 /// The Jacobi kernel compiled for AVX-512F (runs of [`WIDE`] y cells: four registers).
@@ -624,6 +636,30 @@ impl StencilBackup {
         max_change
     }
 
+    /// `q[l] += p_e · u[base + offset_e + l]` for every lane `l` of entry `e`.
+    #[inline(always)]
+    fn add_entry<const W: usize>(&self, q: &mut [f64; W], e: usize, base: usize, lu: &[f64]) {
+        debug_assert!(e < self.probs.len() && e < self.lanes.offsets.len());
+        // SAFETY: every entry index comes from `starts`, built with `probs` and
+        // `lanes.offsets` in `new` (so `e` < both lengths).
+        let (p, off) = unsafe {
+            (
+                *self.probs.get_unchecked(e),
+                *self.lanes.offsets.get_unchecked(e),
+            )
+        };
+        let j = base.wrapping_add_signed(off);
+        debug_assert!(j + W <= lu.len());
+        // SAFETY: `base` is the padded cell of lane 0 of a run whose lanes `iy + l` (l < W) lie
+        // below `ny_runs · LANE`; every entry moves at most `pad` cells in x and y to a heading
+        // plane < nt, and a padded row is `ny_runs · LANE + 2 pad` long, so `j .. j + W` lies
+        // inside one row of `lu`.
+        let src = unsafe { &*(lu.as_ptr().add(j) as *const [f64; W]) };
+        for l in 0..W {
+            q[l] += p * src[l];
+        }
+    }
+
     /// Backs up the `W` states `(ix, iy + l, it)`, `l < W` (those with `iy + l < ny`), all
     /// actions, reading the heading-major `lu`.
     #[inline(always)]
@@ -640,36 +676,38 @@ impl StencilBackup {
         let r0 = (it * nx + ix) * self.lanes.ny_runs + iy / LANE;
         let live = self.lanes.live[r0..r0 + W / LANE].contains(&true);
         let mut best = [f64::NEG_INFINITY; W];
-        let mut best_a = [0u8; W];
+        // The best action as a float lane (a select, like `best`), converted once at the end.
+        let mut best_a = [0.0f64; W];
         if live {
             let base = (ix + self.pad) * self.lanes.pny + iy + self.pad;
-            let (probs, offsets) = (&self.probs[..], &self.lanes.offsets[..]);
-            for a in 0..m {
-                let k = it * m + a;
-                let (lo, hi) = (self.starts[k], self.starts[k + 1]);
-                debug_assert!(hi <= probs.len() && hi <= offsets.len());
+            let k0 = it * m;
+            // Two actions in lockstep over their common entries (twice the independent
+            // dependency chains); each Q is still summed in its own entry order.
+            let mut a = 0;
+            while a + 2 <= m {
+                let st = &self.starts[k0 + a..k0 + a + 3];
+                let common = (st[1] - st[0]).min(st[2] - st[1]);
+                let (mut q0, mut q1) = ([0.0f64; W], [0.0f64; W]);
+                for e in 0..common {
+                    self.add_entry(&mut q0, st[0] + e, base, lu);
+                    self.add_entry(&mut q1, st[1] + e, base, lu);
+                }
+                for e in st[0] + common..st[1] {
+                    self.add_entry(&mut q0, e, base, lu);
+                }
+                for e in st[1] + common..st[2] {
+                    self.add_entry(&mut q1, e, base, lu);
+                }
+                keep_best(&mut best, &mut best_a, &q0, a);
+                keep_best(&mut best, &mut best_a, &q1, a + 1);
+                a += 2;
+            }
+            if a < m {
                 let mut q = [0.0f64; W];
-                for e in lo..hi {
-                    // SAFETY: e < starts[k + 1] <= probs.len() == offsets.len() (built
-                    // together in `new`).
-                    let (p, off) = unsafe { (*probs.get_unchecked(e), *offsets.get_unchecked(e)) };
-                    let j = base.wrapping_add_signed(off);
-                    debug_assert!(j + W <= lu.len());
-                    // SAFETY: every lane `iy + l` (l < W) is below `ny_runs · LANE`, every
-                    // entry moves at most `pad` cells in x and y to a heading plane < nt, and
-                    // a padded row is `ny_runs · LANE + 2 pad` long, so `j .. j + W` lies
-                    // inside one row of `lu`.
-                    let src = unsafe { &*(lu.as_ptr().add(j) as *const [f64; W]) };
-                    for l in 0..W {
-                        q[l] += p * src[l];
-                    }
+                for e in self.starts[k0 + a]..self.starts[k0 + a + 1] {
+                    self.add_entry(&mut q, e, base, lu);
                 }
-                for l in 0..W {
-                    if q[l] > best[l] {
-                        best[l] = q[l];
-                        best_a[l] = a as u8;
-                    }
-                }
+                keep_best(&mut best, &mut best_a, &q, a);
             }
         }
         for l in 0..W.min(ny - iy) {
@@ -679,7 +717,7 @@ impl StencilBackup {
                 0 => {
                     let val = best[l] as f32;
                     out.vn[i] = val;
-                    out.pn[i] = best_a[l];
+                    out.pn[i] = best_a[l] as u8;
                     *out.max_change = out.max_change.max((val - out.v[s]).abs());
                 }
                 1 => {
