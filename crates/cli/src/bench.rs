@@ -50,9 +50,13 @@ pub enum BenchCommand {
         /// Sweeps of the explicit backup timed as the baseline (0 skips it).
         #[arg(long, default_value_t = 2)]
         baseline_sweeps: usize,
-        /// Also solve to the tolerance (default Gauss–Seidel mode and block of `solve`).
+        /// Also solve to the tolerance (in `--mode`; Gauss–Seidel with the default block of
+        /// `solve`).
         #[arg(long)]
         solve: bool,
+        /// Sweep mode of the solve.
+        #[arg(long, value_enum, default_value_t = crate::solve::ModeArg::GaussSeidel)]
+        mode: crate::solve::ModeArg,
         /// Tolerance of the solve (max change of a sweep).
         #[arg(long, default_value_t = 0.01)]
         tolerance: f32,
@@ -197,6 +201,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             sweeps,
             baseline_sweeps,
             solve,
+            mode,
             tolerance,
             threads,
         } => navigate(
@@ -205,7 +210,7 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             resolution,
             sweeps,
             baseline_sweeps,
-            solve.then_some(tolerance),
+            solve.then_some((tolerance, mode)),
             threads,
         ),
         BenchCommand::ModelError {
@@ -284,7 +289,7 @@ fn navigate(
     resolution: f64,
     sweeps: usize,
     baseline_sweeps: usize,
-    solve: Option<f32>,
+    solve: Option<(f32, crate::solve::ModeArg)>,
     threads: usize,
 ) -> Result<ExitCode> {
     use anyhow::Context;
@@ -319,13 +324,18 @@ fn navigate(
         serde_json::Value::Null
     };
     let solved = match solve {
-        Some(tol) => {
+        Some((tol, solve_mode)) => {
+            let solve_mode = match solve_mode {
+                crate::solve::ModeArg::Jacobi => SweepMode::Jacobi,
+                crate::solve::ModeArg::GaussSeidel => mode,
+            };
             let sol = ValueIteration::default()
                 .tolerance(tol)
                 .threads(threads)
-                .mode(mode)
+                .mode(solve_mode)
                 .solve(b)?;
             serde_json::json!({
+                "mode": sol.mode,
                 "tolerance": tol,
                 "sweeps": sol.sweeps,
                 "stop_reason": sol.stop_reason.to_string(),
