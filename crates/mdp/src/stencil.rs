@@ -578,16 +578,17 @@ impl StencilBackup {
         let out = SharedMut(lu.as_mut_ptr());
         (0..nx).into_par_iter().for_each(|ix| {
             let out = &out;
-            for iy in 0..ny {
-                let xy = ix * ny + iy;
-                let row = (ix + pad) * pny + iy + pad;
-                for it in 0..nt {
+            // Row by row of each plane (sequential writes; the x-slice of `v` stays cached).
+            for it in 0..nt {
+                let row = it * plane + (ix + pad) * pny + pad;
+                for iy in 0..ny {
+                    let xy = ix * ny + iy;
                     let s = xy * nt + it;
                     let u = self.u_of(s, xy, v[s]);
-                    // SAFETY: `it * plane + row` is the cell of x-y cell (ix, iy) in plane
-                    // `it`, inside `lu` (len `plane * nt`), and only the task of `ix` writes
-                    // the cells of x-row `ix`, so no two tasks write the same cell.
-                    unsafe { *out.0.add(it * plane + row) = u };
+                    // SAFETY: `row + iy` is the cell of x-y cell (ix, iy) in plane `it`, inside
+                    // `lu` (len `plane * nt`), and only the task of `ix` writes the cells of
+                    // x-row `ix`, so no two tasks write the same cell.
+                    unsafe { *out.0.add(row + iy) = u };
                 }
             }
         });
