@@ -54,8 +54,8 @@ pub enum BenchCommand {
         /// `solve`).
         #[arg(long)]
         solve: bool,
-        /// Sweep mode of the solve.
-        #[arg(long, value_enum, default_value_t = crate::solve::ModeArg::GaussSeidel)]
+        /// Sweep mode of the solve (default: that of `solve navigate`, jacobi).
+        #[arg(long, value_enum, default_value_t = crate::solve::ModeArg::default_for(crate::tasks::TaskName::Navigate))]
         mode: crate::solve::ModeArg,
         /// Tolerance of the solve (max change of a sweep).
         #[arg(long, default_value_t = 0.01)]

@@ -65,6 +65,19 @@ pub enum ModeArg {
     GaussSeidel,
 }
 
+impl ModeArg {
+    /// The mode a task is solved in unless `--mode` says otherwise: Jacobi for the navigation
+    /// task (its vectorised stencil sweep is several times faster than a Gauss–Seidel sweep
+    /// and needs about as many sweeps), Gauss–Seidel for the keeper and return tasks (their
+    /// published results).
+    pub fn default_for(task: TaskName) -> Self {
+        match task {
+            TaskName::Navigate => ModeArg::Jacobi,
+            _ => ModeArg::GaussSeidel,
+        }
+    }
+}
+
 /// Arguments of `rtqmdp solve`.
 #[derive(Debug, clap::Args)]
 pub struct SolveArgs {
@@ -97,9 +110,10 @@ pub struct SolveArgs {
     /// Stop after this many seconds of value iteration.
     #[arg(long)]
     pub time_limit: Option<f64>,
-    /// Sweep mode.
-    #[arg(long, value_enum, default_value_t = ModeArg::GaussSeidel)]
-    pub mode: ModeArg,
+    /// Sweep mode (default: the task's, [`ModeArg::default_for`]: jacobi for navigate,
+    /// gauss-seidel for the others).
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
     /// States per in-place block (Gauss–Seidel mode).
     #[arg(long, default_value_t = DEFAULT_BLOCK)]
     pub block: usize,
@@ -197,7 +211,7 @@ fn solve_task(args: &SolveArgs, task: &Task, written_by: &str) -> Result<SolveOu
             c.store(true, Ordering::Relaxed);
         });
     }
-    let mode = match args.mode {
+    let mode = match args.mode.unwrap_or(ModeArg::default_for(args.task)) {
         ModeArg::Jacobi => SweepMode::Jacobi,
         ModeArg::GaussSeidel => SweepMode::BlockGaussSeidel {
             block: args.block.max(1),
@@ -392,7 +406,7 @@ pub fn ensure_policy_reused(
             discount: None,
             max_sweeps: 100_000,
             time_limit: None,
-            mode: ModeArg::GaussSeidel,
+            mode: None,
             block: DEFAULT_BLOCK,
             explicit: false,
             checkpoint_every: 10,
