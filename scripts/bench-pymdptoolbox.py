@@ -2,13 +2,14 @@
 """Times pymdptoolbox's value iteration on an `rtqmdp export-mdp` file and compares its V*
 with an `rtqmdp solve` output folder of the same task. Prints JSON.
 
-    python3 scripts/bench-pymdptoolbox.py MDP.npz SOLVE_DIR --epsilon E [--repeats N]
+    python3 scripts/bench-pymdptoolbox.py MDP.npz SOLVE_DIR [SOLVE_DIR ...] --epsilon E [--repeats N]
 
 pymdptoolbox's `ValueIteration(P, R, discount, epsilon)` stops when the span of a sweep's
 change, max(V' - V) - min(V' - V), falls below epsilon (1 - discount) / discount (its
 iterations are reported; max_iter = 100000 is a backstop). Its time is that of `run()`
 alone (the median over the repeats), the MDP already loaded; the V* difference is taken over
-the regular cells (policy codes below 254). pymdptoolbox's own input check is replaced by an
+the regular cells (policy codes below 254), for every SOLVE_DIR (`max_abs_v_difference` is
+the first's). pymdptoolbox's own input check is replaced by an
 equivalent one and its iteration bound is skipped (see below; both are quadratic in the states
 with SciPy's sparse matrices). Run by scripts/bench-pymdptoolbox.sh.
 """
@@ -19,7 +20,7 @@ import mdptoolbox.mdp
 
 ap = argparse.ArgumentParser()
 ap.add_argument("npz")
-ap.add_argument("solve_dir")
+ap.add_argument("solve_dirs", nargs="+")
 ap.add_argument("--epsilon", type=float, required=True)
 ap.add_argument("--repeats", type=int, default=3)
 args = ap.parse_args()
@@ -50,14 +51,18 @@ for _ in range(max(1, args.repeats)):
     times.append(time.perf_counter() - t)
 V = np.asarray(vi.V)
 info = json.loads(bytes(z["info_json"]).decode())
-worst, regular_cells = 0.0, 0
-for sub in info["grid"]["subspaces"]:
-    ours = np.load(f"{args.solve_dir}/value_{sub['name']}.npy").astype(np.float64)
-    pol = np.load(f"{args.solve_dir}/policy_{sub['name']}.npy")
-    theirs = V[sub["offset"]: sub["offset"] + ours.size].reshape(ours.shape)
-    regular = pol < 254
-    regular_cells += int(regular.sum())
-    worst = max(worst, float(np.abs(theirs[regular] - ours[regular]).max()))
+def difference(solve_dir):
+    worst, regular_cells = 0.0, 0
+    for sub in info["grid"]["subspaces"]:
+        ours = np.load(f"{solve_dir}/value_{sub['name']}.npy").astype(np.float64)
+        pol = np.load(f"{solve_dir}/policy_{sub['name']}.npy")
+        theirs = V[sub["offset"]: sub["offset"] + ours.size].reshape(ours.shape)
+        regular = pol < 254
+        regular_cells += int(regular.sum())
+        worst = max(worst, float(np.abs(theirs[regular] - ours[regular]).max()))
+    return worst, regular_cells
+by_dir = {d: difference(d) for d in args.solve_dirs}
+worst, regular_cells = by_dir[args.solve_dirs[0]]
 print(json.dumps({
     "states": n, "actions": m, "discount": gamma,
     "pymdptoolbox_seconds": statistics.median(times),
@@ -70,4 +75,5 @@ print(json.dumps({
     "pymdptoolbox_input_check": "replaced by the script's (non-negative rows summing to 1 within 1e-5)",
     "regular_cells": regular_cells,
     "max_abs_v_difference": worst,
+    "max_abs_v_difference_by_solve": {d: w for d, (w, _) in by_dir.items()},
 }))

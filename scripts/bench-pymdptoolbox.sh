@@ -9,7 +9,7 @@
 # a sweep; Gauss–Seidel with the default block, and Jacobi; all cores) and times pymdptoolbox's ValueIteration on the export
 # (span threshold 1e-6: epsilon = 1e-6 · γ / (1 − γ)). Prints one JSON object: both median
 # times (value iteration alone, the MDP built or loaded), the ratio, the sweeps and the
-# largest |V*_ours − V*_pymdptoolbox| over the regular cells.
+# largest |V*_ours − V*_pymdptoolbox| over the regular cells, per mode.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 TASK=${1:-return}
@@ -37,7 +37,7 @@ for MODE in gauss-seidel jacobi; do
   med[$MODE]="${times[*]}"
 done
 EPS=$("$VENV/bin/python" -c "print($TOL * $GAMMA / (1 - $GAMMA))")
-theirs=$("$VENV/bin/python" scripts/bench-pymdptoolbox.py "$WORK/$TASK.npz" "$WORK/solve-gauss-seidel" --epsilon "$EPS" --repeats 3)
+theirs=$("$VENV/bin/python" scripts/bench-pymdptoolbox.py "$WORK/$TASK.npz" "$WORK/solve-gauss-seidel" "$WORK/solve-jacobi" --epsilon "$EPS" --repeats 3)
 "$VENV/bin/python" - "$theirs" "$WORK" "${med[gauss-seidel]}" "${med[jacobi]}" <<'PY'
 import json, statistics, sys
 theirs = json.loads(sys.argv[1])
@@ -50,6 +50,7 @@ for mode, times in (("gauss-seidel", sys.argv[3]), ("jacobi", sys.argv[4])):
         "sweeps": solve["sweeps"], "threads": solve["threads"], "mode": solve["mode"],
         "tolerance_max_change": solve["tolerance"],
         "ratio_pymdptoolbox_over_ours": theirs["pymdptoolbox_seconds"] / statistics.median(t),
+        "max_abs_v_difference": theirs["max_abs_v_difference_by_solve"][f"{sys.argv[2]}/solve-{mode}"],
     }
 out["task"] = solve["task"]
 out["load"] = open("/proc/loadavg").read().split()[:3]
