@@ -17,8 +17,23 @@
 //! Each sweep first writes `u(s') = r(s') + γ V(s')` into a value array **padded** by the
 //! stencil's reach on every x-y border, whose padding and out-of-domain cells hold the constant
 //! `r_out + γ V_out`. A stencil entry is then a (flat offset, weight) pair and
-//! `Q(s, a) = Σ_e p_e · u(base(s) + offset_e)` runs with no bounds or domain checks. The two
-//! padded buffers are allocated once in [`StencilBackup::new`]; a sweep allocates nothing.
+//! `Q(s, a) = Σ_e p_e · u(base(s) + offset_e)` runs with no bounds or domain checks. The padded
+//! buffers are allocated once in [`StencilBackup::new`] (the Gauss–Seidel blocks' working
+//! copies on the first sweep with a given block size); a sweep allocates nothing.
+//!
+//! Two layouts of the padded array serve the two sweep modes:
+//!
+//! * **Gauss–Seidel** keeps the state order (heading fastest) and backs up one state at a
+//!   time in that order, four actions in lockstep, as its semantics require (a backup reads the
+//!   values already updated in its block).
+//! * **Jacobi** uses a heading-major copy: one padded x-y plane per heading cell, y fastest,
+//!   rows rounded up to the vector width. Since the stencil does not depend on the x-y cell,
+//!   one entry `(offset, p)` applies to a whole run of consecutive y cells of one heading and
+//!   reads them with one contiguous load: the kernel vectorises across states (runs of 8 or
+//!   32 y cells, two actions in lockstep), not across entries. Each lane sums its own Q in the
+//!   same entry order with separate IEEE multiplies and adds (no fused multiply-add), so the
+//!   values are those of the scalar kernel bit for bit, on AVX-512, AVX2 (detected at run time)
+//!   or the portable build alike.
 //!
 //! Gauss–Seidel blocks are whole x-slices (`ny · nt` states): a block of `block` states is
 //! rounded down to whole slices (at least one). Blocks are fixed by the mode, never by the
@@ -262,8 +277,8 @@ pub struct StencilBackup {
     fixed: Vec<f32>,
     /// `r + γ V` of any out-of-domain landing.
     u_out: f64,
-    /// The previous sweep's and this sweep's padded `u`.
-    buffers: Mutex<(Vec<f64>, Vec<f64>)>,
+    /// The previous sweep's padded `u`, and the Gauss–Seidel blocks' working copies.
+    buffers: Mutex<(Vec<f64>, GsBlocks)>,
     /// The heading-major layout of the Jacobi kernel (see [`Lanes`]).
     lanes: Lanes,
     /// Which instruction set the Jacobi kernel runs with.
@@ -347,6 +362,17 @@ impl Simd {
 /// Jacobi sweeps split the work into chunks of this many x-slices at most (any split gives
 /// the same result).
 const JACOBI_SLICES: usize = 4;
+
+/// The working copies of the Gauss–Seidel blocks: block `c` (x-slices `c · slices ..`) gets
+/// its own padded `u` over its slices and `pad` slices either side, copied from the previous
+/// sweep's before the block runs and updated in place, so that a backup reads the values of
+/// its own block already updated this sweep and the previous sweep's everywhere else with no
+/// test per read.
+struct GsBlocks {
+    /// x-slices per block the copies are sized for (0: none yet).
+    slices: usize,
+    copies: Vec<Vec<f64>>,
+}
 
 /// Where a run of the Jacobi kernel writes: the chunk's values and codes (state `first` at
 /// index 0), the previous values and the running max change.
@@ -510,7 +536,13 @@ impl StencilBackup {
             kinds,
             fixed,
             u_out,
-            buffers: Mutex::new((vec![u_out; len], vec![u_out; len])),
+            buffers: Mutex::new((
+                vec![u_out; len],
+                GsBlocks {
+                    slices: 0,
+                    copies: Vec::new(),
+                },
+            )),
             lanes,
             simd: Simd::detect(),
             model,
@@ -828,17 +860,17 @@ impl StencilBackup {
         (best as f32, best_a)
     }
 
-    /// Backs up the states of x-slices `ix0..` into `vn`/`pn`; `cur` (the block's own padded
-    /// region starting at padded index `lo`) receives the new `u` when given (Gauss–Seidel).
-    #[allow(clippy::too_many_arguments)]
-    fn run_slices(
+    /// Backs up the states of x-slices `ix0..` (as many as `vn` holds) in place in `copy`, the
+    /// block's working copy of the padded `u` from padded index `lo` on (see [`GsBlocks`]),
+    /// state by state in index order (Gauss–Seidel).
+    fn run_block(
         &self,
         ix0: usize,
         v: &[f32],
-        prev: &[f64],
+        copy: &mut [f64],
+        lo: usize,
         vn: &mut [f32],
         pn: &mut [u8],
-        mut cur: Option<(&mut [f64], usize)>,
     ) -> f32 {
         let [_, ny, nt] = self.model.dims;
         let first = ix0 * ny * nt;
@@ -856,35 +888,16 @@ impl StencilBackup {
             }
             let it = s % nt;
             let xy = s / nt;
-            let base = self.base(xy / ny, xy % ny);
-            let (val, a) = match &cur {
-                None => self.best(it, base, |j| {
-                    debug_assert!(j < prev.len());
-                    // SAFETY: `base` is the padded index of an x-y cell of the grid and every
-                    // stencil offset moves at most `pad` cells in x and y (the padding) to a
-                    // heading cell < nt, so `j` lies inside the padded array.
-                    unsafe { *prev.get_unchecked(j) }
-                }),
-                Some((c, lo)) => {
-                    let (lo, c): (usize, &[f64]) = (*lo, c);
-                    let hi = lo + c.len();
-                    self.best(it, base, |j| {
-                        debug_assert!(j < prev.len());
-                        // SAFETY: `j` is inside the padded array (see the Jacobi arm) and
-                        // `c` is its block region `lo..hi`.
-                        unsafe {
-                            if j >= lo && j < hi {
-                                *c.get_unchecked(j - lo)
-                            } else {
-                                *prev.get_unchecked(j)
-                            }
-                        }
-                    })
-                }
-            };
-            if let Some((c, lo)) = &mut cur {
-                c[base + it - *lo] = self.u_of(s, xy, val);
-            }
+            let base = self.base(xy / ny, xy % ny) - lo;
+            let c: &[f64] = copy;
+            let (val, a) = self.best(it, base, |j| {
+                debug_assert!(j < c.len());
+                // SAFETY: `base` is the state's x-y cell in the copy, which spans the block's
+                // slices and `pad` slices either side; every stencil offset moves at most `pad`
+                // cells in x and y (the padding) to a heading cell < nt, so `j` lies inside it.
+                unsafe { *c.get_unchecked(j) }
+            });
+            copy[base + it] = self.u_of(s, xy, val);
             *vo = val;
             *po = a;
             max_change = max_change.max((val - v[s]).abs());
@@ -921,21 +934,28 @@ impl Backup for StencilBackup {
                     .buffers
                     .lock()
                     .unwrap_or_else(std::sync::PoisonError::into_inner);
-                let (prev, cur) = &mut *guard;
+                let (prev, blocks) = &mut *guard;
                 self.fill(v, prev);
                 let prev: &[f64] = prev;
-                let slices = (block / per_slice).max(1);
-                let skip = self.pad * sl;
-                let cur = &mut cur[skip..skip + nx * sl];
+                let slices = (block / per_slice).max(1).min(nx);
+                if blocks.slices != slices {
+                    // Once per block size, not per sweep.
+                    blocks.copies = (0..nx.div_ceil(slices))
+                        .map(|c| vec![0.0; ((nx - c * slices).min(slices) + 2 * self.pad) * sl])
+                        .collect();
+                    blocks.slices = slices;
+                }
                 v_next
                     .par_chunks_mut(slices * per_slice)
                     .zip(policy.par_chunks_mut(slices * per_slice))
-                    .zip(cur.par_chunks_mut(slices * sl))
+                    .zip(blocks.copies.par_iter_mut())
                     .enumerate()
-                    .map(|(c, ((vn, pn), cb))| {
-                        let lo = skip + c * slices * sl;
-                        cb.copy_from_slice(&prev[lo..lo + cb.len()]);
-                        self.run_slices(c * slices, v, prev, vn, pn, Some((cb, lo)))
+                    .map(|(c, ((vn, pn), copy))| {
+                        // Padded slice `c · slices` is grid slice `c · slices − pad`.
+                        let lo = c * slices * sl;
+                        let len = copy.len();
+                        copy.copy_from_slice(&prev[lo..lo + len]);
+                        self.run_block(c * slices, v, copy, lo, vn, pn)
                     })
                     .reduce(|| 0.0, f32::max)
             }
