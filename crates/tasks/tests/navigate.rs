@@ -87,6 +87,23 @@ fn the_stencil_backup_equals_the_explicit_model_and_v_decreases_away_from_the_go
         .map(|(a, b)| (a - b).abs())
         .fold(0.0f32, f32::max);
     assert!(worst < 0.01, "Gauss–Seidel and Jacobi differ by {worst}");
+    // The vectorised Jacobi kernel: the explicit model's Jacobi solution bit for bit.
+    let slow_jacobi = ValueIteration::default()
+        .tolerance(1e-4)
+        .mode(SweepMode::Jacobi)
+        .threads(2)
+        .solve(&ExplicitBackup::new(&task).unwrap())
+        .unwrap();
+    assert_eq!(jacobi.sweeps, slow_jacobi.sweeps);
+    assert!(
+        jacobi
+            .values
+            .iter()
+            .zip(&slow_jacobi.values)
+            .all(|(a, b)| a.to_bits() == b.to_bits()),
+        "Jacobi: the stencil and explicit values differ"
+    );
+    assert_eq!(jacobi.policy, slow_jacobi.policy);
 
     let [_, ny, nt] = task.backup().model().dims();
     // Heading cell of θ = 0 (east, towards the goal): cells centred on -180 + 30 (k + 0.5).
