@@ -628,8 +628,9 @@ impl StencilBackup {
 
     /// Backs up the x-slices `ix0..` that `vn`/`pn` hold in Jacobi mode with the vectorised
     /// kernel, reading the heading-major `lu`: for each x-slice and heading, runs of `WIDE`
-    /// (then [`LANE`]) consecutive y cells, each lane summing its own Q in the entry order of
-    /// the scalar kernel (so bit for bit the same values).
+    /// consecutive y cells (the last one moved back to end at the row's end; runs of [`LANE`]
+    /// in a row shorter than `WIDE`), each lane summing its own Q in the entry order of the
+    /// scalar kernel (so bit for bit the same values).
     #[inline(always)]
     fn jacobi_lanes<const WIDE: usize>(
         &self,
@@ -656,9 +657,15 @@ impl StencilBackup {
                         pn: &mut *pn,
                         max_change: &mut max_change,
                     };
-                    if run + WIDE / LANE <= runs {
+                    let wide = WIDE / LANE;
+                    if run + wide <= runs {
                         self.lane_run::<WIDE>(ix, iy, it, lu, &mut out);
-                        run += WIDE / LANE;
+                        run += wide;
+                    } else if runs >= wide {
+                        // The row's last wide run, moved back to end at the row's end: it
+                        // backs up some states a second time, to the same values.
+                        self.lane_run::<WIDE>(ix, (runs - wide) * LANE, it, lu, &mut out);
+                        run = runs;
                     } else {
                         self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
                         run += 1;
