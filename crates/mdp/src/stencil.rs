@@ -309,8 +309,8 @@ struct Lanes {
 /// y cells per vector run of the Jacobi kernel (one AVX-512 register of `f64`).
 const LANE: usize = 8;
 
-/// y cells backed up together by the Jacobi kernel when the row has room: four independent
-/// runs of [`LANE`] (four dependency chains per entry).
+/// y cells backed up together by the Jacobi kernel when the row has room: four runs of
+/// [`LANE`] (four independent dependency chains per action and entry).
 const WIDE: usize = 4 * LANE;
 
 /// The instruction set of the vectorised Jacobi kernel, detected once at run time. Every
@@ -628,8 +628,9 @@ impl StencilBackup {
 
     /// Backs up the x-slices `ix0..` that `vn`/`pn` hold in Jacobi mode with the vectorised
     /// kernel, reading the heading-major `lu`: for each x-slice and heading, runs of `WIDE`
-    /// consecutive y cells (the last one moved back to end at the row's end; runs of [`LANE`]
-    /// in a row shorter than `WIDE`), each lane summing its own Q in the entry order of the
+    /// consecutive y cells starting at a run of [`LANE`] with a regular state (runs with none
+    /// only write their terminal values; the last wide run is moved back to end at the row's
+    /// end; runs of [`LANE`] in a row shorter than `WIDE`), each lane summing its own Q in the entry order of the
     /// scalar kernel (so bit for bit the same values).
     #[inline(always)]
     fn jacobi_lanes<const WIDE: usize>(
@@ -640,13 +641,14 @@ impl StencilBackup {
         vn: &mut [f32],
         pn: &mut [u8],
     ) -> f32 {
-        let [_, ny, nt] = self.model.dims;
+        let [nx, ny, nt] = self.model.dims;
         let first = ix0 * ny * nt;
         let n_slices = vn.len() / (ny * nt);
         let runs = self.lanes.ny_runs;
         let mut max_change = 0.0f32;
         for ix in ix0..ix0 + n_slices {
             for it in 0..nt {
+                let row_live = (it * nx + ix) * runs;
                 let mut run = 0;
                 while run < runs {
                     let iy = run * LANE;
@@ -658,7 +660,12 @@ impl StencilBackup {
                         max_change: &mut max_change,
                     };
                     let wide = WIDE / LANE;
-                    if run + wide <= runs {
+                    if !self.lanes.live[row_live + run] {
+                        // No regular state: the terminal values only, and a wide run starts
+                        // at the next live run.
+                        self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
+                        run += 1;
+                    } else if run + wide <= runs {
                         self.lane_run::<WIDE>(ix, iy, it, lu, &mut out);
                         run += wide;
                     } else if runs >= wide {
@@ -1193,7 +1200,9 @@ mod tests {
         let kinds = (0..nx * ny * nt)
             .map(|s| {
                 let (ix, iy) = (s / (ny * nt), (s / nt) % ny);
-                if ix == nx / 2 && iy > 1 {
+                // A wall across x, and blocks of whole vector runs out of the domain in the
+                // middle of some rows (runs the Jacobi kernel skips).
+                if (ix == nx / 2 && iy > 1) || (ix % 3 == 1 && (8..24).contains(&iy)) {
                     CellKind::OutOfDomain
                 } else if ix == nx - 1 {
                     CellKind::Final(2.0)
