@@ -1,7 +1,7 @@
 //! `rtqmdp navigate`: seeded navigation trials on an occupancy-grid map with a simulated lidar
 //! and a lidar localiser, per decision maker (`rtqmdp_experiments::navigate_trials`).
 
-use crate::solve::{ModeArg, ReuseFlags, SolveArgs};
+use crate::solve::{ReuseFlags, SolveArgs};
 use crate::tasks::{Task, TaskName, build, load_config};
 use anyhow::{Context, Result, bail};
 use rtqmdp_experiments::navigate_trials::{self, NavMethod, NavigateConfig, StartKnowledge};
@@ -133,7 +133,7 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
             discount: None,
             max_sweeps: 100_000,
             time_limit: None,
-            mode: ModeArg::GaussSeidel,
+            mode: None,
             block: crate::solve::DEFAULT_BLOCK,
             explicit: false,
             checkpoint_every: 10,

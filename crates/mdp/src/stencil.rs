@@ -17,8 +17,23 @@
 //! Each sweep first writes `u(s') = r(s') + γ V(s')` into a value array **padded** by the
 //! stencil's reach on every x-y border, whose padding and out-of-domain cells hold the constant
 //! `r_out + γ V_out`. A stencil entry is then a (flat offset, weight) pair and
-//! `Q(s, a) = Σ_e p_e · u(base(s) + offset_e)` runs with no bounds or domain checks. The two
-//! padded buffers are allocated once in [`StencilBackup::new`]; a sweep allocates nothing.
+//! `Q(s, a) = Σ_e p_e · u(base(s) + offset_e)` runs with no bounds or domain checks. The padded
+//! buffers are allocated once in [`StencilBackup::new`] (the Gauss–Seidel blocks' working
+//! copies on the first sweep with a given block size); a sweep allocates nothing.
+//!
+//! Two layouts of the padded array serve the two sweep modes:
+//!
+//! * **Gauss–Seidel** keeps the state order (heading fastest) and backs up one state at a
+//!   time in that order, four actions in lockstep, as its semantics require (a backup reads the
+//!   values already updated in its block).
+//! * **Jacobi** uses a heading-major copy: one padded x-y plane per heading cell, y fastest,
+//!   rows rounded up to the vector width. Since the stencil does not depend on the x-y cell,
+//!   one entry `(offset, p)` applies to a whole run of consecutive y cells of one heading and
+//!   reads them with one contiguous load: the kernel vectorises across states (runs of 8 or
+//!   32 y cells, two actions in lockstep), not across entries. Each lane sums its own Q in the
+//!   same entry order with separate IEEE multiplies and adds (no fused multiply-add), so the
+//!   values are those of the scalar kernel bit for bit, on AVX-512, AVX2 (detected at run time)
+//!   or the portable build alike.
 //!
 //! Gauss–Seidel blocks are whole x-slices (`ny · nt` states): a block of `block` states is
 //! rounded down to whole slices (at least one). Blocks are fixed by the mode, never by the
@@ -262,13 +277,163 @@ pub struct StencilBackup {
     fixed: Vec<f32>,
     /// `r + γ V` of any out-of-domain landing.
     u_out: f64,
-    /// The previous sweep's and this sweep's padded `u`.
-    buffers: Mutex<(Vec<f64>, Vec<f64>)>,
+    /// The previous sweep's padded `u`, and the Gauss–Seidel blocks' working copies.
+    buffers: Mutex<(Vec<f64>, GsBlocks)>,
+    /// The heading-major layout of the Jacobi kernel (see [`Lanes`]).
+    lanes: Lanes,
+    /// Which instruction set the Jacobi kernel runs with.
+    simd: Simd,
+}
+
+/// The heading-major padded layout of the vectorised Jacobi kernel: one padded x-y plane per
+/// heading cell, y fastest, each padded row `ny` rounded up to [`LANE`] plus `2 pad` long, so
+/// that a stencil entry read for a run of consecutive y cells of one heading is one contiguous
+/// load, and every lane of a run ending past `ny` still reads inside its row.
+struct Lanes {
+    /// Padded row length `round_up(ny, LANE) + 2 pad`.
+    pny: usize,
+    /// Cells per heading plane `(nx + 2 pad) · pny`.
+    plane: usize,
+    /// Entry offsets in this layout, `itheta · plane + dix · pny + diy` (the same entry order
+    /// as `StencilBackup::offsets`).
+    offsets: Vec<isize>,
+    /// Whether any state of the run of [`LANE`] y cells starting at `iy = LANE · c` of
+    /// x-slice `ix` and heading `it` is regular, at `(it · nx + ix) · ny_runs + c`.
+    live: Vec<bool>,
+    /// Runs of [`LANE`] y cells per row, `ceil(ny / LANE)`.
+    ny_runs: usize,
+    /// The padded `u` of the previous sweep in this layout.
+    u: Mutex<Vec<f64>>,
+}
+
+/// y cells per vector run of the Jacobi kernel (one AVX-512 register of `f64`).
+const LANE: usize = 8;
+
+/// y cells backed up together by the Jacobi kernel when the row has room: four runs of
+/// [`LANE`] (four independent dependency chains per action and entry).
+const WIDE: usize = 4 * LANE;
+
+/// The instruction set of the vectorised Jacobi kernel, detected once at run time. Every
+/// choice computes the same values bit for bit (separate IEEE multiplies and adds in the same
+/// order per lane; no fused multiply-add).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Simd {
+    /// Whatever the compilation target allows (SSE2 on x86-64).
+    Portable,
+    /// AVX2.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Simd {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Simd::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Portable
+    }
+
+    /// Every choice this machine supports (for the tests).
+    #[cfg(test)]
+    fn supported() -> Vec<Self> {
+        let mut all = vec![Simd::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                all.push(Simd::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                all.push(Simd::Avx512);
+            }
+        }
+        all
+    }
 }
 
 /// Jacobi sweeps split the work into chunks of this many x-slices at most (any split gives
 /// the same result).
 const JACOBI_SLICES: usize = 4;
+
+/// The working copies of the Gauss–Seidel blocks: block `c` (x-slices `c · slices ..`) gets
+/// its own padded `u` over its slices and `pad` slices either side, copied from the previous
+/// sweep's before the block runs and updated in place, so that a backup reads the values of
+/// its own block already updated this sweep and the previous sweep's everywhere else with no
+/// test per read.
+struct GsBlocks {
+    /// x-slices per block the copies are sized for (0: none yet).
+    slices: usize,
+    copies: Vec<Vec<f64>>,
+}
+
+/// Where a run of the Jacobi kernel writes: the chunk's values and codes (state `first` at
+/// index 0), the previous values and the running max change.
+struct LaneOut<'a> {
+    first: usize,
+    v: &'a [f32],
+    vn: &'a mut [f32],
+    pn: &'a mut [u8],
+    max_change: &'a mut f32,
+}
+
+/// Per lane: when `q > best` (strictly: the lowest action wins ties), `best = q` and the best
+/// action becomes `a`.
+#[inline(always)]
+fn keep_best<const W: usize>(best: &mut [f64; W], best_a: &mut [f64; W], q: &[f64; W], a: usize) {
+    let af = a as f64;
+    for l in 0..W {
+        let gt = q[l] > best[l];
+        best[l] = if gt { q[l] } else { best[l] };
+        best_a[l] = if gt { af } else { best_a[l] };
+    }
+}
+
+/// A pointer the tasks of [`StencilBackup::fill_lanes`] write through, each its own cells.
+struct SharedMut(*mut f64);
+// SAFETY: the tasks sharing it write disjoint cells (see `fill_lanes`).
+unsafe impl Sync for SharedMut {}
+
+/// The Jacobi kernel compiled for AVX2 (runs of [`LANE`] y cells: two registers).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn jacobi_avx2(
+    b: &StencilBackup,
+    ix0: usize,
+    lu: &[f64],
+    v: &[f32],
+    vn: &mut [f32],
+    pn: &mut [u8],
+) -> f32 {
+    b.jacobi_lanes::<LANE>(ix0, lu, v, vn, pn)
+}
+
+/// The Jacobi kernel compiled for AVX-512F (runs of [`WIDE`] y cells: four registers).
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn jacobi_avx512(
+    b: &StencilBackup,
+    ix0: usize,
+    lu: &[f64],
+    v: &[f32],
+    vn: &mut [f32],
+    pn: &mut [u8],
+) -> f32 {
+    b.jacobi_lanes::<WIDE>(ix0, lu, v, vn, pn)
+}
 
 impl StencilBackup {
     /// Compiles `model`: stencils into flat offsets of the padded array, the two padded
@@ -331,6 +496,37 @@ impl StencilBackup {
             })
             .collect();
         let u_out = model.out_reward as f64 + model.discount * model.out_value as f64;
+        let ny_runs = ny.div_ceil(LANE);
+        let lpny = ny_runs * LANE + 2 * pad;
+        let plane = (nx + 2 * pad) * lpny;
+        let lanes_len = plane.checked_mul(nt).ok_or(MdpError::BadParameter {
+            field: "grid",
+            expected: "a padded grid that fits in memory",
+            got: format!("{nx} x {ny} x {nt} with padding {pad}"),
+        })?;
+        let lane_offsets = model
+            .stencils
+            .iter()
+            .flatten()
+            .map(|e| {
+                e.itheta as isize * plane as isize + e.dix as isize * lpny as isize + e.diy as isize
+            })
+            .collect();
+        let mut live = vec![false; nt * nx * ny_runs];
+        for (s, &k) in kinds.iter().enumerate() {
+            if k == 0 {
+                let (ix, iy, it) = (s / (ny * nt), (s / nt) % ny, s % nt);
+                live[(it * nx + ix) * ny_runs + iy / LANE] = true;
+            }
+        }
+        let lanes = Lanes {
+            pny: lpny,
+            plane,
+            offsets: lane_offsets,
+            live,
+            ny_runs,
+            u: Mutex::new(vec![u_out; lanes_len]),
+        };
         Ok(Self {
             pad,
             pny,
@@ -340,7 +536,15 @@ impl StencilBackup {
             kinds,
             fixed,
             u_out,
-            buffers: Mutex::new((vec![u_out; len], vec![u_out; len])),
+            buffers: Mutex::new((
+                vec![u_out; len],
+                GsBlocks {
+                    slices: 0,
+                    copies: Vec::new(),
+                },
+            )),
+            lanes,
+            simd: Simd::detect(),
             model,
         })
     }
@@ -395,6 +599,224 @@ impl StencilBackup {
                     }
                 }
             });
+    }
+
+    /// Writes `u` of every state into the heading-major padded `lu` (padding cells, and the
+    /// lanes of a row past `ny`, stay constant).
+    fn fill_lanes(&self, v: &[f32], lu: &mut [f64]) {
+        let [nx, ny, nt] = self.model.dims;
+        let (pad, pny, plane) = (self.pad, self.lanes.pny, self.lanes.plane);
+        debug_assert_eq!(lu.len(), plane * nt);
+        let out = SharedMut(lu.as_mut_ptr());
+        (0..nx).into_par_iter().for_each(|ix| {
+            let out = &out;
+            // Row by row of each plane (sequential writes; the x-slice of `v` stays cached).
+            for it in 0..nt {
+                let row = it * plane + (ix + pad) * pny + pad;
+                for iy in 0..ny {
+                    let xy = ix * ny + iy;
+                    let s = xy * nt + it;
+                    let u = self.u_of(s, xy, v[s]);
+                    // SAFETY: `row + iy` is the cell of x-y cell (ix, iy) in plane `it`, inside
+                    // `lu` (len `plane * nt`), and only the task of `ix` writes the cells of
+                    // x-row `ix`, so no two tasks write the same cell.
+                    unsafe { *out.0.add(row + iy) = u };
+                }
+            }
+        });
+    }
+
+    /// Backs up the x-slices `ix0..` that `vn`/`pn` hold in Jacobi mode with the vectorised
+    /// kernel, reading the heading-major `lu`: for each x-slice and heading, runs of `WIDE`
+    /// consecutive y cells starting at a run of [`LANE`] with a regular state (runs with none
+    /// only write their terminal values; the last wide run is moved back to end at the row's
+    /// end; runs of [`LANE`] in a row shorter than `WIDE`), each lane summing its own Q in the entry order of the
+    /// scalar kernel (so bit for bit the same values).
+    #[inline(always)]
+    fn jacobi_lanes<const WIDE: usize>(
+        &self,
+        ix0: usize,
+        lu: &[f64],
+        v: &[f32],
+        vn: &mut [f32],
+        pn: &mut [u8],
+    ) -> f32 {
+        let [nx, ny, nt] = self.model.dims;
+        let first = ix0 * ny * nt;
+        let n_slices = vn.len() / (ny * nt);
+        let runs = self.lanes.ny_runs;
+        let mut max_change = 0.0f32;
+        for ix in ix0..ix0 + n_slices {
+            for it in 0..nt {
+                let row_live = (it * nx + ix) * runs;
+                let mut run = 0;
+                while run < runs {
+                    let iy = run * LANE;
+                    let mut out = LaneOut {
+                        first,
+                        v,
+                        vn: &mut *vn,
+                        pn: &mut *pn,
+                        max_change: &mut max_change,
+                    };
+                    let wide = WIDE / LANE;
+                    if !self.lanes.live[row_live + run] {
+                        // No regular state: the terminal values only, and a wide run starts
+                        // at the next live run.
+                        self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
+                        run += 1;
+                    } else if run + wide <= runs {
+                        self.lane_run::<WIDE>(ix, iy, it, lu, &mut out);
+                        run += wide;
+                    } else if runs >= wide {
+                        // The row's last wide run, moved back to end at the row's end: it
+                        // backs up some states a second time, to the same values.
+                        self.lane_run::<WIDE>(ix, (runs - wide) * LANE, it, lu, &mut out);
+                        run = runs;
+                    } else {
+                        self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
+                        run += 1;
+                    }
+                }
+            }
+        }
+        max_change
+    }
+
+    /// `q[l] += p_e · u[base + offset_e + l]` for every lane `l` of entry `e`.
+    #[inline(always)]
+    fn add_entry<const W: usize>(&self, q: &mut [f64; W], e: usize, base: usize, lu: &[f64]) {
+        debug_assert!(e < self.probs.len() && e < self.lanes.offsets.len());
+        // SAFETY: every entry index comes from `starts`, built with `probs` and
+        // `lanes.offsets` in `new` (so `e` < both lengths).
+        let (p, off) = unsafe {
+            (
+                *self.probs.get_unchecked(e),
+                *self.lanes.offsets.get_unchecked(e),
+            )
+        };
+        let j = base.wrapping_add_signed(off);
+        debug_assert!(j + W <= lu.len());
+        // SAFETY: `base` is the padded cell of lane 0 of a run whose lanes `iy + l` (l < W) lie
+        // below `ny_runs · LANE`; every entry moves at most `pad` cells in x and y to a heading
+        // plane < nt, and a padded row is `ny_runs · LANE + 2 pad` long, so `j .. j + W` lies
+        // inside one row of `lu`.
+        let src = unsafe { &*(lu.as_ptr().add(j) as *const [f64; W]) };
+        for l in 0..W {
+            q[l] += p * src[l];
+        }
+    }
+
+    /// Backs up the `W` states `(ix, iy + l, it)`, `l < W` (those with `iy + l < ny`), all
+    /// actions, reading the heading-major `lu`.
+    #[inline(always)]
+    fn lane_run<const W: usize>(
+        &self,
+        ix: usize,
+        iy: usize,
+        it: usize,
+        lu: &[f64],
+        out: &mut LaneOut<'_>,
+    ) {
+        let [nx, ny, nt] = self.model.dims;
+        let m = self.model.n_actions;
+        let r0 = (it * nx + ix) * self.lanes.ny_runs + iy / LANE;
+        let live = self.lanes.live[r0..r0 + W / LANE].contains(&true);
+        let mut best = [f64::NEG_INFINITY; W];
+        // The best action as a float lane (a select, like `best`), converted once at the end.
+        let mut best_a = [0.0f64; W];
+        if live {
+            let base = (ix + self.pad) * self.lanes.pny + iy + self.pad;
+            let k0 = it * m;
+            // Two actions in lockstep over their common entries (twice the independent
+            // dependency chains); each Q is still summed in its own entry order.
+            let mut a = 0;
+            while a + 2 <= m {
+                let st = &self.starts[k0 + a..k0 + a + 3];
+                let common = (st[1] - st[0]).min(st[2] - st[1]);
+                let (mut q0, mut q1) = ([0.0f64; W], [0.0f64; W]);
+                for e in 0..common {
+                    self.add_entry(&mut q0, st[0] + e, base, lu);
+                    self.add_entry(&mut q1, st[1] + e, base, lu);
+                }
+                for e in st[0] + common..st[1] {
+                    self.add_entry(&mut q0, e, base, lu);
+                }
+                for e in st[1] + common..st[2] {
+                    self.add_entry(&mut q1, e, base, lu);
+                }
+                keep_best(&mut best, &mut best_a, &q0, a);
+                keep_best(&mut best, &mut best_a, &q1, a + 1);
+                a += 2;
+            }
+            if a < m {
+                let mut q = [0.0f64; W];
+                for e in self.starts[k0 + a]..self.starts[k0 + a + 1] {
+                    self.add_entry(&mut q, e, base, lu);
+                }
+                keep_best(&mut best, &mut best_a, &q, a);
+            }
+        }
+        for l in 0..W.min(ny - iy) {
+            let s = (ix * ny + iy + l) * nt + it;
+            let i = s - out.first;
+            match self.kinds[s] {
+                0 => {
+                    let val = best[l] as f32;
+                    out.vn[i] = val;
+                    out.pn[i] = best_a[l] as u8;
+                    *out.max_change = out.max_change.max((val - out.v[s]).abs());
+                }
+                1 => {
+                    out.vn[i] = self.fixed[s];
+                    out.pn[i] = FINAL_CODE;
+                }
+                _ => {
+                    out.vn[i] = self.fixed[s];
+                    out.pn[i] = OUT_OF_DOMAIN_CODE;
+                }
+            }
+        }
+    }
+
+    /// One Jacobi sweep with the vectorised kernel on `simd`.
+    fn sweep_jacobi(&self, simd: Simd, v: &[f32], v_next: &mut [f32], policy: &mut [u8]) -> f32 {
+        let [nx, ny, nt] = self.model.dims;
+        let per_slice = ny * nt;
+        let mut lu = self
+            .lanes
+            .u
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        self.fill_lanes(v, &mut lu);
+        let lu: &[f64] = &lu;
+        let slices = JACOBI_SLICES.min(nx.div_ceil(8)).max(1);
+        v_next
+            .par_chunks_mut(slices * per_slice)
+            .zip(policy.par_chunks_mut(slices * per_slice))
+            .enumerate()
+            .map(|(c, (vn, pn))| self.jacobi_chunk(simd, c * slices, lu, v, vn, pn))
+            .reduce(|| 0.0, f32::max)
+    }
+
+    /// [`jacobi_lanes`](Self::jacobi_lanes) with the instruction set `simd`.
+    fn jacobi_chunk(
+        &self,
+        simd: Simd,
+        ix0: usize,
+        lu: &[f64],
+        v: &[f32],
+        vn: &mut [f32],
+        pn: &mut [u8],
+    ) -> f32 {
+        match simd {
+            Simd::Portable => self.jacobi_lanes::<LANE>(ix0, lu, v, vn, pn),
+            // SAFETY: `Simd::detect` chose these only where the CPU has the feature.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, lu, v, vn, pn) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { jacobi_avx512(self, ix0, lu, v, vn, pn) },
+        }
     }
 
     /// Best (Q, action) of state `s` at padded base `base`, reading `u` through `read`.
@@ -452,17 +874,17 @@ impl StencilBackup {
         (best as f32, best_a)
     }
 
-    /// Backs up the states of x-slices `ix0..` into `vn`/`pn`; `cur` (the block's own padded
-    /// region starting at padded index `lo`) receives the new `u` when given (Gauss–Seidel).
-    #[allow(clippy::too_many_arguments)]
-    fn run_slices(
+    /// Backs up the states of x-slices `ix0..` (as many as `vn` holds) in place in `copy`, the
+    /// block's working copy of the padded `u` from padded index `lo` on (see [`GsBlocks`]),
+    /// state by state in index order (Gauss–Seidel).
+    fn run_block(
         &self,
         ix0: usize,
         v: &[f32],
-        prev: &[f64],
+        copy: &mut [f64],
+        lo: usize,
         vn: &mut [f32],
         pn: &mut [u8],
-        mut cur: Option<(&mut [f64], usize)>,
     ) -> f32 {
         let [_, ny, nt] = self.model.dims;
         let first = ix0 * ny * nt;
@@ -480,35 +902,16 @@ impl StencilBackup {
             }
             let it = s % nt;
             let xy = s / nt;
-            let base = self.base(xy / ny, xy % ny);
-            let (val, a) = match &cur {
-                None => self.best(it, base, |j| {
-                    debug_assert!(j < prev.len());
-                    // SAFETY: `base` is the padded index of an x-y cell of the grid and every
-                    // stencil offset moves at most `pad` cells in x and y (the padding) to a
-                    // heading cell < nt, so `j` lies inside the padded array.
-                    unsafe { *prev.get_unchecked(j) }
-                }),
-                Some((c, lo)) => {
-                    let (lo, c): (usize, &[f64]) = (*lo, c);
-                    let hi = lo + c.len();
-                    self.best(it, base, |j| {
-                        debug_assert!(j < prev.len());
-                        // SAFETY: `j` is inside the padded array (see the Jacobi arm) and
-                        // `c` is its block region `lo..hi`.
-                        unsafe {
-                            if j >= lo && j < hi {
-                                *c.get_unchecked(j - lo)
-                            } else {
-                                *prev.get_unchecked(j)
-                            }
-                        }
-                    })
-                }
-            };
-            if let Some((c, lo)) = &mut cur {
-                c[base + it - *lo] = self.u_of(s, xy, val);
-            }
+            let base = self.base(xy / ny, xy % ny) - lo;
+            let c: &[f64] = copy;
+            let (val, a) = self.best(it, base, |j| {
+                debug_assert!(j < c.len());
+                // SAFETY: `base` is the state's x-y cell in the copy, which spans the block's
+                // slices and `pad` slices either side; every stencil offset moves at most `pad`
+                // cells in x and y (the padding) to a heading cell < nt, so `j` lies inside it.
+                unsafe { *c.get_unchecked(j) }
+            });
+            copy[base + it] = self.u_of(s, xy, val);
             *vo = val;
             *po = a;
             max_change = max_change.max((val - v[s]).abs());
@@ -538,36 +941,35 @@ impl Backup for StencilBackup {
         let [nx, ny, nt] = self.model.dims;
         let per_slice = ny * nt;
         let sl = self.slice_len();
-        let mut guard = self
-            .buffers
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        let (prev, cur) = &mut *guard;
-        self.fill(v, prev);
-        let prev: &[f64] = prev;
         match mode {
-            SweepMode::Jacobi => {
-                let slices = JACOBI_SLICES.min(nx.div_ceil(8)).max(1);
-                v_next
-                    .par_chunks_mut(slices * per_slice)
-                    .zip(policy.par_chunks_mut(slices * per_slice))
-                    .enumerate()
-                    .map(|(c, (vn, pn))| self.run_slices(c * slices, v, prev, vn, pn, None))
-                    .reduce(|| 0.0, f32::max)
-            }
+            SweepMode::Jacobi => self.sweep_jacobi(self.simd, v, v_next, policy),
             SweepMode::BlockGaussSeidel { block } => {
-                let slices = (block / per_slice).max(1);
-                let skip = self.pad * sl;
-                let cur = &mut cur[skip..skip + nx * sl];
+                let mut guard = self
+                    .buffers
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                let (prev, blocks) = &mut *guard;
+                self.fill(v, prev);
+                let prev: &[f64] = prev;
+                let slices = (block / per_slice).max(1).min(nx);
+                if blocks.slices != slices {
+                    // Once per block size, not per sweep.
+                    blocks.copies = (0..nx.div_ceil(slices))
+                        .map(|c| vec![0.0; ((nx - c * slices).min(slices) + 2 * self.pad) * sl])
+                        .collect();
+                    blocks.slices = slices;
+                }
                 v_next
                     .par_chunks_mut(slices * per_slice)
                     .zip(policy.par_chunks_mut(slices * per_slice))
-                    .zip(cur.par_chunks_mut(slices * sl))
+                    .zip(blocks.copies.par_iter_mut())
                     .enumerate()
-                    .map(|(c, ((vn, pn), cb))| {
-                        let lo = skip + c * slices * sl;
-                        cb.copy_from_slice(&prev[lo..lo + cb.len()]);
-                        self.run_slices(c * slices, v, prev, vn, pn, Some((cb, lo)))
+                    .map(|(c, ((vn, pn), copy))| {
+                        // Padded slice `c · slices` is grid slice `c · slices − pad`.
+                        let lo = c * slices * sl;
+                        let len = copy.len();
+                        copy.copy_from_slice(&prev[lo..lo + len]);
+                        self.run_block(c * slices, v, copy, lo, vn, pn)
                     })
                     .reduce(|| 0.0, f32::max)
             }
@@ -798,7 +1200,9 @@ mod tests {
         let kinds = (0..nx * ny * nt)
             .map(|s| {
                 let (ix, iy) = (s / (ny * nt), (s / nt) % ny);
-                if ix == nx / 2 && iy > 1 {
+                // A wall across x, and blocks of whole vector runs out of the domain in the
+                // middle of some rows (runs the Jacobi kernel skips).
+                if (ix == nx / 2 && iy > 1) || (ix % 3 == 1 && (8..24).contains(&iy)) {
                     CellKind::OutOfDomain
                 } else if ix == nx - 1 {
                     CellKind::Final(2.0)
@@ -840,6 +1244,38 @@ mod tests {
                     explicit.q_values(s, &a.values, &mut qa);
                     stencil.q_values(s, &a.values, &mut qb);
                     assert_eq!(qa, qb, "state {s}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_jacobi_kernel_equals_the_explicit_model_on_awkward_sizes() {
+        // ny not a multiple of the lane width (and below it, and spanning wide runs plus a
+        // tail), a single heading, a grid narrower than the stencil's reach.
+        for (nx, ny, nt) in [(13, 9, 6), (7, 37, 1), (5, 3, 4), (4, 70, 2), (9, 8, 3)] {
+            let m = model(nx, ny, nt);
+            let explicit = ExplicitBackup::new(&m).unwrap();
+            let mut stencil = StencilBackup::new(m.clone()).unwrap();
+            for threads in [1, 2] {
+                let vi = ValueIteration::default()
+                    .tolerance(1e-6)
+                    .mode(SweepMode::Jacobi)
+                    .threads(threads);
+                let a = vi.solve(&explicit).unwrap();
+                for simd in Simd::supported() {
+                    stencil.simd = simd;
+                    let b = vi.solve(&stencil).unwrap();
+                    let what = format!("{nx}x{ny}x{nt}, {simd:?}, {threads} threads");
+                    assert_eq!(a.sweeps, b.sweeps, "{what}");
+                    assert!(
+                        a.values
+                            .iter()
+                            .zip(&b.values)
+                            .all(|(x, y)| x.to_bits() == y.to_bits()),
+                        "{what}: values differ"
+                    );
+                    assert_eq!(a.policy, b.policy, "{what}");
                 }
             }
         }
