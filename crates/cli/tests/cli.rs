@@ -136,6 +136,9 @@ fn a_killed_solve_leaves_no_output_and_resumes_to_the_same_values() {
             out.to_str().unwrap(),
             "--mode",
             "jacobi",
+            // the explicit backup: slow enough (tens of ms a sweep) to be killed mid-run;
+            // the compiled stencil sweep finishes in well under a second
+            "--explicit",
             "--tolerance",
             "1e-9",
             "--checkpoint-every",
