@@ -38,6 +38,21 @@ pub struct LidarBenchArgs {
     pub rounds: usize,
 }
 
+/// A tracked belief: `n` poses within 30 mm and 0.01 rad of `t` (a fixed spiral).
+fn tracked_cloud(t: Pose, n: usize) -> Vec<Pose> {
+    (0..n)
+        .map(|i| {
+            let a = i as f64 * 2.399_963;
+            let r = 30.0 * ((i % 17) as f64 / 17.0);
+            Pose::new(
+                t.x + r * a.cos(),
+                t.y + r * a.sin(),
+                t.theta + 0.01 * a.sin(),
+            )
+        })
+        .collect()
+}
+
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
@@ -95,18 +110,7 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
         let mut last_frame = 0;
         for _ in 0..args.rounds {
             // a tracked belief: every particle about the true pose of the first frame
-            let t0 = frames[0].2;
-            let cloud: Vec<Pose> = (0..args.particles)
-                .map(|i| {
-                    let a = i as f64 * 2.399_963;
-                    let r = 30.0 * ((i % 17) as f64 / 17.0);
-                    Pose::new(
-                        t0.x + r * a.cos(),
-                        t0.y + r * a.sin(),
-                        t0.theta + 0.01 * a.sin(),
-                    )
-                })
-                .collect();
+            let cloud = tracked_cloud(frames[0].2, args.particles);
             filter.set_particles(&cloud, &mut rng);
             let mut times = Vec::with_capacity(args.updates);
             let mut ptimes = Vec::with_capacity(frames.len());
@@ -164,18 +168,7 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
         let (mut pm, mut wm, mut rm) = (Vec::new(), Vec::new(), Vec::new());
         let mut factors = Vec::new();
         for _ in 0..args.rounds {
-            let t0 = frames[0].2;
-            let cloud: Vec<Pose> = (0..args.particles)
-                .map(|i| {
-                    let a = i as f64 * 2.399_963;
-                    let r = 30.0 * ((i % 17) as f64 / 17.0);
-                    Pose::new(
-                        t0.x + r * a.cos(),
-                        t0.y + r * a.sin(),
-                        t0.theta + 0.01 * a.sin(),
-                    )
-                })
-                .collect();
+            let cloud = tracked_cloud(frames[0].2, args.particles);
             lf.filter.set_particles(&cloud, &mut rng);
             let (mut p, mut w, mut r) = (Vec::new(), Vec::new(), Vec::new());
             for (odo, scan, _) in frames.iter().skip(1) {

@@ -454,19 +454,9 @@ where
     where
         W: Reweight<S, O>,
     {
-        match self.measurement.screen(o) {
-            Screening::Use => {}
-            Screening::Ignore => {
-                self.stats.ignored_observations += 1;
-                return false;
-            }
-            Screening::Reject(why) => {
-                self.stats.rejected_observations.count(why);
-                return false;
-            }
+        if !self.admit(o) {
+            return false;
         }
-        self.stats.observations += 1;
-        self.measurement.prepare(o);
         let mut sum = 0.0;
         for (s, w) in self.particles.iter().zip(self.weights.iter_mut()) {
             let f = self.measurement.factor(s, o);
@@ -477,15 +467,7 @@ where
             };
             sum += *w;
         }
-        self.last_likelihood = if sum.is_finite() { sum } else { 0.0 };
-        if sum.is_finite() && sum > 0.0 {
-            if sum != 1.0 {
-                scale_to_unit_sum(&mut self.weights, sum);
-            }
-        } else {
-            self.stats.resets += 1;
-            self.reset_from(o, rng);
-        }
+        self.normalise_or_reset(sum, o, rng);
         true
     }
 
@@ -504,19 +486,9 @@ where
         W: Reweight<S, O> + Sync,
     {
         use rayon::prelude::*;
-        match self.measurement.screen(o) {
-            Screening::Use => {}
-            Screening::Ignore => {
-                self.stats.ignored_observations += 1;
-                return false;
-            }
-            Screening::Reject(why) => {
-                self.stats.rejected_observations.count(why);
-                return false;
-            }
+        if !self.admit(o) {
+            return false;
         }
-        self.stats.observations += 1;
-        self.measurement.prepare(o);
         factors.clear();
         factors.resize(self.particles.len(), 0.0);
         let m = &self.measurement;
@@ -533,6 +505,38 @@ where
             };
             sum += *w;
         }
+        self.normalise_or_reset(sum, o, rng);
+        true
+    }
+
+    /// Screens `o` (counting what is not used) and prepares the model for it; true when it
+    /// is to be used.
+    fn admit<O: ?Sized>(&mut self, o: &O) -> bool
+    where
+        W: Reweight<S, O>,
+    {
+        match self.measurement.screen(o) {
+            Screening::Use => {}
+            Screening::Ignore => {
+                self.stats.ignored_observations += 1;
+                return false;
+            }
+            Screening::Reject(why) => {
+                self.stats.rejected_observations.count(why);
+                return false;
+            }
+        }
+        self.stats.observations += 1;
+        self.measurement.prepare(o);
+        true
+    }
+
+    /// After reweighting to weights summing to `sum`: records the likelihood and normalises,
+    /// or resets from `o` when no weight is left.
+    fn normalise_or_reset<O: ?Sized, R: rand::Rng + ?Sized>(&mut self, sum: f64, o: &O, rng: &mut R)
+    where
+        W: Reweight<S, O>,
+    {
         self.last_likelihood = if sum.is_finite() { sum } else { 0.0 };
         if sum.is_finite() && sum > 0.0 {
             if sum != 1.0 {
@@ -542,7 +546,6 @@ where
             self.stats.resets += 1;
             self.reset_from(o, rng);
         }
-        true
     }
 
     /// Draws `target` particles consistent with `o` (uniform fallback per particle), equal weights.
