@@ -247,6 +247,23 @@ pub fn run_trial(
     seed: u64,
     cfg: &NavigateConfig,
 ) -> Result<NavigateRow, ExperimentError> {
+    run_trial_with(solved, method, filter, start, seed, cfg, &mut [])
+}
+
+/// [`run_trial`] with more observers of the loop (decisions, frames, steps), e.g. to trace a
+/// trial; they see the same run.
+///
+/// # Errors
+/// As [`run_trial`].
+pub fn run_trial_with(
+    solved: Solved<'_, NavigateTask>,
+    method: NavMethod,
+    filter: FilterKind,
+    start: StartKnowledge,
+    seed: u64,
+    cfg: &NavigateConfig,
+    observers: &mut [&mut dyn LoopObserver<()>],
+) -> Result<NavigateRow, ExperimentError> {
     let task = solved.task();
     let world = task.world();
     let start_pose = start_pose(&solved, seed, cfg.min_start_distance)?;
@@ -286,6 +303,10 @@ pub fn run_trial(
     let mut stop = StopWhen(|s: &Simulator| in_goal(task, &s.pose()));
     let mut path = PathRecorder(vec![(start_pose.x / 1000.0, start_pose.y / 1000.0)]);
     let max_steps = (cfg.max_time_s / world.action_duration).ceil() as u64;
+    let mut all: Vec<&mut dyn LoopObserver<()>> = vec![&mut stop, &mut path];
+    for o in observers.iter_mut() {
+        all.push(&mut **o);
+    }
     let end = simulate(
         &mut sim,
         belief,
@@ -293,7 +314,7 @@ pub fn run_trial(
         policy.as_mut(),
         &mut rng,
         max_steps,
-        &mut [&mut stop, &mut path],
+        &mut all,
     )?;
     Ok(NavigateRow {
         method,
