@@ -8,6 +8,7 @@
 //! spinning thread for 20–50 µs several hundred times a second).
 
 use anyhow::{Context, Result};
+use rtqmdp_experiments::stats::nearest_rank;
 use rtqmdp_filter::FilterKind;
 use rtqmdp_sim::Simulator;
 use rtqmdp_tasks::{NavigateConfig, NavigateTask};
@@ -51,10 +52,6 @@ fn tracked_cloud(t: Pose, n: usize) -> Vec<Pose> {
             )
         })
         .collect()
-}
-
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 /// `rtqmdp bench lidar`.
@@ -131,11 +128,11 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
             }
             let mut sorted = times.clone();
             sorted.sort_by(f64::total_cmp);
-            round_medians.push(percentile(&sorted, 0.5));
+            round_medians.push(nearest_rank(&sorted, 0.5));
             all.extend(times);
             let mut sp = ptimes.clone();
             sp.sort_by(f64::total_cmp);
-            predict_medians.push(percentile(&sp, 0.5));
+            predict_medians.push(nearest_rank(&sp, 0.5));
             predict_all.extend(ptimes);
             last_frame = last;
         }
@@ -149,11 +146,11 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
             serde_json::json!({
                 "update_us_fastest_round_median": fastest,
                 "update_us_round_medians": round_medians,
-                "update_us_p50": percentile(&all, 0.5),
-                "update_us_p90": percentile(&all, 0.9),
-                "update_us_p99": percentile(&all, 0.99),
+                "update_us_p50": nearest_rank(&all, 0.5),
+                "update_us_p90": nearest_rank(&all, 0.9),
+                "update_us_p99": nearest_rank(&all, 0.99),
                 "empty_frame_us_fastest_round_median": predict_medians.iter().copied().fold(f64::INFINITY, f64::min),
-                "empty_frame_us_p50": percentile(&predict_all, 0.5),
+                "empty_frame_us_p50": nearest_rank(&predict_all, 0.5),
                 "final_error_mm": (e.mean.x - truth.x).hypot(e.mean.y - truth.y),
                 "rejected_observations": filter.stats().rejected_observations.total(),
             }),
@@ -189,7 +186,7 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
             }
             for (v, m) in [(&mut p, &mut pm), (&mut w, &mut wm), (&mut r, &mut rm)] {
                 v.sort_by(f64::total_cmp);
-                m.push(percentile(v, 0.5));
+                m.push(nearest_rank(v, 0.5));
             }
         }
         let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);

@@ -147,14 +147,28 @@ fn wrong_world(kind: &'static str, on_map: bool) -> FilterError {
     }
 }
 
+/// Refuses a map world for a landmark kind named `kind`.
+fn on_field(world: &World, kind: &'static str) -> Result<(), FilterError> {
+    match world.map {
+        Some(_) => Err(wrong_world(kind, false)),
+        None => Ok(()),
+    }
+}
+
+/// The map of a map world, or the refusal of the lidar kind named `kind`.
+fn on_map<'w>(
+    world: &'w World,
+    kind: &'static str,
+) -> Result<&'w std::sync::Arc<rtqmdp_world::MapWorld>, FilterError> {
+    world.map.as_ref().ok_or_else(|| wrong_world(kind, true))
+}
+
 fn build_uniform(
     world: &World,
     n: usize,
     rng: &mut Rng64,
 ) -> Result<Box<dyn Localiser>, FilterError> {
-    if world.map.is_some() {
-        return Err(wrong_world("uniform", false));
-    }
+    on_field(world, "uniform")?;
     Ok(Box::new(uniform_mcl(world, n, rng)))
 }
 
@@ -163,9 +177,7 @@ fn build_standard(
     n: usize,
     rng: &mut Rng64,
 ) -> Result<Box<dyn Localiser>, FilterError> {
-    if world.map.is_some() {
-        return Err(wrong_world("standard", false));
-    }
+    on_field(world, "standard")?;
     Ok(Box::new(standard_mcl(world, n, rng)))
 }
 
@@ -174,10 +186,7 @@ fn build_lidar(
     n: usize,
     rng: &mut Rng64,
 ) -> Result<Box<dyn Localiser>, FilterError> {
-    let map = world
-        .map
-        .as_ref()
-        .ok_or_else(|| wrong_world("lidar", true))?;
+    let map = on_map(world, "lidar")?;
     Ok(Box::new(LidarFilter::new(world, map, n, false, rng)))
 }
 
@@ -186,10 +195,7 @@ fn build_lidar_uniform(
     n: usize,
     rng: &mut Rng64,
 ) -> Result<Box<dyn Localiser>, FilterError> {
-    let map = world
-        .map
-        .as_ref()
-        .ok_or_else(|| wrong_world("lidar-uniform", true))?;
+    let map = on_map(world, "lidar-uniform")?;
     Ok(Box::new(LidarFilter::new(world, map, n, true, rng)))
 }
 

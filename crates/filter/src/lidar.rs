@@ -50,18 +50,18 @@ use std::sync::Arc;
 /// A field over the map's cells, padded by one cell of `far` on every side: a point's value
 /// is that of its cell, points off the map read `far`.
 #[derive(Debug, Clone)]
-pub struct CellField<T> {
+pub struct CellField {
     /// Padded cells along y (`height + 2`).
     stride: usize,
     /// Padded cells along x (`width + 2`).
     nx: usize,
     inv_res: f32,
     origin: [f32; 2],
-    values: Vec<T>,
+    values: Vec<f32>,
 }
 
-impl<T: Copy> CellField<T> {
-    fn new(world: &MapWorld, far: T, value: impl Fn(f64) -> T) -> Self {
+impl CellField {
+    fn new(world: &MapWorld, far: f32, value: impl Fn(f64) -> f32) -> Self {
         let g = world.space.grid();
         let (w, h) = (g.width(), g.height());
         let clearance = world.space.clearance();
@@ -94,7 +94,7 @@ impl<T: Copy> CellField<T> {
 
     /// The value at point `(x, y)` \[m\].
     #[inline(always)]
-    pub fn at(&self, x: f32, y: f32) -> T {
+    pub fn at(&self, x: f32, y: f32) -> f32 {
         let i = self.index(x, y);
         debug_assert!(i < self.values.len());
         // SAFETY: `index` clamps both coordinates into the padded grid.
@@ -207,7 +207,7 @@ impl BeamSelector {
 /// the same operations (no fused multiply-add) in the AVX2 kernel and the portable one, so
 /// both give the same bits.
 #[inline]
-fn sum_over_beams(field: &CellField<f32>, ends: &Endpoints, pose: &Pose) -> f32 {
+fn sum_over_beams(field: &CellField, ends: &Endpoints, pose: &Pose) -> f32 {
     let Some(frame) = frame_of(field, pose) else {
         return field.at(f32::INFINITY, f32::INFINITY) * ends.used as f32;
     };
@@ -222,7 +222,7 @@ fn sum_over_beams(field: &CellField<f32>, ends: &Endpoints, pose: &Pose) -> f32 
 /// `finish(sum over the beams)` for every particle, into `out`: [`sum_over_beams`] in one
 /// kernel call for the whole batch (the same values).
 fn beam_sums(
-    field: &CellField<f32>,
+    field: &CellField,
     ends: &Endpoints,
     particles: &[Pose],
     out: &mut [f64],
@@ -242,7 +242,7 @@ fn beam_sums(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn beam_sums_avx2(
-    field: &CellField<f32>,
+    field: &CellField,
     ends: &Endpoints,
     particles: &[Pose],
     out: &mut [f64],
@@ -261,7 +261,7 @@ unsafe fn beam_sums_avx2(
 
 /// The pose in the kernels' terms, or `None` when it is not finite.
 #[inline(always)]
-fn frame_of(field: &CellField<f32>, pose: &Pose) -> Option<BeamFrame> {
+fn frame_of(field: &CellField, pose: &Pose) -> Option<BeamFrame> {
     let (sn, cs) = sin_cos(pose.theta);
     let px = (pose.x / 1000.0) as f32 - field.origin[0];
     let py = (pose.y / 1000.0) as f32 - field.origin[1];
@@ -282,7 +282,7 @@ struct BeamFrame {
 }
 
 #[inline(always)]
-fn lane_index(field: &CellField<f32>, f: &BeamFrame, ex: f32, ey: f32) -> usize {
+fn lane_index(field: &CellField, f: &BeamFrame, ex: f32, ey: f32) -> usize {
     let x = f.px + f.cs * ex - f.sn * ey;
     let y = f.py + f.sn * ex + f.cs * ey;
     let fx = (x * field.inv_res + 1.0)
@@ -294,7 +294,7 @@ fn lane_index(field: &CellField<f32>, f: &BeamFrame, ex: f32, ey: f32) -> usize 
     fx as usize * field.stride + fy as usize
 }
 
-fn beam_lanes(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
+fn beam_lanes(field: &CellField, ends: &Endpoints, f: &BeamFrame) -> f32 {
     let mut lanes = [0.0f32; 8];
     for (k, ((&ex, &ey), &m)) in ends.x.iter().zip(&ends.y).zip(&ends.m).enumerate() {
         let i = lane_index(field, f, ex, ey);
@@ -308,7 +308,7 @@ fn beam_lanes(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn beam_lanes_avx2(field: &CellField<f32>, ends: &Endpoints, f: &BeamFrame) -> f32 {
+unsafe fn beam_lanes_avx2(field: &CellField, ends: &Endpoints, f: &BeamFrame) -> f32 {
     use std::arch::x86_64::*;
     let n = ends.x.len();
     debug_assert!(n.is_multiple_of(8));
@@ -370,7 +370,7 @@ unsafe fn beam_lanes_avx2(field: &CellField<f32>, ends: &Endpoints, f: &BeamFram
 pub struct LidarLikelihood {
     beams: BeamSelector,
     /// ln(p(d) / p(0)) per cell.
-    log_ratio: CellField<f32>,
+    log_ratio: CellField,
 }
 
 impl LidarLikelihood {
@@ -431,7 +431,7 @@ impl Reweight<Pose, Scan> for LidarLikelihood {
 pub struct LidarGate {
     beams: BeamSelector,
     /// 1 where an endpoint is beyond the gate from every obstacle, else 0.
-    outside: CellField<f32>,
+    outside: CellField,
     outlier_rate: f64,
     tail: f64,
     tolerated: usize,
@@ -721,15 +721,14 @@ impl Localiser for LidarFilter {
             // free pose when `reset_tries` draws find none.
             if let (Some(gate), Some(scan)) = (self.proposal.as_mut(), scan) {
                 gate.prepare(scan);
-                let support = f.support.clone();
                 let mut replaced = std::mem::take(&mut self.scratch);
                 replaced.clear();
                 replaced.extend_from_slice(f.particles());
                 for p in replaced.iter_mut() {
                     if rng.random::<f64>() < inject {
                         *p = gate
-                            .sample_consistent(scan, &support, rng)
-                            .unwrap_or_else(|| support.sample_uniform(rng));
+                            .sample_consistent(scan, &f.support, rng)
+                            .unwrap_or_else(|| f.support.sample_uniform(rng));
                     }
                 }
                 f.set_particles(&replaced, rng);

@@ -339,7 +339,7 @@ impl Simulator {
     /// returns whether this frame has one.
     fn observe(&mut self, pan: f64) -> bool {
         self.detections.clear();
-        if let Some(m) = self.world.map.clone() {
+        if let Some(m) = &self.world.map {
             if self.t + 1e-9 < self.next_scan_t {
                 return false;
             }
