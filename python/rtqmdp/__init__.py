@@ -41,7 +41,7 @@ class Policy:
 
     @classmethod
     def open(cls, dir, config_toml=None, seed=0):
-        """Opens the solve folder ``dir`` (verified; V* and pi* memory-mapped; milliseconds).
+        """Opens the solve folder ``dir`` (verified; V* and pi* read once into memory, so a file changed afterwards changes nothing; milliseconds).
 
         ``config_toml`` overrides the configuration the folder records; ``seed`` seeds the
         random successor draws."""

@@ -8,57 +8,22 @@ use std::path::Path;
 /// Largest configuration or scenario file read.
 pub const MAX_INPUT_FILE_BYTES: u64 = 1 << 20;
 
-/// Thread counts beyond this multiple of the available cores are refused.
-pub const MAX_THREADS_PER_CORE: usize = 8;
-
 /// Longest `--time-limit` accepted \[s\]: one year.
 pub const MAX_TIME_LIMIT_S: f64 = 365.0 * 86_400.0;
 
-/// `MemAvailable` of `/proc/meminfo` in bytes, where there is one.
-pub fn available_memory() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb.saturating_mul(1024))
-}
-
-/// A byte count for messages.
-pub fn human_bytes(b: u64) -> String {
-    let b = b as f64;
-    const GIB: f64 = (1u64 << 30) as f64;
-    const MIB: f64 = (1u64 << 20) as f64;
-    if b >= GIB {
-        format!("{:.1} GiB", b / GIB)
-    } else {
-        format!("{:.1} MiB", b / MIB)
-    }
-}
-
-/// Refuses `needed` bytes for `what` when they exceed the available memory (the check is
-/// skipped where the available memory is unknown).
+/// Refuses `needed` bytes for `what` when they exceed the available memory
+/// ([`rtqmdp_mdp::limits::check_memory`], the check every entry point makes).
 pub fn check_memory(what: &str, needed: u64) -> Result<()> {
-    if let Some(avail) = available_memory()
-        && needed > avail
-    {
-        bail!(
-            "{what} would need about {} of memory, but only {} is available; use a coarser grid or fewer particles",
-            human_bytes(needed),
-            human_bytes(avail)
-        );
-    }
-    Ok(())
+    rtqmdp_mdp::limits::check_memory("memory", what, needed).map_err(|e| match e {
+        rtqmdp_mdp::MdpError::Limit { what, .. } => anyhow::anyhow!(what),
+        other => other.into(),
+    })
 }
 
-/// Checks a `--threads` value (0 = one per core) against the cores of the machine.
+/// Checks a `--threads` value (0 = one per core) against the cores of the machine
+/// ([`rtqmdp_mdp::limits::check_threads`]).
 pub fn check_threads(flag: &str, threads: usize) -> Result<()> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let max = MAX_THREADS_PER_CORE * cores;
-    if threads > max {
-        bail!(
-            "{flag}: expected at most {max} ({MAX_THREADS_PER_CORE} per core on this machine's {cores} cores; 0 uses one per core), got {threads}"
-        );
-    }
-    Ok(())
+    Ok(rtqmdp_mdp::limits::check_threads(flag, threads)?)
 }
 
 /// Checks a duration in seconds given on the command line: finite, > 0 and at most

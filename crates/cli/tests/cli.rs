@@ -633,7 +633,7 @@ fn verify_names_a_truncated_or_bit_flipped_npy() {
     std::fs::write(&npy, &flipped).unwrap();
     assert_refused(
         &rtqmdp(&["verify", out.to_str().unwrap()]),
-        &["value_pose.npy", "CRC-32"],
+        &["value_pose.npy", "SHA-256"],
     );
     assert_refused(
         &rtqmdp(&["verify", dir.path().join("nothing").to_str().unwrap()]),

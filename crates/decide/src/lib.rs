@@ -11,7 +11,7 @@
 //!   and cell ([`Landing`]); its [`Observation`](ParticleTask::Observation) is what a belief
 //!   carries besides the poses.
 //! * [`ValueTable`] — the task-free view of V\*, π\* and γ the successor kernels read;
-//!   [`Solved`] — a task with its value table (from a memory-mapped policy file:
+//!   [`Solved`] — a task with its value table (from a verified policy file read into memory:
 //!   [`open_policy`]).
 //! * [`BeliefPolicy`] — the interface: `decide(&mut self, &Belief) -> Decision` (choice, value
 //!   of every option considered, votes g, elapsed time), no allocation per call.

@@ -11,7 +11,7 @@ use std::path::Path;
 pub const POLICY_FILE: &str = "policy.rtqp";
 
 /// A task and its optimal values V\* and policy π\* (by global cell), borrowed — typically
-/// from a memory-mapped [`PolicyFile`].
+/// from a verified [`PolicyFile`] read into memory.
 pub struct Solved<'p, T: ParticleTask> {
     task: &'p T,
     table: ValueTable<'p>,

@@ -43,6 +43,14 @@ pub enum MdpError {
     /// An observer asked the solver to stop with an error.
     #[error("observer failed: {0}")]
     Observer(String),
+    /// An input exceeds a resource limit of this machine (threads, memory).
+    #[error("{field}: {what}")]
+    Limit {
+        /// The input at fault (`--threads`, `threads`, `grid`, …).
+        field: String,
+        /// What is exceeded, and the limit.
+        what: String,
+    },
     /// The thread pool could not be created.
     #[error("thread pool: {0}")]
     ThreadPool(String),

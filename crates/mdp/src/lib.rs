@@ -44,6 +44,7 @@
 mod backup;
 mod checkpoint;
 mod error;
+pub mod limits;
 mod model;
 mod observe;
 mod solver;

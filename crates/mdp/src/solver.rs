@@ -142,6 +142,7 @@ impl ValueIteration {
                 got: self.tolerance.to_string(),
             });
         }
+        crate::limits::check_threads("threads", self.threads)?;
         let n = backup.n_states();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(self.threads)

@@ -97,6 +97,14 @@ pub enum PolicyError {
         /// What the folder holds and how to proceed.
         message: String,
     },
+    /// A file a reader must read is not a regular file (a FIFO, a device, a folder, …).
+    #[error("{path}: {kind}, not a regular file")]
+    NotRegular {
+        /// The file.
+        path: PathBuf,
+        /// What it is instead.
+        kind: &'static str,
+    },
     /// Arrays given to a writer do not match the state space.
     #[error("{what}")]
     Shape {

@@ -1,5 +1,5 @@
+use crate::read::{AlignedBytes, read_aligned, sha256_hex};
 use crate::{PolicyError, write_atomically};
-use memmap2::Mmap;
 use rtqmdp_grid::StateSpace;
 use rtqmdp_mdp::ActionInfo;
 use serde::{Deserialize, Serialize};
@@ -122,7 +122,7 @@ impl VerifiedLayout {
     }
 }
 
-/// Verifies the bytes of a policy file, the checks [`PolicyFile::open`] makes on its map:
+/// Verifies the bytes of a policy file, the checks [`PolicyFile::open`] makes on its bytes:
 /// magic, version, header length, header JSON, state space (revalidated), total length,
 /// checksum, action count and, when `expected_config_hash` is given, the configuration hash.
 ///
@@ -229,11 +229,21 @@ pub fn verify_bytes(
     })
 }
 
-/// A policy file opened through a memory map, verified before use.
+/// Largest policy file read: 2³² states (the most a state index can address) at 5 bytes a
+/// state, plus 64 MiB for the header.
+pub const MAX_POLICY_BYTES: u64 = 5 * (1 << 32) + (64 << 20);
+
+/// A policy file read into memory and verified before use.
+///
+/// The bytes are this value's own copy, read once when it is opened: whatever happens to the
+/// file afterwards (replaced, rewritten in place, truncated) changes nothing it answers and
+/// cannot fault it. [`sha256`](Self::sha256) is the digest of exactly the bytes verified and
+/// used, so that [`SolveFolder`](crate::SolveFolder) binds them to the folder's manifest.
 pub struct PolicyFile {
-    map: Mmap,
+    bytes: AlignedBytes,
     layout: VerifiedLayout,
     path: PathBuf,
+    sha256: String,
 }
 
 impl std::fmt::Debug for PolicyFile {
@@ -247,20 +257,30 @@ impl std::fmt::Debug for PolicyFile {
 }
 
 impl PolicyFile {
-    /// Opens and verifies `path`: magic, version, length, checksum, header (see
+    /// Reads `path` into memory (a regular file only: a FIFO or a device is refused before
+    /// anything is read) and verifies it: magic, version, length, checksum, header (see
     /// [`verify_bytes`]). When `expected_config_hash` is given, a file for another
     /// configuration is refused.
     pub fn open(path: &Path, expected_config_hash: Option<&str>) -> Result<Self, PolicyError> {
-        let file = std::fs::File::open(path).map_err(|e| PolicyError::io(path, e))?;
-        // SAFETY: the map is read-only; a policy file is replaced by rename, never rewritten in
-        // place, so its contents do not change under the map.
-        let map = unsafe { Mmap::map(&file) }.map_err(|e| PolicyError::io(path, e))?;
-        let layout = verify_bytes(&map, path, expected_config_hash)?;
+        let bytes = read_aligned(path, MAX_POLICY_BYTES)?;
+        let layout = verify_bytes(bytes.as_slice(), path, expected_config_hash)?;
+        let sha256 = sha256_hex(bytes.as_slice());
         Ok(Self {
-            map,
+            bytes,
             layout,
             path: path.to_path_buf(),
+            sha256,
         })
+    }
+
+    /// SHA-256 of the file's bytes as read and verified (64 lowercase hex digits).
+    pub fn sha256(&self) -> &str {
+        &self.sha256
+    }
+
+    /// Size of the file as read, in bytes.
+    pub fn len_bytes(&self) -> u64 {
+        self.bytes.as_slice().len() as u64
     }
 
     /// Like [`open`](Self::open), also refusing a file for another task.
@@ -295,11 +315,11 @@ impl PolicyFile {
         &self.path
     }
 
-    /// V\* by global state index, read in place from the map.
+    /// V\* by global state index, read in place from the file's bytes.
     pub fn values(&self) -> &[f32] {
-        let bytes = &self.map[self.layout.values_range()];
-        // SAFETY: the range starts at a multiple of 64 and the map is page-aligned, so the
-        // pointer is aligned for f32; the slice is 4 n bytes inside the map (indexing checks
+        let bytes = &self.bytes.as_slice()[self.layout.values_range()];
+        // SAFETY: the range starts at a multiple of 64 and the buffer is 8-byte aligned, so
+        // the pointer is aligned for f32; the slice is 4 n bytes inside the buffer (indexing checks
         // it; `verify_bytes` made sure it fits); any bit pattern is a valid f32; the target is
         // little-endian like the file.
         unsafe { std::slice::from_raw_parts(bytes.as_ptr().cast::<f32>(), self.layout.n) }
@@ -307,7 +327,7 @@ impl PolicyFile {
 
     /// π\* codes by global state index.
     pub fn policy(&self) -> &[u8] {
-        &self.map[self.layout.policy_range()]
+        &self.bytes.as_slice()[self.layout.policy_range()]
     }
 }
 

@@ -5,7 +5,7 @@
 //! A solve is written file by file (each through [`write_atomically`]) between two writes of
 //! `manifest.json`: first a manifest saying the folder is being written (`"complete": false`,
 //! with the task, configuration hash and the command writing it), then, last, the complete
-//! manifest listing every file with its size and CRC-32 and the solve's stop reason. A write
+//! manifest listing every file with its size and SHA-256 and the solve's stop reason. A write
 //! interrupted at any point leaves either the old complete manifest with all the old files
 //! (interrupted before the first rename) or an incomplete manifest: never a folder that
 //! claims to hold one solve while holding parts of two. Readers trust only what a complete
@@ -18,9 +18,9 @@
 //! interrupted solve, and the configuration and trial caches `reproduce` keeps beside its
 //! policies.)
 
+use crate::read::file_digest;
 use crate::{PolicyError, PolicyFile, PolicyHeader, export_numpy, write_atomically, write_policy};
 use serde::{Deserialize, Serialize};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// The policy file of a solve folder.
@@ -34,8 +34,10 @@ pub const SOLVE_FILE: &str = "solve.json";
 pub const GRID_FILE: &str = "grid.json";
 /// The manifest, written last.
 pub const MANIFEST_FILE: &str = "manifest.json";
-/// Format version of `manifest.json`.
-pub const MANIFEST_FORMAT: u32 = 1;
+/// Format version of `manifest.json`. Format 1 recorded a CRC-32 of every file; over
+/// `policy.rtqp`, which ends with its own CRC-32, that is CRC-32's constant residue
+/// (`2144df1c` for every policy), so it bound nothing. Format 2 records SHA-256.
+pub const MANIFEST_FORMAT: u32 = 2;
 
 /// Largest manifest read (a manifest lists a handful of files).
 const MAX_MANIFEST_BYTES: u64 = 1 << 20;
@@ -48,8 +50,8 @@ pub struct ManifestEntry {
     pub name: String,
     /// Size in bytes.
     pub bytes: u64,
-    /// CRC-32 of the contents, 8 hex digits.
-    pub crc32: String,
+    /// SHA-256 of the contents, 64 lowercase hex digits.
+    pub sha256: String,
 }
 
 /// `manifest.json`: what a solve folder holds.
@@ -234,23 +236,6 @@ fn is_solve_file(name: &str) -> bool {
     matches!(name, POLICY_FILE | SOLVE_FILE | GRID_FILE | CHECKPOINT_FILE) || is_export_npy(name)
 }
 
-/// Size and CRC-32 of a file, streamed.
-fn checksum(path: &Path) -> Result<(u64, u32), PolicyError> {
-    let mut f = std::fs::File::open(path).map_err(|e| PolicyError::io(path, e))?;
-    let mut h = crc32fast::Hasher::new();
-    let mut buf = vec![0u8; 1 << 20];
-    let mut n = 0u64;
-    loop {
-        let k = f.read(&mut buf).map_err(|e| PolicyError::io(path, e))?;
-        if k == 0 {
-            break;
-        }
-        h.update(&buf[..k]);
-        n += k as u64;
-    }
-    Ok((n, h.finalize()))
-}
-
 impl SolveFolder {
     /// The folder at `dir` (which need not exist).
     pub fn new(dir: impl Into<PathBuf>) -> Self {
@@ -307,18 +292,36 @@ impl SolveFolder {
                 ),
             ));
         }
-        let bytes = std::fs::read(&path).map_err(|e| PolicyError::io(&path, e))?;
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(
+            &mut std::io::Read::take(crate::open_regular(&path)?, MAX_MANIFEST_BYTES),
+            &mut bytes,
+        )
+        .map_err(|e| PolicyError::io(&path, e))?;
+        #[derive(Deserialize)]
+        struct Format {
+            format: u32,
+        }
+        match serde_json::from_slice::<Format>(&bytes) {
+            Ok(f) if f.format == 1 => {
+                return Err(self.bad(
+                    MANIFEST_FILE,
+                    "manifest format 1, written by an older rtqmdp: its checksums cannot tell one policy from another, so the folder cannot be verified; solve again (or pass --force) to rewrite it",
+                ));
+            }
+            Ok(f) if f.format != MANIFEST_FORMAT => {
+                return Err(self.bad(
+                    MANIFEST_FILE,
+                    format!(
+                        "manifest format {}, this build reads format {MANIFEST_FORMAT}",
+                        f.format
+                    ),
+                ));
+            }
+            _ => {}
+        }
         let m: Manifest = serde_json::from_slice(&bytes)
             .map_err(|e| self.bad(MANIFEST_FILE, format!("does not parse: {e}")))?;
-        if m.format != MANIFEST_FORMAT {
-            return Err(self.bad(
-                MANIFEST_FILE,
-                format!(
-                    "manifest format {}, this build reads format {MANIFEST_FORMAT}",
-                    m.format
-                ),
-            ));
-        }
         Ok(Some(m))
     }
 
@@ -379,10 +382,18 @@ impl SolveFolder {
     }
 
     /// Checks the folder against its manifest: the manifest is complete, every file it lists
-    /// has its size and CRC-32, `policy.rtqp` opens (its own checks) and is for the manifest's
-    /// task and configuration, and no NumPy export lies beside them that the manifest does
-    /// not list. Returns the manifest, or the first bad file with what is wrong with it.
+    /// is a regular file with its size and SHA-256, `policy.rtqp` opens (its own checks), is
+    /// for the manifest's task and configuration and records the manifest's stop reason and
+    /// sweeps, and no NumPy export lies beside them that the manifest does not list. Returns
+    /// the manifest, or the first bad file with what is wrong with it.
     pub fn verify(&self) -> Result<Manifest, PolicyError> {
+        self.open_verified().map(|(m, _)| m)
+    }
+
+    /// [`verify`](Self::verify), also returning `policy.rtqp` as read and verified: its bytes
+    /// are read once, and those very bytes are checked against the manifest and used, so a
+    /// file swapped between the check and the use cannot slip through.
+    pub fn open_verified(&self) -> Result<(Manifest, PolicyFile), PolicyError> {
         let Some(m) = self.manifest()? else {
             let what = if self.solve_files()?.is_empty() {
                 "missing: the folder holds no solve".to_string()
@@ -405,22 +416,43 @@ impl SolveFolder {
                 return Err(self.bad(MANIFEST_FILE, format!("does not list {required}")));
             }
         }
+        let not_found = |e: &PolicyError| {
+            matches!(e, PolicyError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound)
+        };
+        let mut policy = None;
         for f in &m.files {
-            if f.name.contains(['/', '\\']) || f.name == ".." || f.name.is_empty() {
+            if f.name.contains(['/', '\\']) || f.name == ".." || f.name == "." || f.name.is_empty() {
                 return Err(self.bad(
                     MANIFEST_FILE,
                     format!("lists {:?}, which is not a file name in the folder", f.name),
                 ));
             }
             let path = self.dir.join(&f.name);
-            let (bytes, crc) = match checksum(&path) {
-                Ok(x) => x,
-                Err(PolicyError::Io { source, .. })
-                    if source.kind() == std::io::ErrorKind::NotFound =>
-                {
-                    return Err(self.bad(&f.name, "missing (listed in the manifest)"));
+            let (bytes, sha) = if f.name == POLICY_FILE {
+                match PolicyFile::open(&path, None) {
+                    Ok(p) => {
+                        let found = (p.len_bytes(), p.sha256().to_string());
+                        policy = Some(p);
+                        found
+                    }
+                    Err(e) if not_found(&e) => {
+                        return Err(self.bad(&f.name, "missing (listed in the manifest)"));
+                    }
+                    // a damaged policy file: report its size or checksum against the
+                    // manifest's first, as for any other file
+                    Err(e) => match file_digest(&path) {
+                        Ok(found) if found.0 != f.bytes || found.1 != f.sha256 => found,
+                        _ => return Err(e),
+                    },
                 }
-                Err(e) => return Err(e),
+            } else {
+                match file_digest(&path) {
+                    Ok(x) => x,
+                    Err(e) if not_found(&e) => {
+                        return Err(self.bad(&f.name, "missing (listed in the manifest)"));
+                    }
+                    Err(e) => return Err(e),
+                }
             };
             if bytes != f.bytes {
                 return Err(self.bad(
@@ -431,17 +463,49 @@ impl SolveFolder {
                     ),
                 ));
             }
-            if format!("{crc:08x}") != f.crc32 {
+            if sha != f.sha256 {
                 return Err(self.bad(
                     &f.name,
                     format!(
-                        "CRC-32 {crc:08x}, the manifest says {}: the file was changed or is corrupt",
-                        f.crc32
+                        "SHA-256 {sha}, the manifest says {}: the file was changed, replaced or is corrupt",
+                        f.sha256
                     ),
                 ));
             }
         }
-        PolicyFile::open_for(&self.policy_path(), &m.task, &m.config_hash)?;
+        let policy = policy.expect("the manifest lists policy.rtqp and it opened");
+        let h = policy.header();
+        if h.task != m.task {
+            return Err(PolicyError::TaskMismatch {
+                path: self.policy_path(),
+                found: h.task.clone(),
+                expected: m.task.clone(),
+            });
+        }
+        if h.config_hash != m.config_hash {
+            return Err(PolicyError::ConfigMismatch {
+                path: self.policy_path(),
+                task: h.task.clone(),
+                found: h.config_hash.clone(),
+                expected: m.config_hash.clone(),
+            });
+        }
+        let recorded = (
+            h.solve.get("stop_reason").and_then(|v| v.as_str()),
+            h.solve.get("sweeps").and_then(serde_json::Value::as_u64),
+        );
+        if recorded != (m.stop_reason.as_deref(), m.sweeps) {
+            return Err(self.bad(
+                POLICY_FILE,
+                format!(
+                    "its header records stop {} after {} sweeps, the manifest says {} after {}: the file is not the one the manifest vouches for",
+                    recorded.0.unwrap_or("(none)"),
+                    recorded.1.map_or_else(|| "?".into(), |n| n.to_string()),
+                    m.stop_reason.as_deref().unwrap_or("(none)"),
+                    m.sweeps.map_or_else(|| "?".into(), |n| n.to_string()),
+                ),
+            ));
+        }
         for name in self.solve_files()? {
             if is_export_npy(&name) && !m.files.iter().any(|f| f.name == name) {
                 return Err(self.bad(
@@ -450,7 +514,7 @@ impl SolveFolder {
                 ));
             }
         }
-        Ok(m)
+        Ok((m, policy))
     }
 
     /// Removes temporary files (`NAME.tmpPID`) that a killed run left in the folder, when
@@ -489,7 +553,7 @@ impl SolveFolder {
     }
 
     /// Writes a complete solve as one unit: an incomplete manifest, `policy.rtqp`, the NumPy
-    /// export, `solve.json`, then the complete manifest with every file's size and CRC-32.
+    /// export, `solve.json`, then the complete manifest with every file's size and SHA-256.
     /// NumPy exports of an earlier solve that this one does not have are removed. Each file
     /// goes through [`write_atomically`]; interrupted anywhere, the folder fails
     /// [`verify`](Self::verify) (or still holds the old solve intact) instead of mixing two
@@ -508,11 +572,22 @@ impl SolveFolder {
             files: Vec::new(),
         };
         self.write_manifest(&m)?;
-        write_policy(&self.policy_path(), rec.header, rec.values, rec.policy)?;
+        // the header records the stop reason and sweeps the manifest vouches for
+        // ([`open_verified`](Self::open_verified) compares them)
+        let mut header = rec.header.clone();
+        if header.solve.is_null() {
+            header.solve = serde_json::json!({});
+        }
+        if let Some(o) = header.solve.as_object_mut() {
+            o.insert("stop_reason".into(), rec.stop_reason.into());
+            o.insert("sweeps".into(), rec.sweeps.into());
+        }
+        let header = &header;
+        write_policy(&self.policy_path(), header, rec.values, rec.policy)?;
         let mut written = vec![self.policy_path()];
-        written.extend(export_numpy(&self.dir, rec.header, rec.values, rec.policy)?);
+        written.extend(export_numpy(&self.dir, header, rec.values, rec.policy)?);
         let solve =
-            serde_json::to_vec_pretty(&rec.header.solve).map_err(|e| PolicyError::Shape {
+            serde_json::to_vec_pretty(&header.solve).map_err(|e| PolicyError::Shape {
                 what: e.to_string(),
             })?;
         let solve_path = self.dir.join(SOLVE_FILE);
@@ -530,11 +605,11 @@ impl SolveFolder {
             }
         }
         for (name, path) in names.iter().zip(&written) {
-            let (bytes, crc) = checksum(path)?;
+            let (bytes, sha256) = file_digest(path)?;
             m.files.push(ManifestEntry {
                 name: name.clone(),
                 bytes,
-                crc32: format!("{crc:08x}"),
+                sha256,
             });
         }
         m.complete = true;
@@ -679,31 +754,39 @@ impl SolveFolder {
         log: &mut dyn FnMut(&str),
         solve: impl FnOnce() -> Result<(), E>,
     ) -> Result<Reused, E> {
-        let (manifest, solved_now) = match self.plan_use(req)? {
-            Plan::Reuse(m) => {
+        let solved_now = match self.plan_use(req)? {
+            Plan::Reuse(_) => {
                 log(&format!(
                     "reusing {} (verified against its manifest; configuration hash {} matches)",
                     self.dir.display(),
                     req.config_hash
                 ));
-                (m, false)
+                false
             }
             Plan::Solve { reason } => {
                 log(&format!("{reason}; solving"));
                 solve()?;
-                let m = self.verify()?;
-                if !m.converged() && !req.allow_unconverged {
-                    return Err(self
-                        .refused(format!(
-                            "the solve just written stopped before converging ({}). Pass --allow-unconverged to use it anyway.",
-                            m.describe()
-                        ))
-                        .into());
-                }
-                (m, true)
+                true
             }
         };
-        let file = PolicyFile::open_for(&self.policy_path(), req.task, req.config_hash)?;
+        // verified again as it is read for use: the bytes used are the bytes checked
+        let (manifest, file) = self.open_verified()?;
+        if manifest.task != req.task || manifest.config_hash != req.config_hash {
+            return Err(self
+                .refused(format!(
+                    "changed while in use: it now holds {}",
+                    manifest.describe()
+                ))
+                .into());
+        }
+        if solved_now && !manifest.converged() && !req.allow_unconverged {
+            return Err(self
+                .refused(format!(
+                    "the solve just written stopped before converging ({}). Pass --allow-unconverged to use it anyway.",
+                    manifest.describe()
+                ))
+                .into());
+        }
         Ok(Reused {
             file,
             manifest,

@@ -2,8 +2,8 @@
 //!
 //! * [`write_policy`] / [`PolicyFile::open`] — the binary policy format: a versioned header
 //!   describing the state space, the actions and a hash of the model configuration, the values
-//!   V\* (`f32`) and codes π\* (`u8`), and a CRC-32; written atomically, read through a memory
-//!   map, refused with a precise [`PolicyError`] when truncated, corrupt, of another version or
+//!   V\* (`f32`) and codes π\* (`u8`), and a CRC-32; written atomically, read into memory
+//!   once (never mapped: a file changed or truncated under a reader cannot change or fault it), refused with a precise [`PolicyError`] when truncated, corrupt, of another version or
 //!   for another configuration. [`verify_bytes`] makes the same checks on a byte buffer.
 //! * [`export_numpy`] — `value_<subspace>.npy`, `policy_<subspace>.npy` and `grid.json` for
 //!   NumPy users, who need none of this code.
@@ -20,6 +20,7 @@ mod error;
 mod export;
 mod file;
 mod folder;
+mod read;
 pub mod mdp_export;
 pub mod npy;
 
@@ -27,8 +28,9 @@ pub use atomic::{faults, write_atomically, write_bytes_atomically};
 pub use error::PolicyError;
 pub use export::{GridJson, export_numpy};
 pub use file::{
-    FORMAT_VERSION, PolicyFile, PolicyHeader, VerifiedLayout, verify_bytes, write_policy,
+    FORMAT_VERSION, MAX_POLICY_BYTES, PolicyFile, PolicyHeader, VerifiedLayout, verify_bytes, write_policy,
 };
+pub use read::{file_digest, open_regular, sha256_hex};
 pub use folder::{
     CHECKPOINT_FILE, Contents, GRID_FILE, MANIFEST_FILE, MANIFEST_FORMAT, Manifest, ManifestEntry,
     POLICY_FILE, Plan, Request, Reused, SOLVE_FILE, SolveFolder, SolveRecord,

@@ -112,7 +112,7 @@ fn a_truncated_or_bit_flipped_npy_is_named_by_verify() {
     flipped[last] ^= 0x10; // a value, not the header: it would load fine
     std::fs::write(&npy, &flipped).unwrap();
     let e = folder.verify().unwrap_err().to_string();
-    assert!(e.contains("value_pose.npy") && e.contains("CRC-32"), "{e}");
+    assert!(e.contains("value_pose.npy") && e.contains("SHA-256"), "{e}");
 
     std::fs::write(&npy, &good).unwrap();
     folder.verify().unwrap();

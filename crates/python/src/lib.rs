@@ -165,7 +165,7 @@ fn parse_units(units: &str) -> PyResult<Units> {
 #[pymethods]
 impl Policy {
     /// Opens a solve folder (`rtqmdp solve … --out DIR`, or `rtqmdp.solve`) for decisions:
-    /// verified against its manifest, V* and π* memory-mapped, the task built for decisions
+    /// verified against its manifest, V* and π* read once into memory (its own copy), the task built for decisions
     /// only (milliseconds). `config_toml` overrides the configuration the folder records;
     /// `seed` seeds the random successor draws (call k is decision k of the seed).
     #[staticmethod]

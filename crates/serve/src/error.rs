@@ -51,3 +51,12 @@ pub(crate) fn bad(field: impl Into<String>, what: impl Into<String>) -> ServeErr
         what: what.into(),
     }
 }
+
+/// A [`ServeError::Request`] for a limit the solver's [`rtqmdp_mdp::limits`] refused (the
+/// field it names, the limit).
+pub(crate) fn bad_limit(e: rtqmdp_mdp::MdpError) -> ServeError {
+    match e {
+        rtqmdp_mdp::MdpError::Limit { field, what } => ServeError::Request { field, what },
+        other => ServeError::Task(other.into()),
+    }
+}

@@ -4,7 +4,7 @@
 //! (the `rtqmdp` package, `crates/python`), all through [`DecisionPolicy`].
 //!
 //! * [`DecisionPolicy`] — a solve folder of any served task, verified, its V\* and π\*
-//!   memory-mapped, the task built for decisions only ([`ServedTask::for_decisions`]: grid,
+//!   read into memory (its own verified copy), the task built for decisions only ([`ServedTask::for_decisions`]: grid,
 //!   cell kinds, rewards; never the sampled transition tables), real-time Q_MDP (eqs. 4–5).
 //! * [`Query`] / [`Request`] — what to decide for: particles `[x, y, θ]`, optional weights,
 //!   the keeper's optional ball, the [`Units`]; checked with errors naming the field.

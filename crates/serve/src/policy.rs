@@ -44,7 +44,7 @@ pub(crate) trait Decider: Send {
     fn action_names(&self) -> Vec<String>;
 }
 
-/// Real-time Q_MDP on a task and a memory-mapped policy it owns (shared with its forks).
+/// Real-time Q_MDP on a task and a policy read into memory it owns (shared with its forks).
 ///
 /// `qmdp` borrows `*task` and `*file`: both live in `Arc`s that this value keeps (so they
 /// do not move and outlive the borrow), `qmdp` is dropped first ([`Drop`]), and neither
@@ -92,14 +92,15 @@ impl<T: ServedTask> Served<T> {
             Some(text) => rtqmdp_tasks::parse_toml::<T::Config>(text, source)?,
             None => T::Config::default(),
         };
-        let task = T::for_decisions(config)?;
+        // compared before the task is built: a policy for another configuration is refused
+        // before anything of the size of that configuration is allocated
+        let wanted = <T as ServedTask>::config_hash_of(&config)?;
         let found = &file.header().config_hash;
-        if task.config_hash() != found {
+        if &wanted != found {
             return Err(ServeError::Folder {
                 dir: file.path().to_path_buf(),
                 what: format!(
-                    "solved for configuration {found}, but the {source} is configuration {}{}",
-                    task.config_hash(),
+                    "solved for configuration {found}, but the {source} is configuration {wanted}{}",
                     if config_toml.is_none() {
                         " (the folder does not record its configuration: give the one it was solved with)"
                     } else {
@@ -108,6 +109,8 @@ impl<T: ServedTask> Served<T> {
                 ),
             });
         }
+        let task = T::for_decisions(config)?;
+        debug_assert_eq!(ParticleTask::config_hash(&task), wanted);
         Ok(Box::new(Self::new(Arc::new(task), Arc::new(file))?))
     }
 }
@@ -146,7 +149,7 @@ impl<T: ServedTask> Decider for Served<T> {
 }
 
 /// A solve folder opened for decisions, whatever its task ([`registry::TASKS`]): the verified,
-/// memory-mapped V\* and π\*, the task built for decisions (its grid, cell kinds and
+/// V\* and π\* (read once into memory and verified: its own copy), the task built for decisions (its grid, cell kinds and
 /// rewards; never its sampled transition tables), real-time Q_MDP (eqs. 4–5) with the
 /// library's defaults, and buffers reused from one decision to the next.
 ///
@@ -184,12 +187,14 @@ impl DecisionPolicy {
     }
 
     /// Opens the solve folder `dir` for decisions: verifies it against its manifest (every
-    /// file's size and CRC-32, as `rtqmdp verify`), maps `policy.rtqp`, and builds the
+    /// file's size and SHA-256, as `rtqmdp verify`), keeps the verified bytes of
+    /// `policy.rtqp` as its own copy (a file changed under a running server changes nothing),
+    /// compares configuration hashes, and only then builds the
     /// manifest's task for decisions from the configuration the folder records (or
     /// `options.config_toml`), refusing a policy solved for another configuration.
     pub fn open_with(dir: &Path, options: &OpenOptions) -> Result<Self, ServeError> {
         let folder = SolveFolder::new(dir);
-        let manifest = folder.verify()?;
+        let (manifest, file) = folder.open_verified()?;
         let entry = registry::find(&manifest.task).ok_or_else(|| ServeError::Folder {
             dir: dir.to_path_buf(),
             what: format!(
@@ -198,7 +203,6 @@ impl DecisionPolicy {
                 registry::names()
             ),
         })?;
-        let file = PolicyFile::open_for(&folder.policy_path(), entry.name, &manifest.config_hash)?;
         let recorded = file
             .header()
             .solve
@@ -231,7 +235,7 @@ impl DecisionPolicy {
         })
     }
 
-    /// A second decision maker on the same mapped policy and task (for another thread or
+    /// A second decision maker on the same policy bytes and task (for another thread or
     /// connection), with the same seed and its own decision index from 0.
     pub fn fork(&self) -> Result<Self, ServeError> {
         Ok(Self {
@@ -273,12 +277,12 @@ impl DecisionPolicy {
         self.decider.file().header()
     }
 
-    /// V\* by global cell (memory-mapped).
+    /// V\* by global cell.
     pub fn values(&self) -> &[f32] {
         self.decider.file().values()
     }
 
-    /// π\* codes by global cell (memory-mapped): `0..m` an action, 254 final, 255 out of the
+    /// π\* codes by global cell: `0..m` an action, 254 final, 255 out of the
     /// domain.
     pub fn policy(&self) -> &[u8] {
         self.decider.file().policy()

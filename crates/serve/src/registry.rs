@@ -21,6 +21,14 @@ pub trait ServedTask: ParticleTask + Send + Sync + Sized + 'static {
     /// Whether a request may carry a ball estimate.
     const HAS_BALL: bool;
 
+    /// The configuration hash of the task `config` gives, computed without building it (a
+    /// map task reads its map): compared with a policy's before anything large is built.
+    fn config_hash_of(config: &Self::Config) -> Result<String, TaskError>;
+
+    /// The number of states a solve of `config` has, computed from its axes (a map task
+    /// reads its map) without building anything.
+    fn state_count(config: &Self::Config) -> Result<u64, TaskError>;
+
     /// The task for decisions: the grid, the cell kinds and the rewards, never the sampled
     /// transition tables (they are sampled on first use only, which decisions never make).
     fn for_decisions(config: Self::Config) -> Result<Self, TaskError>;
@@ -44,6 +52,12 @@ pub trait ServedTask: ParticleTask + Send + Sync + Sized + 'static {
 impl ServedTask for KeeperTask {
     type Config = KeeperConfig;
     const HAS_BALL: bool = true;
+    fn state_count(config: &KeeperConfig) -> Result<u64, TaskError> {
+        config.state_count()
+    }
+    fn config_hash_of(config: &KeeperConfig) -> Result<String, TaskError> {
+        Ok(KeeperTask::config_hash_for(config))
+    }
     fn for_decisions(config: KeeperConfig) -> Result<Self, TaskError> {
         KeeperTask::for_decisions(config)
     }
@@ -70,6 +84,12 @@ impl ServedTask for KeeperTask {
 impl ServedTask for ReturnTask {
     type Config = ReturnConfig;
     const HAS_BALL: bool = false;
+    fn state_count(config: &ReturnConfig) -> Result<u64, TaskError> {
+        config.state_count()
+    }
+    fn config_hash_of(config: &ReturnConfig) -> Result<String, TaskError> {
+        Ok(ReturnTask::config_hash_for(config))
+    }
     fn for_decisions(config: ReturnConfig) -> Result<Self, TaskError> {
         ReturnTask::for_decisions(config)
     }
@@ -88,6 +108,12 @@ impl ServedTask for ReturnTask {
 impl ServedTask for NavigateTask {
     type Config = NavigateConfig;
     const HAS_BALL: bool = false;
+    fn state_count(config: &NavigateConfig) -> Result<u64, TaskError> {
+        config.state_count()
+    }
+    fn config_hash_of(config: &NavigateConfig) -> Result<String, TaskError> {
+        NavigateTask::config_hash_for(config)
+    }
     fn for_decisions(config: NavigateConfig) -> Result<Self, TaskError> {
         // the map task's stencils are small and built with it
         NavigateTask::new(config)

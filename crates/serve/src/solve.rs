@@ -55,6 +55,16 @@ pub(crate) fn solve_task<T: ServedTask>(req: &SolveRequest<'_>) -> Result<Manife
     };
     let toml =
         toml::to_string(&config).map_err(|e| crate::error::bad("config_toml", e.to_string()))?;
+    // the limits every entry point applies, before anything is allocated or spawned
+    let limit = |e: rtqmdp_mdp::MdpError| crate::error::bad_limit(e);
+    rtqmdp_mdp::limits::check_threads("threads", req.threads).map_err(limit)?;
+    let states = T::state_count(&config)?;
+    rtqmdp_mdp::limits::check_solve_memory(
+        "config_toml",
+        states,
+        rtqmdp_tasks::config::BYTES_PER_STATE,
+    )
+    .map_err(limit)?;
     let task = T::build(config)?;
     let folder = SolveFolder::new(req.out);
     folder.check_writable(&Request {

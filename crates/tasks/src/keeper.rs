@@ -270,19 +270,7 @@ impl KeeperTask {
         let n_pose = pose.len();
         let n_ball = ar.count * ap.count;
 
-        let hash = config_hash(
-            "keeper",
-            &(
-                &config.discount,
-                &config.grid,
-                &config.rewards,
-                &config.finals,
-                &config.transitions,
-                &config.world.field,
-                &config.world.actions,
-                &config.world.motion_noise,
-            ),
-        );
+        let hash = Self::config_hash_for(&config);
         let mut task = Self {
             final_values: [
                 0.0,
@@ -415,6 +403,25 @@ impl KeeperTask {
     /// The checked world.
     pub fn world(&self) -> &World {
         &self.world
+    }
+
+    /// The configuration hash a task built from `config` has ([`config_hash`](Self::config_hash)),
+    /// computed without building it (so that a policy solved for another configuration is
+    /// refused before anything large is allocated). Only the parts that change the MDP count.
+    pub fn config_hash_for(config: &KeeperConfig) -> String {
+        config_hash(
+            "keeper",
+            &(
+                &config.discount,
+                &config.grid,
+                &config.rewards,
+                &config.finals,
+                &config.transitions,
+                &config.world.field,
+                &config.world.actions,
+                &config.world.motion_noise,
+            ),
+        )
     }
 
     /// Hash of everything in the configuration that changes the MDP (16 hex digits).

@@ -423,35 +423,7 @@ impl NavigateTask {
             0.0,
         )?;
         let backup = StencilBackup::new(model)?;
-        let mut fingerprint = rtqmdp_world::FNV1A64_OFFSET;
-        for &o in map.cells() {
-            fingerprint = rtqmdp_world::fnv1a64_step(fingerprint, o as u8);
-        }
-        let hash = config_hash(
-            "navigate",
-            &(
-                (
-                    map.width(),
-                    map.height(),
-                    map.resolution(),
-                    map.origin(),
-                    fingerprint,
-                ),
-                goal,
-                &c.discount,
-                &c.heading_cells,
-                &c.time_per_step,
-                &c.collision_cost,
-                &c.obstacle_penalty,
-                &c.near_obstacle,
-                &c.unknown_is_obstacle,
-                &c.footprint,
-                &c.goal_tolerance,
-                &c.actions,
-                &c.motion_noise,
-                &c.transitions,
-            ),
-        );
+        let hash = Self::config_hash_with_map(&config, &map)?;
         Ok(Self {
             goal: [goal[0] * MM, goal[1] * MM, goal[2]],
             config,
@@ -486,6 +458,58 @@ impl NavigateTask {
     pub fn grid(&self) -> &GridSpace {
         self.backup.model().space().subspace(0)
     }
+
+    /// The configuration hash a task built from `config` has ([`config_hash`](Self::config_hash)),
+    /// computed without building it: only the map is read (its cells are part of the hash).
+    pub fn config_hash_for(config: &NavigateConfig) -> Result<String, TaskError> {
+        let map = config.load_map()?;
+        Self::config_hash_with_map(config, &map)
+    }
+
+    /// [`config_hash_for`](Self::config_hash_for) with the map given.
+    pub fn config_hash_with_map(
+        config: &NavigateConfig,
+        map: &OccupancyMap,
+    ) -> Result<String, TaskError> {
+        let c = config;
+        let Some(goal) = c.goal else {
+            return Err(invalid(
+                "goal",
+                "a goal pose (`--goal X,Y,THETA` or `goal = [x, y, theta]`)",
+                "nothing",
+            ));
+        };
+        let mut fingerprint = rtqmdp_world::FNV1A64_OFFSET;
+        for &o in map.cells() {
+            fingerprint = rtqmdp_world::fnv1a64_step(fingerprint, o as u8);
+        }
+        Ok(config_hash(
+            "navigate",
+            &(
+                (
+                    map.width(),
+                    map.height(),
+                    map.resolution(),
+                    map.origin(),
+                    fingerprint,
+                ),
+                goal,
+                &c.discount,
+                &c.heading_cells,
+                &c.time_per_step,
+                &c.collision_cost,
+                &c.obstacle_penalty,
+                &c.near_obstacle,
+                &c.unknown_is_obstacle,
+                &c.footprint,
+                &c.goal_tolerance,
+                &c.actions,
+                &c.motion_noise,
+                &c.transitions,
+            ),
+        ))
+    }
+
     /// Hash of everything that changes the MDP (the map's cells included, not its path).
     pub fn config_hash(&self) -> &str {
         &self.hash

@@ -79,21 +79,7 @@ impl ReturnTask {
                 config.final_x_above,
             ));
         }
-        let hash = config_hash(
-            "return",
-            &(
-                &config.discount,
-                &config.grid,
-                &config.final_x_above,
-                &config.final_value,
-                &config.step,
-                &config.out_of_domain,
-                &config.transitions,
-                &config.world.field,
-                &config.world.actions,
-                &config.world.motion_noise,
-            ),
-        );
+        let hash = Self::config_hash_for(&config);
         Ok(Self {
             config,
             world,
@@ -115,6 +101,26 @@ impl ReturnTask {
     /// The checked world.
     pub fn world(&self) -> &World {
         &self.world
+    }
+
+    /// The configuration hash a task built from `config` has ([`config_hash`](Self::config_hash)),
+    /// computed without building it. Only the parts that change the MDP count.
+    pub fn config_hash_for(config: &ReturnConfig) -> String {
+        config_hash(
+            "return",
+            &(
+                &config.discount,
+                &config.grid,
+                &config.final_x_above,
+                &config.final_value,
+                &config.step,
+                &config.out_of_domain,
+                &config.transitions,
+                &config.world.field,
+                &config.world.actions,
+                &config.world.motion_noise,
+            ),
+        )
     }
 
     /// Hash of everything in the configuration that changes the MDP.
