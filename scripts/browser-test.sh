@@ -9,7 +9,8 @@
 # trial (impl 1 from start 9, seed 2), then checks with Chromium:
 #   1. at steps 0, K and the last (page.html#step=N): no script error, the page is at step N,
 #      and the true pose's marker pixel it reports equals the one computed here from the log;
-#   2. a screenshot at step K has the marker's red at that pixel.
+#   2. a screenshot at step K has the marker's red at that pixel;
+#   3. a hostile log (title and action names opening a comment and a script) still plays.
 # Exits 0 when every check passes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -47,6 +48,21 @@ for s in 0 "$k" $((steps - 1)); do
     chrome --dump-dom "file://$work/page.html#step=$s" >"$work/dom-$s.html"
 done
 chrome --screenshot="$work/step-$k.png" "file://$work/page.html#step=$k" >/dev/null
+
+# 3. a hostile log: a title and an action name that open an HTML comment and a script in the
+#    embedded JSON (once this made the player never start, with no error shown)
+python3 - "$work/log.json" "$work/hostile.json" <<'PY'
+import json, sys
+log = json.load(open(sys.argv[1]))
+evil = "<!--<script>alert(1)</script><script>"
+log["title"] = evil + " title"
+log["actions"][0] = evil
+for st in log["steps"]:
+    st["action"] = evil
+json.dump(log, open(sys.argv[2], "w"))
+PY
+"$bin" replay "$work/hostile.json" --out "$work/hostile.html" 2>>"$work/replay.log"
+chrome --dump-dom "file://$work/hostile.html#step=1" >"$work/dom-hostile.html"
 
 python3 - "$work" "$k" "$steps" <<'PY'
 import json, re, struct, sys, zlib
@@ -111,6 +127,16 @@ def png_pixels(path):
         rows.append(bytes(line))
         prev = line
     return lambda x, y: tuple(rows[y][x * bpp:x * bpp + 3])
+
+dom = open(f"{work}/dom-hostile.html").read()
+body = re.search(r"<body([^>]*)>", dom)
+attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body.group(1))) if body else {}
+if attrs.get("errors") != "0" or attrs.get("step") != "1":
+    failures.append(f"hostile log: the player did not run (errors {attrs.get('errors')}, step {attrs.get('step')})")
+elif "alert(1)" in dom.split('id="log"')[0]:
+    failures.append("hostile log: its text got out of the JSON element")
+else:
+    print("hostile log: the player runs (step 1, no script error)")
 
 pixel = png_pixels(f"{work}/step-{k}.png")
 ex, ey = expected(k)

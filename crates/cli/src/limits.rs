@@ -26,6 +26,29 @@ pub fn check_threads(flag: &str, threads: usize) -> Result<()> {
     Ok(rtqmdp_mdp::limits::check_threads(flag, threads)?)
 }
 
+/// Refuses a list flag naming the same entry twice (`--methods rtqmdp,rtqmdp` counted every
+/// match twice and narrowed the interval as if they were independent).
+pub fn no_duplicates<T>(flag: &str, items: &[T], name: impl Fn(&T) -> &'static str) -> Result<()> {
+    for (i, a) in items.iter().enumerate() {
+        if items[..i].iter().any(|b| name(b) == name(a)) {
+            bail!("{flag}: {} is given twice; name each at most once", name(a));
+        }
+    }
+    Ok(())
+}
+
+/// The seeds `first`, `first + 1`, … of `count` runs, refusing a `first` from which they
+/// would pass `u64::MAX` (they wrapped silently to 0).
+pub fn seed_range(flag: &str, first: u64, count: u64) -> Result<std::ops::Range<u64>> {
+    match first.checked_add(count) {
+        Some(end) => Ok(first..end),
+        None => bail!(
+            "{flag}: seeds count up from {first} for {count} runs and would pass the largest seed {}; give a smaller one",
+            u64::MAX
+        ),
+    }
+}
+
 /// Checks a duration in seconds given on the command line: finite, > 0 and at most
 /// [`MAX_TIME_LIMIT_S`].
 pub fn check_seconds(flag: &str, s: f64) -> Result<std::time::Duration> {

@@ -121,8 +121,9 @@ pub fn prepare(
     flags: crate::solve::ReuseFlags,
 ) -> Result<Prepared> {
     anyhow::ensure!(
-        minutes.is_finite() && minutes > 0.0 && minutes <= 1440.0,
-        "--minutes: expected a length in (0, 1440] minutes, got {minutes}"
+        (rtqmdp_experiments::keeper_match::MIN_MATCH_MINUTES..=1440.0).contains(&minutes),
+        "--minutes: expected a length in [1, 1440] minutes, got {}",
+        crate::limits::short_number(minutes)
     );
     crate::bench::check_particles(particles)?;
     crate::limits::check_threads("--threads", threads)?;
@@ -155,6 +156,8 @@ pub fn run(args: MatchArgs) -> Result<ExitCode> {
         !args.methods.is_empty(),
         "--methods: expected at least one method"
     );
+    crate::limits::no_duplicates("--methods", &args.methods, |m| m.as_str())?;
+    let seeds: Vec<u64> = crate::limits::seed_range("--seed", args.seed, args.seeds)?.collect();
     let p = prepare(
         args.minutes,
         args.particles,
@@ -169,7 +172,6 @@ pub fn run(args: MatchArgs) -> Result<ExitCode> {
         unreachable!("asked for the keeper")
     };
     let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &p.reused.file)?;
-    let seeds: Vec<u64> = (0..args.seeds).map(|k| args.seed + k).collect();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating output folder {}", args.out.display()))?;
     eprintln!(

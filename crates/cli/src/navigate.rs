@@ -93,6 +93,10 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
     if args.methods.is_empty() || args.filters.is_empty() || args.start.is_empty() {
         bail!("--methods, --filters and --start each need at least one value");
     }
+    crate::limits::seed_range("--seed", args.seed, args.trials)?;
+    crate::limits::no_duplicates("--methods", &args.methods, |m| m.as_str())?;
+    crate::limits::no_duplicates("--filters", &args.filters, |k| k.name())?;
+    crate::limits::no_duplicates("--start", &args.start, |s| s.as_str())?;
     if let Some(k) = args.filters.iter().find(|k| !k.on_map()) {
         let on_map: Vec<&str> = FilterKind::for_world(true).map(|k| k.name()).collect();
         bail!(

@@ -70,18 +70,13 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
         (Some(_), Some(_)) => bail!("give either an episode log or --trial, not both"),
         (None, None) => bail!("give an episode log to replay, or --trial START to run one"),
         (Some(path), None) => {
-            let text = crate::limits::read_input_file_sized("episode log", path, 64 << 20)?;
-            let log: EpisodeLog = serde_json::from_str(&text)
-                .with_context(|| format!("episode log {}", path.display()))?;
-            if log.format != rtqmdp_experiments::episode::FORMAT {
-                bail!(
-                    "episode log {}: format {:?}, expected {:?}",
-                    path.display(),
-                    log.format.chars().take(40).collect::<String>(),
-                    rtqmdp_experiments::episode::FORMAT
-                );
-            }
-            log
+            let text = crate::limits::read_input_file_sized(
+                "episode log",
+                path,
+                rtqmdp_experiments::episode::MAX_LOG_BYTES as u64,
+            )?;
+            EpisodeLog::parse(&text, &path.display().to_string())
+                .with_context(|| format!("episode log {}", path.display()))?
         }
         (None, Some(start)) => record_trial(&args, start)?,
     };

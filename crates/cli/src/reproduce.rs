@@ -159,6 +159,8 @@ impl Progress for Bar {
 /// `rtqmdp reproduce`.
 pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     crate::limits::check_threads("--threads", args.threads)?;
+    // every protocol counts its seeds up from --seed; none runs 2^32 of them
+    crate::limits::seed_range("--seed", args.seed, 1 << 32)?;
     let host = CliHost {
         reuse: Reuse::own("reproduce", args.reuse),
     };

@@ -887,11 +887,20 @@ fn match_flags_are_checked_before_anything_is_opened() {
     let missing = dir.path().join("no-policy");
     let p = missing.to_str().unwrap();
     for (args, words) in [
-        (vec!["--minutes", "0"], vec!["--minutes", "(0, 1440]"]),
+        (vec!["--minutes", "0"], vec!["--minutes", "[1, 1440]"]),
+        (vec!["--minutes", "1e-9"], vec!["--minutes", "[1, 1440]"]),
         (vec!["--minutes", "NaN"], vec!["--minutes"]),
         (vec!["--minutes", "1e9"], vec!["--minutes"]),
         (vec!["--seeds", "0"], vec!["--seeds", "1 to 10000"]),
         (vec!["--particles", "0"], vec!["--particles"]),
+        (
+            vec!["--methods", "rtqmdp,impl1,rtqmdp"],
+            vec!["--methods", "rtqmdp is given twice"],
+        ),
+        (
+            vec!["--seed", "18446744073709551615", "--seeds", "2"],
+            vec!["--seed", "largest seed"],
+        ),
     ] {
         let mut all = vec!["match", "--out", o, "--policy", p];
         all.extend(args);
@@ -906,6 +915,44 @@ fn match_flags_are_checked_before_anything_is_opened() {
     assert!(!missing.exists());
     let b = rtqmdp(&["bench", "match", "--minutes=-1", "--policy", p]);
     assert_refused(&b, &["--minutes"]);
+}
+
+#[test]
+fn navigate_flags_refuse_duplicates_and_wrapping_seeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().join("n");
+    let o = o.to_str().unwrap();
+    for (args, words) in [
+        (
+            vec!["--methods", "rtqmdp,rtqmdp"],
+            vec!["--methods", "rtqmdp is given twice"],
+        ),
+        (
+            vec!["--filters", "lidar,lidar"],
+            vec!["--filters", "lidar is given twice"],
+        ),
+        (
+            vec!["--start", "known,known"],
+            vec!["--start", "known is given twice"],
+        ),
+        (
+            vec!["--seed", "18446744073709551615", "--trials", "2"],
+            vec!["--seed", "largest seed"],
+        ),
+    ] {
+        let mut all = vec![
+            "navigate",
+            "--map",
+            "no-such-map.yaml",
+            "--goal",
+            "1,1,0",
+            "--out",
+            o,
+        ];
+        all.extend(args);
+        assert_refused(&rtqmdp(&all), &words);
+    }
+    assert!(!std::path::Path::new(o).exists());
 }
 
 #[test]

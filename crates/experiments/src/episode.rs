@@ -13,6 +13,7 @@
 //! the belief's size and k are stored), with positions rounded to 1 mm and headings to 1°.
 //! At 300 particles a 360-step trial logs about 1.6 MB of JSON.
 
+use crate::ExperimentError;
 use rtqmdp_decide::{Choice, Decision};
 use rtqmdp_filter::PoseEstimate;
 use rtqmdp_sim::Simulator;
@@ -138,6 +139,113 @@ pub struct EpisodeLog {
     pub steps: Vec<StepLog>,
     /// The true pose after the last action `[x, y, θ deg]` (`None` before the first).
     pub final_truth: Option<[f64; 3]>,
+}
+
+/// Largest episode log read \[bytes\].
+pub const MAX_LOG_BYTES: usize = 64 << 20;
+
+impl EpisodeLog {
+    /// Reads a log from its JSON text and [`check`](Self::check)s it; `source` names it in
+    /// errors.
+    pub fn parse(text: &str, source: &str) -> Result<Self, ExperimentError> {
+        if text.len() > MAX_LOG_BYTES {
+            return Err(ExperimentError::Invalid {
+                field: "episode log",
+                expected: "at most 64 MiB of JSON",
+                got: format!("{} bytes ({source})", text.len()),
+            });
+        }
+        #[derive(Deserialize)]
+        struct Head {
+            format: String,
+            version: serde_json::Value,
+        }
+        // format and version first, so that a log of another format or version is named as
+        // such rather than as a missing field
+        if let Ok(h) = serde_json::from_str::<Head>(text) {
+            if h.format != FORMAT {
+                return Err(ExperimentError::Invalid {
+                    field: "format",
+                    expected: "\"rtqmdp-episode\"",
+                    got: format!(
+                        "{:?} ({source})",
+                        h.format.chars().take(40).collect::<String>()
+                    ),
+                });
+            }
+            if h.version.as_u64() != Some(u64::from(VERSION)) {
+                return Err(ExperimentError::Invalid {
+                    field: "version",
+                    expected: "1 (the version this build reads)",
+                    got: format!(
+                        "{} ({source})",
+                        h.version.to_string().chars().take(40).collect::<String>()
+                    ),
+                });
+            }
+        }
+        let log: EpisodeLog = serde_json::from_str(text)?;
+        log.check()?;
+        Ok(log)
+    }
+
+    /// Checks what a replay page needs: the format and version this build reads, at least one
+    /// step, a field box of positive finite size, a positive action duration, a particle
+    /// stride of at least 1 and whole `[x, y, θ]` triples.
+    pub fn check(&self) -> Result<(), ExperimentError> {
+        let bad = |field: &'static str, expected: &'static str, got: String| {
+            Err(ExperimentError::Invalid {
+                field,
+                expected,
+                got,
+            })
+        };
+        if self.format != FORMAT {
+            return bad("format", "\"rtqmdp-episode\"", format!("{:?}", self.format));
+        }
+        if self.version != VERSION {
+            return bad(
+                "version",
+                "1 (the version this build reads)",
+                self.version.to_string(),
+            );
+        }
+        if self.steps.is_empty() {
+            return bad("steps", "at least one step to replay", "none".into());
+        }
+        let [x0, x1, y0, y1] = self.field.bounds;
+        if !(self.field.bounds.iter().all(|v| v.is_finite()) && x1 > x0 && y1 > y0) {
+            return bad(
+                "field.bounds",
+                "[x_min, x_max, y_min, y_max] finite with x_max > x_min and y_max > y_min",
+                format!("{:?}", self.field.bounds),
+            );
+        }
+        if !(self.action_duration_s.is_finite() && self.action_duration_s > 0.0) {
+            return bad(
+                "action_duration_s",
+                "a finite duration > 0",
+                self.action_duration_s.to_string(),
+            );
+        }
+        for (i, st) in self.steps.iter().enumerate() {
+            if st.stride == 0 || st.particles.len() % 3 != 0 {
+                return bad(
+                    "steps[].particles",
+                    "[x, y, θ] triples and a stride of at least 1",
+                    format!(
+                        "step {i}: {} numbers, stride {}",
+                        st.particles.len(),
+                        st.stride
+                    ),
+                );
+            }
+            if !st.t.is_finite() || st.truth.iter().any(|v| !v.is_finite()) {
+                return bad("steps[].truth", "finite numbers", format!("step {i}"));
+            }
+        }
+        Ok(())
+    }
 }
 
 fn deg3(p: &Pose) -> [f64; 3] {

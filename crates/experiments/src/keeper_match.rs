@@ -77,6 +77,9 @@ impl MatchMethod {
     }
 }
 
+/// The shortest match accepted \[min\].
+pub const MIN_MATCH_MINUTES: f64 = 1.0;
+
 /// Parameters shared by the matches.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MatchConfig {
@@ -527,10 +530,13 @@ pub fn run_match_with(
     cfg: &MatchConfig,
     observers: &mut [&mut dyn LoopObserver<BallEstimate>],
 ) -> Result<MatchResult, ExperimentError> {
-    if !(cfg.minutes.is_finite() && cfg.minutes > 0.0 && cfg.minutes <= 24.0 * 60.0) {
+    // at least a minute: play restarts within 30 s at most (the stall rule), so a shorter
+    // match need hold no shot, and its per-20-minute rates would extrapolate nothing
+    if !(cfg.minutes.is_finite() && cfg.minutes >= MIN_MATCH_MINUTES && cfg.minutes <= 24.0 * 60.0)
+    {
         return Err(ExperimentError::Invalid {
             field: "minutes",
-            expected: "a match length in (0, 1440] minutes",
+            expected: "a match length in [1, 1440] minutes",
             got: cfg.minutes.to_string(),
         });
     }

@@ -21,13 +21,35 @@ use crate::episode::EpisodeLog;
 pub const SIZE_TARGET_BYTES: usize = 5 * 1024 * 1024;
 
 /// The HTML page replaying `log`.
+/// Refuses a log the page could not replay ([`EpisodeLog::check`]: no steps, an empty field
+/// box, another version …), which would give a page whose player never starts.
 pub fn html(log: &EpisodeLog) -> Result<String, ExperimentError> {
-    // `</` would end the script element early; JSON allows the escaped form.
-    let json = serde_json::to_string(log)?.replace("</", "<\\/");
+    log.check()?;
+    let json = script_json(&serde_json::to_string(log)?);
     let title = escape(&log.title);
     Ok(format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>{title}</title>\n<style>{STYLE}</style>\n</head>\n<body data-errors=\"0\">\n<canvas id=\"field\" width=\"800\" height=\"500\"></canvas><canvas id=\"chart\" width=\"460\" height=\"500\"></canvas>\n<div id=\"controls\"><button id=\"play\" title=\"space\">play</button> <button id=\"prev\" title=\"←\">◀</button> <button id=\"next\" title=\"→\">▶</button> <input id=\"slider\" type=\"range\" min=\"0\" value=\"0\"> <span id=\"label\"></span> speed <select id=\"speed\"><option value=\"0.5\">0.5×</option><option value=\"1\" selected>1×</option><option value=\"2\">2×</option><option value=\"4\">4×</option><option value=\"10\">10×</option></select></div>\n<div id=\"info\"></div>\n<div id=\"errors\"></div>\n<script type=\"application/json\" id=\"log\">{json}</script>\n<script>{SCRIPT}</script>\n</body></html>\n"
     ))
+}
+
+/// JSON text made safe inside a `<script>` element: every `<`, `>` and `&` (which JSON has
+/// only inside strings) as its `\\u` escape, so that no `</script`, `<!--` or `<script` can
+/// end the element early or put the HTML parser into its escaped states (a title of
+/// `<!--<script>` made the player never start: `</` alone was escaped before); and U+2028 /
+/// U+2029 escaped as well. `JSON.parse` reads it back unchanged.
+fn script_json(json: &str) -> String {
+    let mut out = String::with_capacity(json.len() + 16);
+    for c in json.chars() {
+        match c {
+            '<' => out.push_str("\\u003c"),
+            '>' => out.push_str("\\u003e"),
+            '&' => out.push_str("\\u0026"),
+            '\u{2028}' => out.push_str("\\u2028"),
+            '\u{2029}' => out.push_str("\\u2029"),
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 fn escape(s: &str) -> String {
@@ -251,19 +273,90 @@ mod tests {
         );
     }
 
+    /// A log of one step titled `title`, its action named `action`.
+    fn one_step_log(title: &str, action: &str) -> EpisodeLog {
+        use crate::episode::StepLog;
+        let w = World::default();
+        let mut log = EpisodeRecorder::new(&w, title, 10).finish();
+        log.actions[0] = action.to_string();
+        log.steps.push(StepLog {
+            t: 0.0,
+            truth: [0.0, 0.0, 0.0],
+            ball: None,
+            estimate: None,
+            n_particles: 1,
+            particles: vec![0, 0, 0],
+            stride: 1,
+            decision: None,
+            action: action.to_string(),
+            collisions: 0,
+        });
+        log
+    }
+
+    /// The embedded JSON: from the log element's start to the first `</script>`.
+    fn embedded_json(page: &str) -> &str {
+        let start = page.find("id=\"log\">").unwrap() + 9;
+        let end = start + page[start..].find("</script>").unwrap();
+        &page[start..end]
+    }
+
     #[test]
     fn the_page_embeds_the_log_and_escapes_script_ends() {
-        let w = World::default();
-        let log = EpisodeRecorder::new(&w, "a </script> title & more", 10).finish();
+        let log = one_step_log("a </script> title & more", "F100");
         let page = html(&log).unwrap();
         assert!(page.starts_with("<!DOCTYPE html>"));
         // the title is escaped in <title>, and the JSON cannot close the script element
         assert!(page.contains("<title>a &lt;/script&gt; title &amp; more</title>"));
-        let json_start = page.find("id=\"log\">").unwrap();
-        let json_end = json_start + page[json_start..].find("</script>").unwrap();
-        let json = &page[json_start + 9..json_end];
-        let back: EpisodeLog = serde_json::from_str(json).unwrap();
+        let back: EpisodeLog = serde_json::from_str(embedded_json(&page)).unwrap();
         assert_eq!(back, log);
         assert!(!page.contains("http://") && !page.contains("https://"));
+    }
+
+    /// Text that opens an HTML comment and a script inside the embedded JSON put the parser
+    /// into its escaped states, so the player never started (`</` alone was escaped): now no
+    /// `<`, `>` or `&` of the log reaches the page's script element.
+    #[test]
+    fn hostile_text_cannot_reach_the_script_element() {
+        let evil = "<!--<script>alert(1)</script><script>\u{2028}";
+        let log = one_step_log(evil, evil);
+        let page = html(&log).unwrap();
+        let json = embedded_json(&page);
+        assert!(!json.contains(['<', '>', '&', '\u{2028}']), "{json}");
+        let back: EpisodeLog = serde_json::from_str(json).unwrap();
+        assert_eq!(back, log);
+        assert_eq!(back.title, evil);
+    }
+
+    /// Logs the page cannot replay are refused when read and when rendered (they exited 0
+    /// with a broken page).
+    #[test]
+    fn logs_a_page_cannot_replay_are_refused() {
+        let good = one_step_log("t", "F100");
+        let text = serde_json::to_string(&good).unwrap();
+        EpisodeLog::parse(&text, "good").unwrap();
+        let mut cases: Vec<(EpisodeLog, &str)> = Vec::new();
+        let mut empty = good.clone();
+        empty.steps.clear();
+        cases.push((empty, "steps"));
+        let mut flat = good.clone();
+        flat.field.bounds = [0.0, 0.0, 0.0, 0.0];
+        cases.push((flat, "field.bounds"));
+        let mut future = good.clone();
+        future.version = 99;
+        cases.push((future, "version"));
+        let mut other = good.clone();
+        other.format = "other".into();
+        cases.push((other, "format"));
+        let mut ragged = good.clone();
+        ragged.steps[0].particles.push(1);
+        cases.push((ragged, "steps[].particles"));
+        for (log, field) in cases {
+            let e = html(&log).unwrap_err().to_string();
+            assert!(e.starts_with(field), "{field}: {e}");
+            let text = serde_json::to_string(&log).unwrap();
+            let e = EpisodeLog::parse(&text, "x.json").unwrap_err().to_string();
+            assert!(e.starts_with(field), "{field}: {e}");
+        }
     }
 }

@@ -98,15 +98,22 @@ mod tests {
         check_threads("threads", 0).unwrap();
         check_threads("threads", 1).unwrap();
         check_threads("threads", max_threads()).unwrap();
-        let e = check_threads("threads", max_threads() + 1).unwrap_err().to_string();
+        let e = check_threads("threads", max_threads() + 1)
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("threads: expected at most"), "{e}");
     }
 
     #[test]
     fn an_impossible_solve_is_refused_where_memory_is_known() {
         if available_memory().is_some() {
-            let e = check_solve_memory("grid", 2_187_000_000, 32).unwrap_err().to_string();
-            assert!(e.contains("2187000000 states") && e.starts_with("grid: "), "{e}");
+            let e = check_solve_memory("grid", 2_187_000_000, 32)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("2187000000 states") && e.starts_with("grid: "),
+                "{e}"
+            );
         }
         check_solve_memory("grid", 1000, 32).unwrap();
     }

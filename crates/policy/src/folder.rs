@@ -416,12 +416,11 @@ impl SolveFolder {
                 return Err(self.bad(MANIFEST_FILE, format!("does not list {required}")));
             }
         }
-        let not_found = |e: &PolicyError| {
-            matches!(e, PolicyError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound)
-        };
+        let not_found = |e: &PolicyError| matches!(e, PolicyError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound);
         let mut policy = None;
         for f in &m.files {
-            if f.name.contains(['/', '\\']) || f.name == ".." || f.name == "." || f.name.is_empty() {
+            if f.name.contains(['/', '\\']) || f.name == ".." || f.name == "." || f.name.is_empty()
+            {
                 return Err(self.bad(
                     MANIFEST_FILE,
                     format!("lists {:?}, which is not a file name in the folder", f.name),
@@ -586,10 +585,9 @@ impl SolveFolder {
         write_policy(&self.policy_path(), header, rec.values, rec.policy)?;
         let mut written = vec![self.policy_path()];
         written.extend(export_numpy(&self.dir, header, rec.values, rec.policy)?);
-        let solve =
-            serde_json::to_vec_pretty(&header.solve).map_err(|e| PolicyError::Shape {
-                what: e.to_string(),
-            })?;
+        let solve = serde_json::to_vec_pretty(&header.solve).map_err(|e| PolicyError::Shape {
+            what: e.to_string(),
+        })?;
         let solve_path = self.dir.join(SOLVE_FILE);
         write_atomically(&solve_path, |w| w.write_all(&solve))?;
         written.push(solve_path);

@@ -394,8 +394,68 @@ fn decide_into<'d>(
     poses.extend(query.particles.iter().map(|p| query.units.pose(p)));
     weights.clear();
     match query.weights {
-        Some(w) => weights.extend_from_slice(w),
+        Some(w) => {
+            // scaled so that the largest is in [1, 2): by a power of two, which is exact, so
+            // the decision is the same as for the weights given whenever their sums and
+            // squares do not overflow or underflow — and stays right where they would
+            // (unnormalised likelihood products of 1e-300, a lone subnormal weight, 1e308s)
+            let (a, b) = power_of_two_scale(w.iter().copied().fold(0.0, f64::max));
+            weights.extend(w.iter().map(|&x| x * a * b));
+        }
         None => weights.resize(query.particles.len(), 1.0),
     }
     decider.decide(poses, weights, ball, seed, k)
+}
+
+/// Two powers of two whose product `a · b` takes the positive finite `max` into [1, 2)
+/// (split in two because 2¹⁰⁷⁴, the factor a subnormal needs, is not an `f64`). `(1, 1)`
+/// for anything else (zero, not finite).
+pub(crate) fn power_of_two_scale(max: f64) -> (f64, f64) {
+    if !(max.is_finite() && max > 0.0) {
+        return (1.0, 1.0);
+    }
+    let bits = max.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    let exponent = if biased > 0 {
+        biased - 1023
+    } else {
+        // subnormal: the exponent of its highest mantissa bit
+        -1074 + (63 - bits.leading_zeros() as i32)
+    };
+    let k = -exponent; // in -1023..=1074
+    let a = k.clamp(-1022, 1023);
+    let b = k - a;
+    let pow2 = |e: i32| f64::from_bits(((e + 1023) as u64) << 52);
+    (pow2(a), pow2(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::power_of_two_scale;
+
+    #[test]
+    fn the_scale_takes_any_positive_weight_into_one_to_two() {
+        for max in [
+            5e-324,
+            1e-310,
+            f64::MIN_POSITIVE,
+            1e-200,
+            0.37,
+            1.0,
+            1.999,
+            2.0,
+            3e150,
+            1e308,
+            f64::MAX,
+        ] {
+            let (a, b) = power_of_two_scale(max);
+            let s = max * a * b;
+            assert!((1.0..2.0).contains(&s), "{max:e} -> {s}");
+            // powers of two: exact
+            assert_eq!(a.to_bits() & ((1 << 52) - 1), 0);
+            assert_eq!(b.to_bits() & ((1 << 52) - 1), 0);
+        }
+        assert_eq!(power_of_two_scale(0.0), (1.0, 1.0));
+        assert_eq!(power_of_two_scale(f64::NAN), (1.0, 1.0));
+    }
 }

@@ -80,7 +80,10 @@ fn a_library_solve_applies_the_limits_before_allocating_or_spawning() {
             1,
         )
         .unwrap_err();
-        assert!(e.contains("2187000000 states") && e.contains("available"), "{e}");
+        assert!(
+            e.contains("2187000000 states") && e.contains("available"),
+            "{e}"
+        );
         assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
     }
     assert!(!out.join("manifest.json").exists(), "nothing written");
@@ -119,8 +122,7 @@ fn a_swapped_policy_file_does_not_verify() {
     rtqmdp_policy::write_policy(&path, &short, &vec![-6.0; n], &vec![0; n]).unwrap();
     let bytes = std::fs::read(&path).unwrap();
     let mpath = dir.join("manifest.json");
-    let mut m: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&mpath).unwrap()).unwrap();
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&mpath).unwrap()).unwrap();
     for f in m["files"].as_array_mut().unwrap() {
         if f["name"] == "policy.rtqp" {
             f["sha256"] = rtqmdp_policy::sha256_hex(&bytes).into();
@@ -132,7 +134,10 @@ fn a_swapped_policy_file_does_not_verify() {
         .verify()
         .unwrap_err()
         .to_string();
-    assert!(e.contains("header records stop sweep_limit after 5 sweeps"), "{e}");
+    assert!(
+        e.contains("header records stop sweep_limit after 5 sweeps"),
+        "{e}"
+    );
 }
 
 /// Case 5: an open policy keeps the bytes it verified: replacing, rewriting or truncating the
@@ -172,7 +177,10 @@ fn non_regular_files_are_refused_without_hanging() {
     std::fs::remove_file(&policy).unwrap();
     std::os::unix::fs::symlink("/dev/zero", &policy).unwrap();
     let e = DecisionPolicy::open(&dir).unwrap_err().to_string();
-    assert!(e.contains("character device") && e.contains("not a regular file"), "{e}");
+    assert!(
+        e.contains("character device") && e.contains("not a regular file"),
+        "{e}"
+    );
     let e = rtqmdp_policy::SolveFolder::new(&dir)
         .verify()
         .unwrap_err()
@@ -191,7 +199,11 @@ fn non_regular_files_are_refused_without_hanging() {
     let (tx, rx) = std::sync::mpsc::channel();
     let d = dir.clone();
     std::thread::spawn(move || {
-        let _ = tx.send(DecisionPolicy::open(&d).map(|_| ()).map_err(|e| e.to_string()));
+        let _ = tx.send(
+            DecisionPolicy::open(&d)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
+        );
     });
     let got = rx
         .recv_timeout(Duration::from_secs(30))
@@ -218,4 +230,48 @@ fn configuration_hashes_are_compared_before_the_task_is_built() {
     .to_string();
     assert!(e.contains("solved for configuration"), "{e}");
     assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+}
+
+/// Case 10: weights are scaled by their largest (by a power of two, exactly) before deciding:
+/// a lone subnormal weight decides as a weight of 1 (it gave -14.0 against -13.51), weights
+/// near 1e±300 keep their standard errors (they were null beyond about 1e±154), and two
+/// weights of 1e308 are accepted (their sum overflowed: "no positive finite weight").
+#[test]
+fn weights_of_any_magnitude_decide_as_their_normalised_form() {
+    let mut policy = DecisionPolicy::open(base_return()).unwrap();
+    let particles = [
+        [-1000.0, 300.0, 20.0],
+        [-1100.0, 250.0, 30.0],
+        [-900.0, -200.0, -40.0],
+    ];
+    let mut decide = |w: &[f64]| {
+        let r = policy
+            .decide_at(
+                &Query {
+                    particles: &particles,
+                    weights: Some(w),
+                    ball: None,
+                    units: Units::MmDeg,
+                },
+                3,
+            )
+            .unwrap();
+        (r.action, r.value, r.std_error)
+    };
+    let lone = decide(&[1.0, 0.0, 0.0]);
+    assert_eq!(decide(&[5e-324, 0.0, 0.0]), lone);
+    let reference = decide(&[1.0, 2.0, 0.5]);
+    assert!(reference.2.is_some(), "{reference:?}");
+    for scale in [1e-300, 1e-160, 1e160, 1e300] {
+        let got = decide(&[scale, 2.0 * scale, 0.5 * scale]);
+        assert_eq!(got.0, reference.0, "{scale:e}");
+        assert!((got.1 - reference.1).abs() < 1e-9, "{scale:e}: {got:?}");
+        let (g, r) = (got.2.unwrap(), reference.2.unwrap());
+        assert!((g - r).abs() < 1e-9 * r.max(1.0), "{scale:e}: {got:?}");
+    }
+    // equal weights: the same decision as equal weights of 1, up to rounding (1e308 is not a
+    // power of two times 1)
+    let (big, one) = (decide(&[1e308, 1e308, 1e308]), decide(&[1.0, 1.0, 1.0]));
+    assert_eq!(big.0, one.0);
+    assert!((big.1 - one.1).abs() < 1e-9 && (big.2.unwrap() - one.2.unwrap()).abs() < 1e-9);
 }
