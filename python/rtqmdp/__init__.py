@@ -13,6 +13,8 @@ given explicitly. Errors are ``ValueError`` (bad input) or ``OSError`` (folders)
 messages of the ``rtqmdp decide`` server.
 """
 
+import os as _os
+
 import numpy as _np
 
 from ._rtqmdp import TASKS, Decision, OptionValue, solve
@@ -45,7 +47,7 @@ class Policy:
 
         ``config_toml`` overrides the configuration the folder records; ``seed`` seeds the
         random successor draws."""
-        return cls(_NativePolicy.open(str(dir), config_toml, seed))
+        return cls(_NativePolicy.open(_os.fsdecode(_os.fspath(dir)), config_toml, seed))
 
     def decide(self, particles, weights=None, ball=None, *, units):
         """The action for a particle cloud.
@@ -55,19 +57,36 @@ class Policy:
         (keeper only); ``units``: "m-rad" or "mm-deg" (required). A C-contiguous float64
         array is read in place (anything else is converted once); the GIL is released while
         deciding. Do not write to the arrays from another thread during the call."""
-        p = _np.ascontiguousarray(particles, dtype=_np.float64)
+        if _np.iscomplexobj(particles):
+            raise ValueError("particles: complex numbers, expected real [x, y, theta]")
+        # C-contiguous and aligned float64 (read in place); anything else is copied once
+        p = _np.require(particles, dtype=_np.float64, requirements=["C", "A"])
         if p.size == 0:
             p = p.reshape(0, 3)  # refused by the library: "particles: empty: ..."
         if p.ndim != 2:
             raise ValueError(
                 f"particles: an array of {p.ndim} dimensions, expected (N, 3) of [x, y, theta]"
             )
-        w = None if weights is None else _np.ascontiguousarray(weights, dtype=_np.float64)
+        if weights is not None and _np.iscomplexobj(weights):
+            raise ValueError("weights: complex numbers, expected real non-negative weights")
+        w = (
+            None
+            if weights is None
+            else _np.require(weights, dtype=_np.float64, requirements=["C", "A"])
+        )
         if w is not None and w.ndim != 1:
             raise ValueError(f"weights: an array of shape {w.shape}, expected (N,)")
         if ball is not None:
             if isinstance(ball, dict):
+                if set(ball) != {"r", "phi"}:
+                    raise ValueError(
+                        f"ball: keys {sorted(map(str, ball))}, expected exactly 'r' and 'phi'"
+                    )
                 ball = (ball["r"], ball["phi"])
+            if len(ball) != 2:
+                raise ValueError(
+                    f"ball: {len(ball)} values, expected (r, phi) in the robot frame"
+                )
             ball = (float(ball[0]), float(ball[1]))
         return self._p.decide(p, w, ball, units=units)
 

@@ -220,3 +220,96 @@ def test_solve_refuses_another_tasks_folder(return_dir):
         rtqmdp.solve("keeper", QUICK_KEEPER, out=str(return_dir))
     with pytest.raises(ValueError, match="task"):
         rtqmdp.solve("juggler", out=str(return_dir) + "-x")
+
+
+def test_solve_applies_the_clis_limits_before_allocating(tmp_path):
+    # threads: 8 per core at most, as the CLI says (100000 spawned threads for ever before)
+    with pytest.raises(ValueError, match="^threads: expected at most"):
+        rtqmdp.solve("return", out=str(tmp_path / "a"), threads=100000)
+    limit = 8 * os.cpu_count()
+    with pytest.raises(ValueError, match="^threads: expected at most"):
+        rtqmdp.solve("return", out=str(tmp_path / "b"), threads=limit + 1)
+    # 2.2e9 states: grew to 24 GB before; refused at once with the CLI's message
+    with pytest.raises(ValueError, match="2187000000 states"):
+        rtqmdp.solve(
+            "return",
+            "[grid.x]\nlo = -2100.0\nhi = 2400.0\nwidth = 0.001\n",
+            out=str(tmp_path / "c"),
+        )
+    assert not (tmp_path / "c" / "manifest.json").exists()
+
+
+def test_a_huge_configuration_is_refused_by_hash_before_building(return_dir):
+    # it tried to allocate 17.5 GB and killed the interpreter with SIGABRT
+    with pytest.raises(OSError, match="solved for configuration"):
+        rtqmdp.Policy.open(
+            return_dir, config_toml="[grid.x]\nlo = -2100.0\nhi = 2400.0\nwidth = 0.001\n"
+        )
+
+
+def test_paths_balls_and_arrays_are_checked(return_dir, keeper_dir):
+    with pytest.raises(TypeError):
+        rtqmdp.Policy.open(None)  # looked in "None/" before
+    assert rtqmdp.Policy.open(os.fsencode(str(return_dir))).task == "return"
+    assert rtqmdp.Policy.open(Path(return_dir)).task == "return"
+    k = rtqmdp.Policy.open(keeper_dir)
+    good = np.zeros((4, 3))
+    with pytest.raises(ValueError, match="^ball: 3 values"):
+        k.decide(good, ball=(1.0, 0.0, 5.0), units="m-rad")  # the 5.0 was dropped
+    with pytest.raises(ValueError, match="^ball: keys"):
+        k.decide(good, ball={"r": 1.0}, units="m-rad")  # KeyError before
+    with pytest.raises(ValueError, match="^particles: complex"):
+        k.decide(good + 1j, units="m-rad")  # only warned before
+    # an unaligned but C-contiguous float64 array is copied once, not refused
+    buf = np.zeros(4 * 3 * 8 + 1, dtype=np.uint8)
+    unaligned = np.frombuffer(buf.data, dtype=np.float64, count=12, offset=1).reshape(4, 3)
+    assert not unaligned.flags.aligned and unaligned.flags.c_contiguous
+    k.reseed(0)
+    a = k.decide(unaligned, units="m-rad")
+    k.reseed(0)
+    b = k.decide(good, units="m-rad")
+    assert strip(a.to_dict()) == strip(b.to_dict())
+
+
+def test_solve_errors_speak_pythons_arguments(return_dir):
+    with pytest.raises(OSError) as e:
+        rtqmdp.solve("keeper", QUICK_KEEPER, out=str(return_dir))
+    assert "force=True" in str(e.value) and "--force" not in str(e.value), str(e.value)
+
+
+def test_a_navigate_folder_opens_from_anywhere_and_warns_of_an_unreachable_goal(tmp_path):
+    # a 3 m x 1 m room split by a wall at x = 1.5 m: the goal is in the east half
+    w, h = 60, 20
+    rows = []
+    for iy in reversed(range(h)):
+        row = bytearray()
+        for ix in range(w):
+            wall = ix in (0, w - 1) or iy in (0, h - 1) or ix == 30
+            row.append(0 if wall else 254)
+        rows.append(bytes(row))
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    (maps / "split.pgm").write_bytes(b"P5\n%d %d\n255\n" % (w, h) + b"".join(rows))
+    (maps / "split.yaml").write_text(
+        "image: split.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    out = tmp_path / "nav"
+    cwd = os.getcwd()
+    os.chdir(maps)
+    try:
+        config = 'map = "split.yaml"\ngoal = [2.5, 0.5, 0.0]\nheading_cells = 8\n[transitions]\npose_samples = 500\n'
+        with pytest.warns(UserWarning, match="cannot be reached"):
+            rtqmdp.solve("navigate", config, out=str(out))
+    finally:
+        os.chdir(cwd)
+    # the map typed relative to another folder, and then gone: the folder keeps its copy
+    (maps / "split.yaml").unlink()
+    (maps / "split.pgm").unlink()
+    p = rtqmdp.Policy.open(out)
+    assert p.task == "navigate"
+    assert (out / "map.yaml").exists() and (out / "map.pgm").exists()
+    facts = json.loads((out / "solve.json").read_text())["task_facts"]["reachability"]
+    assert 0 < facts["unreachable_states"] < facts["regular_states"], facts
+    d = p.decide(np.array([[2.4, 0.5, 0.0]]), units="m-rad")
+    assert d.action

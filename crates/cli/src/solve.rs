@@ -291,6 +291,7 @@ fn solve_with<B: Backup + ?Sized, M: Model + ?Sized>(
         return Ok(solution);
     }
     let tables = task.table_stats();
+    let (facts, warning) = task.solve_facts();
     write_outputs(
         folder,
         args.task,
@@ -298,11 +299,15 @@ fn solve_with<B: Backup + ?Sized, M: Model + ?Sized>(
         task.config_hash(),
         &solution,
         vi,
-        (tables, task.config_toml()?),
+        (tables, facts, task.config_toml()?),
+        &task.recorded_files(),
         written_by,
     )?;
     for f in task.figures(folder.dir(), &solution.values)? {
         eprintln!("wrote {}", f.display());
+    }
+    if let Some(w) = warning {
+        eprintln!("warning: {w}");
     }
     if solution.stop_reason == StopReason::Converged {
         let _ = std::fs::remove_file(&ckpt);
@@ -325,21 +330,21 @@ fn write_outputs<M: Model + ?Sized>(
     hash: &str,
     s: &Solution,
     vi: &ValueIteration,
-    (tables, config_toml): (serde_json::Value, String),
+    (tables, facts, config_toml): (serde_json::Value, serde_json::Value, String),
+    task_files: &[(&'static str, Vec<u8>)],
     written_by: &str,
 ) -> Result<()> {
-    let header = rtqmdp_serve::solve::policy_header(
-        task.as_str(),
-        model,
-        hash,
-        s,
-        vi.tolerance,
-        serde_json::json!({
-            "peak_rss_mib": rtqmdp_experiments::soak::proc_status_mib("VmHWM"),
-            "transition_tables": tables,
-            (rtqmdp_serve::CONFIG_KEY): config_toml,
-        }),
-    );
+    let mut extra = serde_json::json!({
+        "peak_rss_mib": rtqmdp_experiments::soak::proc_status_mib("VmHWM"),
+        "transition_tables": tables,
+        (rtqmdp_serve::CONFIG_KEY): config_toml,
+    });
+    if !facts.is_null() {
+        extra["task_facts"] = facts;
+    }
+    let header =
+        rtqmdp_serve::solve::policy_header(task.as_str(), model, hash, s, vi.tolerance, extra);
+
     folder.write(&SolveRecord {
         header: &header,
         values: &s.values,
@@ -347,6 +352,10 @@ fn write_outputs<M: Model + ?Sized>(
         stop_reason: &s.stop_reason.to_string(),
         sweeps: s.sweeps as u64,
         written_by,
+        task_files: &task_files
+            .iter()
+            .map(|(n, b)| (*n, b.as_slice()))
+            .collect::<Vec<_>>(),
     })?;
     eprintln!(
         "{}: {} after {} sweeps (max change {:.4}) in {:.1} s; wrote {}",
@@ -451,6 +460,7 @@ mod tests {
                 stop_reason: stop,
                 sweeps: 1,
                 written_by: "solve",
+                task_files: &[],
             })
             .unwrap();
     }

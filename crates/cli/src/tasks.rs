@@ -89,13 +89,35 @@ impl Task {
 
     /// The configuration as TOML, recorded in the policy header (under
     /// `rtqmdp_serve::CONFIG_KEY`) so that `rtqmdp decide` and the Python binding open the
-    /// folder with the configuration it was solved for.
+    /// folder with the configuration it was solved for (the navigation task's map named as
+    /// the copy the folder keeps).
     pub fn config_toml(&self) -> Result<String> {
         Ok(match self {
             Task::Keeper(t) => toml::to_string(t.config())?,
             Task::Return(t) => toml::to_string(t.config())?,
-            Task::Navigate(t) => toml::to_string(t.config())?,
+            Task::Navigate(t) => toml::to_string(&t.recorded_config())?,
         })
+    }
+
+    /// Facts about the task recorded in `solve.json` under `task_facts` (the navigation task's
+    /// reachability of the goal), with a warning for the user when there is one.
+    pub fn solve_facts(&self) -> (serde_json::Value, Option<String>) {
+        match self {
+            Task::Navigate(t) => {
+                let r = t.reachability();
+                (serde_json::json!({ "reachability": r }), r.warning())
+            }
+            Task::Keeper(_) | Task::Return(_) => (serde_json::Value::Null, None),
+        }
+    }
+
+    /// Files the solve folder keeps with the task (the navigation task's map, so that the
+    /// folder opens from anywhere).
+    pub fn recorded_files(&self) -> Vec<(&'static str, Vec<u8>)> {
+        match self {
+            Task::Navigate(t) => t.recorded_files(),
+            Task::Keeper(_) | Task::Return(_) => Vec::new(),
+        }
     }
 
     /// Hash of the MDP-relevant configuration.

@@ -257,11 +257,12 @@ impl OccupancyMap {
             .then_some((fx as usize, fy as usize))
     }
 
-    /// Writes the map as a `P5` PGM (occupied 0, free 254, unknown 205, as `map_saver` does)
-    /// and its YAML beside it (`<stem>.pgm` next to `yaml`).
-    pub fn save(&self, yaml: &Path) -> Result<(), MapError> {
-        let pgm = yaml.with_extension("pgm");
+    /// The map as `map_server` files: the YAML text naming `image` and the `P5` PGM bytes
+    /// (occupied 0, free 254, unknown 205, as `map_saver` writes them). Loading them back
+    /// gives the same cells, resolution and origin.
+    pub fn encode(&self, image: &str) -> (String, Vec<u8>) {
         let mut bytes = format!("P5\n{} {}\n255\n", self.width, self.height).into_bytes();
+        bytes.reserve(self.width * self.height);
         for row in (0..self.height).rev() {
             for ix in 0..self.width {
                 bytes.push(match self.get(ix, row) {
@@ -271,19 +272,27 @@ impl OccupancyMap {
                 });
             }
         }
+        let text = format!(
+            "image: {image}\nresolution: {}\norigin: [{}, {}, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
+            self.resolution, self.origin[0], self.origin[1]
+        );
+        (text, bytes)
+    }
+
+    /// Writes the map as a `P5` PGM and its YAML beside it (`<stem>.pgm` next to `yaml`;
+    /// [`encode`](Self::encode)).
+    pub fn save(&self, yaml: &Path) -> Result<(), MapError> {
+        let pgm = yaml.with_extension("pgm");
+        let name = pgm
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let (text, bytes) = self.encode(&name);
         let io = |path: &Path| {
             let path = path.to_path_buf();
             move |source| MapError::Io { path, source }
         };
         std::fs::write(&pgm, bytes).map_err(io(&pgm))?;
-        let name = pgm.file_name().map(|n| n.to_string_lossy().into_owned());
-        let text = format!(
-            "image: {}\nresolution: {}\norigin: [{}, {}, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
-            name.unwrap_or_default(),
-            self.resolution,
-            self.origin[0],
-            self.origin[1]
-        );
         std::fs::write(yaml, text).map_err(io(yaml))
     }
 }

@@ -137,6 +137,9 @@ pub struct SolveRecord<'a> {
     pub sweeps: u64,
     /// The command writing it (recorded in the manifest).
     pub written_by: &'a str,
+    /// Files of the task kept with the solve (a map task's map), by name: written
+    /// atomically and listed in the manifest like the others.
+    pub task_files: &'a [(&'a str, &'a [u8])],
 }
 
 /// Who wants a folder, for what: the input of [`SolveFolder::plan_use`] and
@@ -591,6 +594,19 @@ impl SolveFolder {
         let solve_path = self.dir.join(SOLVE_FILE);
         write_atomically(&solve_path, |w| w.write_all(&solve))?;
         written.push(solve_path);
+        for (name, bytes) in rec.task_files {
+            if name.contains(['/', '\\'])
+                || matches!(*name, "" | "." | ".." | MANIFEST_FILE | CHECKPOINT_FILE)
+                || is_solve_file(name)
+            {
+                return Err(PolicyError::Shape {
+                    what: format!("{name:?} cannot be a task file of a solve folder"),
+                });
+            }
+            let path = self.dir.join(name);
+            write_atomically(&path, |w| w.write_all(bytes))?;
+            written.push(path);
+        }
         let names: Vec<String> = written
             .iter()
             .filter_map(|p| p.file_name())

@@ -49,6 +49,7 @@ fn write(
             stop_reason: stop,
             sweeps: 7,
             written_by: by,
+            task_files: &[],
         })
         .map(|_| ())
 }

@@ -206,12 +206,16 @@ impl Policy {
             )));
         }
         let flat = particles.as_slice().map_err(|_| {
-            PyValueError::new_err("particles: not C-contiguous (use np.ascontiguousarray)")
+            PyValueError::new_err(
+                "particles: not a C-contiguous, aligned float64 array (use np.require(a, np.float64, ['C', 'A']))",
+            )
         })?;
         let (rows, _) = flat.as_chunks::<3>();
         let w = match &weights {
             Some(w) => Some(w.as_slice().map_err(|_| {
-                PyValueError::new_err("weights: not contiguous (use np.ascontiguousarray)")
+                PyValueError::new_err(
+                    "weights: not a contiguous, aligned float64 array (use np.require(w, np.float64, ['C', 'A']))",
+                )
             })?),
             None => None,
         };
@@ -345,18 +349,59 @@ fn solve(
     threads: usize,
     force: bool,
 ) -> PyResult<PathBuf> {
-    py.detach(|| {
-        rtqmdp_serve::solve::solve(&SolveRequest {
-            task,
-            config_toml: config_toml.as_deref(),
-            out: &out,
-            tolerance,
-            threads,
-            force,
-            written_by: "python solve",
+    let manifest = py
+        .detach(|| {
+            rtqmdp_serve::solve::solve(&SolveRequest {
+                task,
+                config_toml: config_toml.as_deref(),
+                out: &out,
+                tolerance,
+                threads,
+                force,
+                written_by: "python solve",
+            })
         })
-    })
-    .map_err(to_py)?;
+        .map_err(|e| {
+            // the folder rules speak the CLI's flags; say them as this function's arguments
+            let py_err = to_py(e);
+            let text = py_err.to_string();
+            if text.contains("--force") {
+                let text = text
+                    .replace("Pass --force", "Pass force=True")
+                    .replace("--force", "force=True")
+                    .replace("another --out", "another out=");
+                let text = text.split_once(": ").map_or(text.as_str(), |(_, t)| t);
+                return PyOSError::new_err(text.to_string());
+            }
+            py_err
+        })?;
+    // a warning the CLI prints: the goal unreachable from part of the map
+    let facts = std::fs::read(out.join(rtqmdp_policy::SOLVE_FILE))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok());
+    if let Some(r) = facts
+        .as_ref()
+        .and_then(|f| f["task_facts"]["reachability"].as_object())
+    {
+        let n = r
+            .get("unreachable_states")
+            .and_then(|v| v.as_u64())
+            .unwrap_or(0);
+        let of = r
+            .get("regular_states")
+            .and_then(|v| v.as_u64())
+            .unwrap_or(0);
+        if n > 0 {
+            let msg = std::ffi::CString::new(format!(
+                "the goal cannot be reached from {n} of the {of} regular states ({:.1} %): the free space is split; there the optimal policy drives into the nearest obstacle",
+                100.0 * n as f64 / of.max(1) as f64
+            ))
+            .unwrap_or_default();
+            let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+            PyErr::warn(py, &category, &msg, 1)?;
+        }
+    }
+    let _ = manifest;
     Ok(out)
 }
 

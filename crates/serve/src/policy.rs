@@ -87,10 +87,15 @@ impl<T: ServedTask> Served<T> {
         file: PolicyFile,
         config_toml: Option<&str>,
         source: &str,
+        recorded_in: Option<&Path>,
     ) -> Result<Box<dyn Decider>, ServeError> {
         let config = match config_toml {
             Some(text) => rtqmdp_tasks::parse_toml::<T::Config>(text, source)?,
             None => T::Config::default(),
+        };
+        let config = match recorded_in {
+            Some(dir) => T::resolved_in(config, dir),
+            None => config,
         };
         // compared before the task is built: a policy for another configuration is refused
         // before anything of the size of that configuration is allocated
@@ -209,18 +214,19 @@ impl DecisionPolicy {
             .get(CONFIG_KEY)
             .and_then(|v| v.as_str())
             .map(str::to_owned);
-        let (text, source) = match (&options.config_toml, recorded) {
-            (Some(t), _) => (Some(t.clone()), "given configuration".to_string()),
+        let (text, source, recorded_in) = match (&options.config_toml, recorded) {
+            (Some(t), _) => (Some(t.clone()), "given configuration".to_string(), None),
             (None, Some(t)) => (
                 Some(t),
                 format!(
                     "configuration recorded in {}",
                     folder.policy_path().display()
                 ),
+                Some(dir),
             ),
-            (None, None) => (None, "default configuration".to_string()),
+            (None, None) => (None, "default configuration".to_string(), None),
         };
-        let decider = (entry.open)(file, text.as_deref(), &source)?;
+        let decider = (entry.open)(file, text.as_deref(), &source, recorded_in)?;
         let names = decider.action_names();
         Ok(Self {
             decider,

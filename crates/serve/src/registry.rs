@@ -16,7 +16,7 @@ use rtqmdp_tasks::{
 /// A particle task that can be opened for decisions from a solve folder.
 pub trait ServedTask: ParticleTask + Send + Sync + Sized + 'static {
     /// Its configuration (TOML; missing fields take the defaults).
-    type Config: serde::de::DeserializeOwned + serde::Serialize + Default;
+    type Config: serde::de::DeserializeOwned + serde::Serialize + Default + Clone;
 
     /// Whether a request may carry a ball estimate.
     const HAS_BALL: bool;
@@ -46,6 +46,29 @@ pub trait ServedTask: ParticleTask + Send + Sync + Sized + 'static {
     /// Statistics of the task's transition tables for `solve.json` (null when it has none).
     fn table_stats(&self) -> serde_json::Value {
         serde_json::Value::Null
+    }
+
+    /// Facts about the task a solve records in `solve.json` under `task_facts` (null: none): the
+    /// map task's reachability of the goal.
+    fn solve_facts(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+
+    /// The configuration a solve folder records for this task, built from `config` (a map
+    /// task names the copy of its map the folder keeps).
+    fn recorded_config(&self, config: Self::Config) -> Self::Config {
+        config
+    }
+
+    /// Files a solve folder keeps with the task (a map task's map), by name.
+    fn recorded_files(&self) -> Vec<(&'static str, Vec<u8>)> {
+        Vec::new()
+    }
+
+    /// A configuration recorded in the solve folder `dir`, with its paths made usable from
+    /// anywhere (a map task's relative map path taken relative to the folder).
+    fn resolved_in(config: Self::Config, _dir: &std::path::Path) -> Self::Config {
+        config
     }
 }
 
@@ -124,14 +147,33 @@ impl ServedTask for NavigateTask {
     fn run_value_iteration(&self, vi: &ValueIteration) -> Result<Solution, MdpError> {
         vi.run(self.backup(), None, &mut [])
     }
+    fn solve_facts(&self) -> serde_json::Value {
+        serde_json::json!({ "reachability": self.reachability() })
+    }
+    fn recorded_config(&self, _config: NavigateConfig) -> NavigateConfig {
+        NavigateTask::recorded_config(self)
+    }
+    fn recorded_files(&self) -> Vec<(&'static str, Vec<u8>)> {
+        NavigateTask::recorded_files(self)
+    }
+    fn resolved_in(config: NavigateConfig, dir: &std::path::Path) -> NavigateConfig {
+        config.resolved_in(dir)
+    }
     fn observation(_ball: Option<RobotBall>) -> Result<(), ServeError> {
         Ok(())
     }
 }
 
 /// Builds a task's decision maker on a policy file from its configuration TOML (or the
-/// defaults); the last argument names the configuration's source for messages.
-pub(crate) type OpenFn = fn(PolicyFile, Option<&str>, &str) -> Result<Box<dyn Decider>, ServeError>;
+/// defaults); the third argument names the configuration's source for messages, the last
+/// is the solve folder when the configuration is the one it records (its paths are
+/// resolved there).
+pub(crate) type OpenFn = fn(
+    PolicyFile,
+    Option<&str>,
+    &str,
+    Option<&std::path::Path>,
+) -> Result<Box<dyn Decider>, ServeError>;
 
 /// How to open one task's policy: its name in policy files and a constructor.
 #[derive(Clone, Copy)]

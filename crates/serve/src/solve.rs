@@ -53,8 +53,7 @@ pub(crate) fn solve_task<T: ServedTask>(req: &SolveRequest<'_>) -> Result<Manife
         Some(t) => rtqmdp_tasks::parse_toml::<T::Config>(t, "config_toml")?,
         None => T::Config::default(),
     };
-    let toml =
-        toml::to_string(&config).map_err(|e| crate::error::bad("config_toml", e.to_string()))?;
+
     // the limits every entry point applies, before anything is allocated or spawned
     let limit = |e: rtqmdp_mdp::MdpError| crate::error::bad_limit(e);
     rtqmdp_mdp::limits::check_threads("threads", req.threads).map_err(limit)?;
@@ -65,7 +64,10 @@ pub(crate) fn solve_task<T: ServedTask>(req: &SolveRequest<'_>) -> Result<Manife
         rtqmdp_tasks::config::BYTES_PER_STATE,
     )
     .map_err(limit)?;
-    let task = T::build(config)?;
+    let task = T::build(config.clone())?;
+    let toml = toml::to_string(&task.recorded_config(config))
+        .map_err(|e| crate::error::bad("config_toml", e.to_string()))?;
+    let files = task.recorded_files();
     let folder = SolveFolder::new(req.out);
     folder.check_writable(&Request {
         task: T::NAME,
@@ -81,16 +83,21 @@ pub(crate) fn solve_task<T: ServedTask>(req: &SolveRequest<'_>) -> Result<Manife
     let solution = task
         .run_value_iteration(&vi)
         .map_err(rtqmdp_tasks::TaskError::from)?;
+    let mut extra = serde_json::json!({
+        "transition_tables": task.table_stats(),
+        CONFIG_KEY: toml,
+    });
+    let facts = task.solve_facts();
+    if !facts.is_null() {
+        extra["task_facts"] = facts;
+    }
     let header = policy_header(
         T::NAME,
         &task,
         task.config_hash(),
         &solution,
         req.tolerance,
-        serde_json::json!({
-            "transition_tables": task.table_stats(),
-            CONFIG_KEY: toml,
-        }),
+        extra,
     );
     Ok(folder.write(&SolveRecord {
         header: &header,
@@ -99,6 +106,10 @@ pub(crate) fn solve_task<T: ServedTask>(req: &SolveRequest<'_>) -> Result<Manife
         stop_reason: &solution.stop_reason.to_string(),
         sweeps: solution.sweeps as u64,
         written_by: req.written_by,
+        task_files: &files
+            .iter()
+            .map(|(n, b)| (*n, b.as_slice()))
+            .collect::<Vec<_>>(),
     })?)
 }
 

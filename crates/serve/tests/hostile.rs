@@ -275,3 +275,72 @@ fn weights_of_any_magnitude_decide_as_their_normalised_form() {
     assert_eq!(big.0, one.0);
     assert!((big.1 - one.1).abs() < 1e-9 && (big.2.unwrap() - one.2.unwrap()).abs() < 1e-9);
 }
+
+/// Cases 8 and 9: a navigation folder keeps its map (it recorded the map path as typed, so
+/// it did not open from another folder, or opened against another map of that name), and a
+/// goal unreachable from part of the map is reported (it "converged" silently, with π\*
+/// driving into the wall there).
+#[test]
+fn a_navigate_folder_keeps_its_map_and_reports_an_unreachable_goal() {
+    use rtqmdp_map::{Occupancy, OccupancyMap};
+    let tmp = tempfile::tempdir().unwrap();
+    // a 3 m x 1 m room at 5 cm, split by a wall at x = 1.5 m; the goal in the east half
+    let map = OccupancyMap::from_fn(60, 20, 0.05, [0.0, 0.0], |ix, iy| {
+        if ix == 0 || iy == 0 || ix == 59 || iy == 19 || ix == 30 {
+            Occupancy::Occupied
+        } else {
+            Occupancy::Free
+        }
+    });
+    let yaml = tmp.path().join("split.yaml");
+    map.save(&yaml).unwrap();
+    let out = tmp.path().join("nav");
+    let config = format!(
+        "map = {:?}\ngoal = [2.5, 0.5, 0.0]\nheading_cells = 8\n[transitions]\npose_samples = 500\n",
+        yaml.display().to_string()
+    );
+    solve(&SolveRequest {
+        task: "navigate",
+        config_toml: Some(&config),
+        out: &out,
+        tolerance: 0.01,
+        threads: 0,
+        force: false,
+        written_by: "test",
+    })
+    .unwrap();
+    let solve_json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("solve.json")).unwrap()).unwrap();
+    let r = &solve_json["task_facts"]["reachability"];
+    let (unreachable, regular) = (
+        r["unreachable_states"].as_u64().unwrap(),
+        r["regular_states"].as_u64().unwrap(),
+    );
+    // the west half (x cells 1-29 against 31-58 of free space) cannot reach the goal
+    assert!(
+        unreachable > regular / 3 && unreachable < regular * 2 / 3,
+        "{r}"
+    );
+    // the map the folder was solved with is gone: the folder's own copy is used
+    std::fs::remove_file(&yaml).unwrap();
+    std::fs::remove_file(tmp.path().join("split.pgm")).unwrap();
+    let mut p = DecisionPolicy::open(&out).unwrap();
+    assert_eq!(p.task(), "navigate");
+    let manifest = rtqmdp_policy::SolveFolder::new(&out).verify().unwrap();
+    assert!(manifest.files.iter().any(|f| f.name == "map.pgm"));
+    let reply = p
+        .decide_at(
+            &Query {
+                particles: &[[2.4, 0.5, 0.0]],
+                weights: None,
+                ball: None,
+                units: Units::MRad,
+            },
+            0,
+        )
+        .unwrap();
+    assert!(!reply.action.is_empty());
+    // a changed copy is caught
+    std::fs::write(out.join("map.pgm"), b"P5\n1 1\n255\n\0").unwrap();
+    assert!(DecisionPolicy::open(&out).is_err());
+}

@@ -232,6 +232,55 @@ pub fn parse_goal(text: &str) -> Result<[f64; 3], TaskError> {
     }
 }
 
+/// What [`NavigateTask::reachability`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Reachability {
+    /// Regular (non-final, in-domain) states.
+    pub regular_states: u64,
+    /// Regular states whose x-y cell is not connected to the goal through free cells: the
+    /// goal cannot be reached from them.
+    pub unreachable_states: u64,
+}
+
+impl Reachability {
+    /// The share of regular states that cannot reach the goal (0 when there are none).
+    pub fn unreachable_share(&self) -> f64 {
+        if self.regular_states == 0 {
+            0.0
+        } else {
+            self.unreachable_states as f64 / self.regular_states as f64
+        }
+    }
+
+    /// A warning for the user when some states cannot reach the goal.
+    pub fn warning(&self) -> Option<String> {
+        (self.unreachable_states > 0).then(|| {
+            format!(
+                "the goal cannot be reached from {} of the {} regular states ({:.1} %): the free space is split (by a wall, or a gap narrower than the footprint); there V* is about the collision cost and the optimal policy drives into the nearest obstacle",
+                self.unreachable_states,
+                self.regular_states,
+                100.0 * self.unreachable_share()
+            )
+        })
+    }
+}
+
+/// The map's YAML in a solve folder (beside [`RECORDED_IMAGE`]).
+pub const RECORDED_MAP: &str = "map.yaml";
+/// The map's image in a solve folder.
+pub const RECORDED_IMAGE: &str = "map.pgm";
+
+impl NavigateConfig {
+    /// This configuration as recorded in the solve folder `dir`: a relative map path is
+    /// taken relative to the folder (where [`NavigateTask::recorded_files`] put the map).
+    pub fn resolved_in(mut self, dir: &Path) -> Self {
+        if self.map.is_relative() && !self.map.as_os_str().is_empty() {
+            self.map = dir.join(&self.map);
+        }
+        self
+    }
+}
+
 /// The checked navigation task.
 pub struct NavigateTask {
     config: NavigateConfig,
@@ -457,6 +506,89 @@ impl NavigateTask {
     /// The pose grid (x, y in mm; θ in degrees).
     pub fn grid(&self) -> &GridSpace {
         self.backup.model().space().subspace(0)
+    }
+
+    /// How much of the free space can reach the goal at all: a flood fill from the goal's
+    /// cells over the x-y cells where some heading is in the domain, 8-connected. A regular
+    /// state whose x-y cell is not reached has no path to the goal (a map split by a wall):
+    /// value iteration still "converges" there, to a V\* of about the collision cost, and π\*
+    /// drives into the wall. Connectivity of x-y cells is necessary for a path, not
+    /// sufficient (a gap may be passable only at some headings), so the share is a lower
+    /// bound of the states that cannot reach the goal.
+    pub fn reachability(&self) -> Reachability {
+        let [nx, ny, nt] = self.backup.model().dims();
+        let model = self.backup.model();
+        let kind = |ix: usize, iy: usize, it: usize| model.cell_kind((ix * ny + iy) * nt + it);
+        let mut open = vec![false; nx * ny];
+        let mut reached = vec![false; nx * ny];
+        let mut stack = Vec::new();
+        for ix in 0..nx {
+            for iy in 0..ny {
+                let c = ix * ny + iy;
+                for it in 0..nt {
+                    match kind(ix, iy, it) {
+                        CellKind::OutOfDomain => {}
+                        CellKind::Final(_) => {
+                            open[c] = true;
+                            if !reached[c] {
+                                reached[c] = true;
+                                stack.push((ix, iy));
+                            }
+                        }
+                        CellKind::Regular => open[c] = true,
+                    }
+                }
+            }
+        }
+        while let Some((ix, iy)) = stack.pop() {
+            for dx in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    let (jx, jy) = (ix as i64 + dx, iy as i64 + dy);
+                    if jx < 0 || jy < 0 || jx >= nx as i64 || jy >= ny as i64 {
+                        continue;
+                    }
+                    let c = jx as usize * ny + jy as usize;
+                    if open[c] && !reached[c] {
+                        reached[c] = true;
+                        stack.push((jx as usize, jy as usize));
+                    }
+                }
+            }
+        }
+        let (mut regular, mut unreachable) = (0u64, 0u64);
+        for ix in 0..nx {
+            for iy in 0..ny {
+                for it in 0..nt {
+                    if kind(ix, iy, it) == CellKind::Regular {
+                        regular += 1;
+                        if !reached[ix * ny + iy] {
+                            unreachable += 1;
+                        }
+                    }
+                }
+            }
+        }
+        Reachability {
+            regular_states: regular,
+            unreachable_states: unreachable,
+        }
+    }
+
+    /// The configuration a solve folder records for this task: the map named as
+    /// [`RECORDED_MAP`], the copy the folder holds ([`recorded_files`](Self::recorded_files)),
+    /// so that the folder opens from anywhere (the path as typed did not).
+    pub fn recorded_config(&self) -> NavigateConfig {
+        NavigateConfig {
+            map: PathBuf::from(RECORDED_MAP),
+            ..self.config.clone()
+        }
+    }
+
+    /// The map as files to keep in a solve folder: [`RECORDED_MAP`] and [`RECORDED_IMAGE`]
+    /// (the cells as loaded, so the configuration hash is the same).
+    pub fn recorded_files(&self) -> Vec<(&'static str, Vec<u8>)> {
+        let (yaml, pgm) = self.map.encode(RECORDED_IMAGE);
+        vec![(RECORDED_MAP, yaml.into_bytes()), (RECORDED_IMAGE, pgm)]
     }
 
     /// The configuration hash a task built from `config` has ([`config_hash`](Self::config_hash)),
