@@ -17,7 +17,7 @@ cd "$(dirname "$0")/../fuzz"
 secs=${1:-600}
 [ $# -gt 0 ] && shift
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(config policy_file filter_update)
+[ ${#targets[@]} -gt 0 ] || targets=(config policy_file filter_update request map episode_log)
 
 # cargo-fuzz passes nightly-only flags (-Zsanitizer=...) to rustc; RUSTC_BOOTSTRAP lets the
 # stable toolchain accept them.

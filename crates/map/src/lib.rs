@@ -160,18 +160,69 @@ impl OccupancyMap {
         }
     }
 
-    /// Loads a map from its YAML file (and the image it names).
+    /// Loads a map from its YAML file (and the image it names). Both must be regular files
+    /// (a folder or a device as the image is named as such, not "not found").
     pub fn load(yaml: &Path) -> Result<Self, MapError> {
-        let text = std::fs::read_to_string(yaml).map_err(|source| MapError::Io {
+        let text = read_regular(yaml)?;
+        let text = String::from_utf8(text).map_err(|e| MapError::Yaml {
             path: yaml.to_path_buf(),
-            source,
+            what: format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
         })?;
-        let y: MapYaml = serde_norway::from_str(&text).map_err(|e| MapError::Yaml {
+        let image = Self::image_path(&text, yaml)?;
+        let bytes = read_regular(&image)?;
+        Self::from_parts(&text, yaml, &bytes)
+    }
+
+    /// The image file the YAML text of `yaml` names (relative to the YAML's folder).
+    fn image_path(text: &str, yaml: &Path) -> Result<PathBuf, MapError> {
+        let y: MapYaml = serde_norway::from_str(text).map_err(|e| MapError::Yaml {
+            path: yaml.to_path_buf(),
+            what: e.to_string(),
+        })?;
+        let p = Path::new(&y.image);
+        let image = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            yaml.parent().unwrap_or(Path::new(".")).join(p)
+        };
+        match std::fs::metadata(&image) {
+            Ok(m) if m.is_file() => Ok(image),
+            Ok(m) => Err(MapError::Field {
+                path: yaml.to_path_buf(),
+                field: "image",
+                expected: "a regular image file",
+                got: format!(
+                    "{} ({})",
+                    image.display(),
+                    if m.is_dir() {
+                        "a folder"
+                    } else {
+                        "not a regular file"
+                    }
+                ),
+            }),
+            Err(_) => Err(MapError::Field {
+                path: yaml.to_path_buf(),
+                field: "image",
+                expected: "an existing image file",
+                got: format!("{} (not found)", image.display()),
+            }),
+        }
+    }
+
+    /// A map from the text of its YAML file and the bytes of its image (what [`load`](Self::load)
+    /// reads; `yaml` names the file in errors and the image is not opened). Every check of
+    /// `load` but the files' own.
+    pub fn from_parts(yaml_text: &str, yaml: &Path, image: &[u8]) -> Result<Self, MapError> {
+        let y: MapYaml = serde_norway::from_str(yaml_text).map_err(|e| MapError::Yaml {
             path: yaml.to_path_buf(),
             what: e.to_string(),
         })?;
         let t = Thresholds::check(&y, yaml)?;
-        let image = {
+        let image_path = {
             let p = Path::new(&y.image);
             if p.is_absolute() {
                 p.to_path_buf()
@@ -179,20 +230,8 @@ impl OccupancyMap {
                 yaml.parent().unwrap_or(Path::new(".")).join(p)
             }
         };
-        if !image.is_file() {
-            return Err(MapError::Field {
-                path: yaml.to_path_buf(),
-                field: "image",
-                expected: "an existing image file",
-                got: format!("{} (not found)", image.display()),
-            });
-        }
-        let bytes = std::fs::read(&image).map_err(|source| MapError::Io {
-            path: image.clone(),
-            source,
-        })?;
-        let pgm = Pgm::parse(&bytes).map_err(|what| MapError::Pgm {
-            path: image.clone(),
+        let pgm = Pgm::parse(image).map_err(|what| MapError::Pgm {
+            path: image_path,
             what,
         })?;
         Ok(Self::from_pgm(&pgm, &t))
@@ -380,6 +419,49 @@ impl Thresholds {
     }
 }
 
+/// Largest map YAML or image read \[bytes\]: an image of [`MAX_CELLS`] 16-bit pixels and
+/// its header.
+const MAX_MAP_FILE_BYTES: u64 = 2 * MAX_CELLS as u64 + (1 << 20);
+
+/// Reads a regular file of at most [`MAX_MAP_FILE_BYTES`] (a FIFO or a device is refused
+/// before it is opened for reading).
+fn read_regular(path: &Path) -> Result<Vec<u8>, MapError> {
+    let io = |source| MapError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            if meta.is_dir() {
+                "a folder, not a regular file"
+            } else {
+                "not a regular file (a FIFO, socket or device)"
+            },
+        )));
+    }
+    if meta.len() > MAX_MAP_FILE_BYTES {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "{} bytes, more than a map of {MAX_CELLS} cells needs",
+                meta.len()
+            ),
+        )));
+    }
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(
+            std::fs::File::open(path).map_err(io)?,
+            MAX_MAP_FILE_BYTES + 1,
+        ),
+        &mut bytes,
+    )
+    .map_err(io)?;
+    Ok(bytes)
+}
+
 /// A decoded PGM image, pixels scaled to 0..=255, row 0 at the top.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pgm {
@@ -450,6 +532,15 @@ impl Pgm {
                     height,
                     n * bpp,
                     data.len()
+                ));
+            }
+            if data.len() > n * bpp {
+                // map_server reads one image; more data means the header's size is wrong
+                return Err(format!(
+                    "{} bytes after the {} x {} pixels: the header's size does not match the data",
+                    data.len() - n * bpp,
+                    width,
+                    height
                 ));
             }
             for i in 0..n {

@@ -142,3 +142,53 @@ fn broken_maps_are_refused_with_the_file_and_field() {
         .to_string();
     assert!(e.contains("none.yaml") && e.contains("cannot read"), "{e}");
 }
+
+/// Hostile-user cases (issue #30): a PGM with more data than its header says was accepted as
+/// a garbled map; an image that is a folder or a device was reported "(not found)".
+#[test]
+fn extra_pixel_data_and_non_regular_images_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut image = b"P5\n2 2\n255\n".to_vec();
+    image.extend_from_slice(&[0, 254, 254, 0, 7, 7]);
+    let yaml = write_map(dir.path(), &image, "");
+    let e = OccupancyMap::load(&yaml).unwrap_err().to_string();
+    assert!(e.contains("2 bytes after the 2 x 2 pixels"), "{e}");
+
+    let folder = dir.path().join("img");
+    std::fs::create_dir(&folder).unwrap();
+    std::fs::write(
+        dir.path().join("f.yaml"),
+        "image: img\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
+    )
+    .unwrap();
+    let e = OccupancyMap::load(&dir.path().join("f.yaml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("a folder") && !e.contains("not found"), "{e}");
+    #[cfg(unix)]
+    {
+        std::fs::write(
+            dir.path().join("d.yaml"),
+            "image: /dev/zero\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
+        )
+        .unwrap();
+        let e = OccupancyMap::load(&dir.path().join("d.yaml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+    }
+    // the map's own save loads back to the same cells
+    let map = OccupancyMap::from_fn(3, 2, 0.05, [1.0, -2.5], |ix, iy| match (ix + iy) % 3 {
+        0 => Occupancy::Free,
+        1 => Occupancy::Occupied,
+        _ => Occupancy::Unknown,
+    });
+    let path = dir.path().join("saved.yaml");
+    map.save(&path).unwrap();
+    let back = OccupancyMap::load(&path).unwrap();
+    assert_eq!(back.cells(), map.cells());
+    assert_eq!(
+        (back.resolution(), back.origin()),
+        (map.resolution(), map.origin())
+    );
+}

@@ -44,11 +44,23 @@ pub enum ServeError {
     },
 }
 
-/// A [`ServeError::Request`] for `field`.
+/// Longest field name or message of a [`ServeError::Request`] \[characters\]: a request
+/// quoting a 10 MB unknown key got a 20 MB error reply (TOML errors quote at most 200 too).
+pub const MAX_MESSAGE_CHARS: usize = 200;
+
+/// `s` cut to [`MAX_MESSAGE_CHARS`] characters, with `…` where it was cut.
+fn clipped(s: String) -> String {
+    match s.char_indices().nth(MAX_MESSAGE_CHARS) {
+        None => s,
+        Some((at, _)) => format!("{}…", &s[..at]),
+    }
+}
+
+/// A [`ServeError::Request`] for `field` (both clipped to [`MAX_MESSAGE_CHARS`]).
 pub(crate) fn bad(field: impl Into<String>, what: impl Into<String>) -> ServeError {
     ServeError::Request {
-        field: field.into(),
-        what: what.into(),
+        field: clipped(field.into()),
+        what: clipped(what.into()),
     }
 }
 

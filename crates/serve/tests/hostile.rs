@@ -344,3 +344,19 @@ fn a_navigate_folder_keeps_its_map_and_reports_an_unreachable_goal() {
     std::fs::write(out.join("map.pgm"), b"P5\n1 1\n255\n\0").unwrap();
     assert!(DecisionPolicy::open(&out).is_err());
 }
+
+/// Minor case: a request quoting a 10 MB unknown key got a 20 MB error reply; replies now
+/// quote at most `MAX_MESSAGE_CHARS` characters of the field and of the message.
+#[test]
+fn an_error_reply_does_not_echo_a_huge_request() {
+    let mut policy = DecisionPolicy::open(base_return()).unwrap();
+    let key = "k".repeat(10 << 20);
+    let line = format!(r#"{{"particles": [[0, 0, 0]], "units": "m-rad", "{key}": 1}}"#);
+    let (reply, ok) = rtqmdp_serve::server::reply_to_line(&mut policy, line.as_bytes(), 0);
+    assert!(!ok);
+    assert!(reply.len() < 1000, "{} bytes", reply.len());
+    assert!(
+        reply.contains("unknown field") || reply.contains('…'),
+        "{reply}"
+    );
+}

@@ -35,10 +35,16 @@ pub(crate) fn invalid(
     expected: impl Into<String>,
     got: impl std::fmt::Display,
 ) -> TaskError {
+    let got = got.to_string();
+    // a number as a user would write it: 1e300 displays as 301 digits
+    let got = match got.parse::<f64>() {
+        Ok(x) if got.len() > 20 => format!("{x:e}"),
+        _ => got,
+    };
     TaskError::Invalid {
         field: field.into(),
         expected: expected.into(),
-        got: got.to_string(),
+        got,
     }
 }
 

@@ -433,7 +433,7 @@ impl NavigateTask {
                 "goal",
                 "a pose with a free cell (for the footprint) within goal_tolerance of it",
                 format!(
-                    "({}, {}, {}) on {}",
+                    "({:?}, {:?}, {:?}) on {}",
                     goal[0],
                     goal[1],
                     goal[2],
