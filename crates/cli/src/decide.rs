@@ -1,13 +1,15 @@
-//! `rtqmdp decide --policy DIR`: the JSON-lines decision server on standard input and output,
-//! or over TCP with `--listen ADDR` (`rtqmdp_serve::server`; the protocol is described in
-//! `rtqmdp_serve::request`).
+//! `rtqmdp decide --policy DIR`: the JSON-lines decision server on standard input and output
+//! (`rtqmdp_serve::server`), or over TCP with `--listen ADDR` (`rtqmdp_serve::listen`, its
+//! limits from the flags); the protocol is described in `rtqmdp_serve::request`.
 
 use anyhow::{Context, Result};
-use rtqmdp_serve::{DecisionPolicy, OpenOptions};
+use rtqmdp_serve::listen::Event;
+use rtqmdp_serve::{DecisionPolicy, ListenLimits, OpenOptions};
 use std::io::{BufReader, BufWriter};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// `rtqmdp decide`.
 #[derive(Debug, clap::Args)]
@@ -15,10 +17,29 @@ pub struct DecideArgs {
     /// A solve folder (`rtqmdp solve keeper|return --out DIR`), verified before use.
     #[arg(long)]
     pub policy: PathBuf,
-    /// Serve newline-delimited JSON over TCP on this address (e.g. 127.0.0.1:7878), one
-    /// thread per connection, instead of standard input and output.
+    /// Serve newline-delimited JSON over TCP on this address (e.g. 127.0.0.1:7878) instead of
+    /// standard input and output: a fixed pool of workers, each with its own decision maker
+    /// made at start, within the limits below.
     #[arg(long)]
     pub listen: Option<String>,
+    /// With --listen: connections served at once (a worker thread each, made at start); one
+    /// more gets `{"error": "server: busy: …"}` and is closed.
+    #[arg(long, default_value_t = ListenLimits::default().max_connections)]
+    pub max_connections: usize,
+    /// With --listen: the longest request line [MiB] (standard input: 64).
+    #[arg(long, default_value_t = ListenLimits::default().max_line_bytes >> 20)]
+    pub max_line_mib: usize,
+    /// With --listen: request bytes held at once by all connections together [MiB] (the
+    /// first 64 KiB of each line not counted); a line that does not fit gets
+    /// `{"error": "server: busy: …"}`. A request's memory is up to about 23 times its line.
+    #[arg(long, default_value_t = ListenLimits::default().in_flight_bytes >> 20)]
+    pub in_flight_mib: usize,
+    /// With --listen: close a connection from which no byte arrives for this long [s].
+    #[arg(long, default_value_t = ListenLimits::default().idle_timeout.as_secs_f64())]
+    pub idle_timeout: f64,
+    /// With --listen: close a connection that does not take a reply within this long [s].
+    #[arg(long, default_value_t = ListenLimits::default().write_timeout.as_secs_f64())]
+    pub write_timeout: f64,
     /// Seed of the random successor draws: request k (counting from 0 per connection) is
     /// decision k of this seed.
     #[arg(long, default_value_t = rtqmdp_serve::DEFAULT_SEED)]
@@ -61,10 +82,45 @@ fn open(args: &DecideArgs) -> Result<DecisionPolicy> {
     Ok(policy)
 }
 
+/// The limits of `--listen` from the flags, checked before the policy is opened.
+fn limits(args: &DecideArgs) -> Result<ListenLimits> {
+    let seconds = |flag: &str, s: f64| -> Result<Duration> {
+        if !(s > 0.0 && s <= rtqmdp_serve::listen::MAX_TIMEOUT.as_secs_f64()) {
+            anyhow::bail!("{flag} {s}: expected more than 0 and at most 86400 seconds");
+        }
+        Ok(Duration::from_secs_f64(s))
+    };
+    let mib = |flag: &str, m: usize| -> Result<usize> {
+        m.checked_mul(1 << 20)
+            .ok_or_else(|| anyhow::anyhow!("{flag} {m}: too large"))
+    };
+    let limits = ListenLimits {
+        max_connections: args.max_connections,
+        max_line_bytes: mib("--max-line-mib", args.max_line_mib)?,
+        in_flight_bytes: mib("--in-flight-mib", args.in_flight_mib)?,
+        idle_timeout: seconds("--idle-timeout", args.idle_timeout)?,
+        write_timeout: seconds("--write-timeout", args.write_timeout)?,
+        ..ListenLimits::default()
+    };
+    limits.check().map_err(|e| {
+        let flag = match &e {
+            rtqmdp_serve::ServeError::Limits { field, .. } => match field.as_str() {
+                "max_line_bytes" => "--max-line-mib",
+                "in_flight_bytes" => "--in-flight-mib",
+                f => return anyhow::anyhow!("--{}: {e}", f.replace('_', "-")),
+            },
+            _ => "--listen",
+        };
+        anyhow::anyhow!("{flag}: {e}")
+    })?;
+    Ok(limits)
+}
+
 /// Runs the server until standard input ends (or forever with `--listen`).
 pub fn run(args: DecideArgs) -> Result<ExitCode> {
+    let limits = args.listen.as_ref().map(|_| limits(&args)).transpose()?;
     let mut policy = open(&args)?;
-    let Some(addr) = &args.listen else {
+    let (Some(addr), Some(limits)) = (&args.listen, limits) else {
         // a large buffer: a request of 1000 particles is about 60 kB
         let mut input = BufReader::with_capacity(1 << 20, std::io::stdin().lock());
         let mut output = BufWriter::new(std::io::stdout().lock());
@@ -76,37 +132,24 @@ pub fn run(args: DecideArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     };
     let listener = std::net::TcpListener::bind(addr).with_context(|| format!("--listen {addr}"))?;
-    eprintln!("listening on {}", listener.local_addr()?);
-    for stream in listener.incoming() {
-        let stream = match stream {
-            Ok(s) => s,
-            Err(e) => {
-                eprintln!("accepting a connection: {e}");
-                continue;
-            }
-        };
-        let mut mine = policy.fork()?;
-        std::thread::spawn(move || {
-            let peer = stream
-                .peer_addr()
-                .map_or_else(|_| "?".to_string(), |a| a.to_string());
-            let _ = stream.set_nodelay(true);
-            let result = stream
-                .try_clone()
-                .map_err(anyhow::Error::from)
-                .and_then(|w| {
-                    let mut input = BufReader::with_capacity(1 << 20, stream);
-                    let mut output = BufWriter::new(w);
-                    Ok(rtqmdp_serve::serve(&mut mine, &mut input, &mut output)?)
-                });
-            match result {
-                Ok(s) => eprintln!(
-                    "{peer}: closed after {} decisions, {} refused requests",
-                    s.decided, s.refused
-                ),
-                Err(e) => eprintln!("{peer}: {e:#}"),
-            }
-        });
-    }
+    let t0 = Instant::now();
+    let server = rtqmdp_serve::Server::start(
+        &policy,
+        listener,
+        &limits,
+        Arc::new(|e: &Event<'_>| eprintln!("{e}")),
+    )?;
+    drop(policy);
+    eprintln!(
+        "up to {} connections at once (workers ready in {:.0} ms); lines up to {} MiB, {} MiB of requests at once; idle timeout {} s, write timeout {} s",
+        server.max_connections(),
+        t0.elapsed().as_secs_f64() * 1e3,
+        limits.max_line_bytes >> 20,
+        limits.in_flight_bytes >> 20,
+        limits.idle_timeout.as_secs_f64(),
+        limits.write_timeout.as_secs_f64(),
+    );
+    eprintln!("listening on {}", server.local_addr());
+    server.run()?;
     Ok(ExitCode::SUCCESS)
 }

@@ -200,6 +200,45 @@ impl<'p, T: ParticleTask> RealTimeQmdp<'p, T> {
         &self.solved
     }
 
+    /// Gives back the memory of the per-particle scratch beyond room for `particles`
+    /// particles (a server calls it after a large belief, so that one large request does not
+    /// keep its memory for the life of the decision maker). Decisions are unchanged: the
+    /// scratch is refilled from the belief on every call.
+    pub fn shrink_to(&mut self, particles: usize) {
+        fn shrink<X>(v: &mut Vec<X>, n: usize) {
+            v.truncate(n);
+            v.shrink_to(n);
+        }
+        shrink(&mut self.preps, particles);
+        shrink(&mut self.factors, particles);
+        shrink(&mut self.weights, particles);
+        shrink(&mut self.stand, particles);
+        shrink(&mut self.walk, particles);
+        shrink(&mut self.batch_w, particles);
+        shrink(&mut self.order, particles);
+        shrink(&mut self.q, 4 * particles);
+        self.batch.shrink_to(particles);
+    }
+
+    /// Particles the per-particle scratch holds without allocating: the largest capacity
+    /// among its buffers (what [`shrink_to`](Self::shrink_to) bounds).
+    pub fn capacity(&self) -> usize {
+        [
+            self.preps.capacity(),
+            self.factors.capacity(),
+            self.weights.capacity(),
+            self.stand.capacity(),
+            self.walk.capacity(),
+            self.batch_w.capacity(),
+            self.order.capacity(),
+            self.q.capacity() / 4,
+            self.batch.capacity(),
+        ]
+        .into_iter()
+        .max()
+        .unwrap_or(0)
+    }
+
     /// Decides with the configured deadline (if any).
     pub fn decide(
         &mut self,

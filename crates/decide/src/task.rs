@@ -110,6 +110,12 @@ pub trait ParticleBatch<P>: Default + Send {
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
+    /// Empties the buffer and gives back memory beyond room for `particles` particles (a
+    /// server calls it after a large request so that its memory returns to the allocator).
+    /// Whatever does not depend on the particles (tables of the task) is kept.
+    fn shrink_to(&mut self, particles: usize);
+    /// Particles the buffer holds without allocating.
+    fn capacity(&self) -> usize;
 }
 
 /// A plain array-of-structures [`ParticleBatch`]: the preps and factors as pushed.
@@ -142,6 +148,14 @@ impl<P: Copy + Send> ParticleBatch<P> for PrepBatch<P> {
     }
     fn len(&self) -> usize {
         self.preps.len()
+    }
+    fn shrink_to(&mut self, particles: usize) {
+        self.clear();
+        self.preps.shrink_to(particles);
+        self.factors.shrink_to(particles);
+    }
+    fn capacity(&self) -> usize {
+        self.preps.capacity().min(self.factors.capacity())
     }
 }
 

@@ -33,6 +33,14 @@ pub enum ServeError {
     /// The decision maker refused the belief or its tables.
     #[error(transparent)]
     Decide(#[from] rtqmdp_decide::DecideError),
+    /// A server limit is out of range ([`crate::listen::ListenLimits::check`]).
+    #[error("{field}: {what}")]
+    Limits {
+        /// The limit (`max_connections`, `idle_timeout`, …).
+        field: String,
+        /// What is wrong.
+        what: String,
+    },
     /// Reading requests or writing replies failed.
     #[error("{what}: {source}")]
     Io {

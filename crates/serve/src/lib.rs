@@ -12,6 +12,9 @@
 //!   every option considered with its Q, standard error and votes.
 //! * [`server`] — the JSON-lines loop behind `rtqmdp decide` (bounded line reads, an error
 //!   reply for a bad line, never a stop).
+//! * [`listen`] — the TCP server behind `rtqmdp decide --listen`: a fixed pool of workers
+//!   with their own decision makers, a cap on connections, a budget of request bytes in
+//!   flight, idle and write timeouts, accept errors backed off ([`ListenLimits`]).
 //! * [`registry`] — **where a task is registered for serving**: [`ServedTask`] and one entry
 //!   in [`registry::TASKS`].
 //!
@@ -41,6 +44,7 @@
 
 mod error;
 pub mod policy;
+pub mod listen;
 pub mod registry;
 pub mod request;
 pub mod server;
@@ -51,5 +55,6 @@ pub use error::ServeError;
 pub use policy::{CONFIG_KEY, DEFAULT_SEED, DecisionPolicy, OpenOptions};
 pub use registry::{ServedTask, TASKS};
 pub use request::{BallInput, Query, Reply, ReplyOption, Request, RobotBall, STAND};
-pub use server::{MAX_LINE_BYTES, serve};
+pub use listen::{ListenLimits, ListenStats, Server, ServerHandle, listen};
+pub use server::{MAX_LINE_BYTES, ServeOptions, serve, serve_with};
 pub use units::Units;

@@ -42,6 +42,8 @@ pub(crate) trait Decider: Send {
     fn fork(&self) -> Result<Box<dyn Decider>, ServeError>;
     fn file(&self) -> &PolicyFile;
     fn action_names(&self) -> Vec<String>;
+    fn shrink_to(&mut self, particles: usize);
+    fn capacity(&self) -> usize;
 }
 
 /// Real-time Q_MDP on a task and a memory-mapped policy it owns (shared with its forks).
@@ -142,6 +144,14 @@ impl<T: ServedTask> Decider for Served<T> {
             .iter()
             .map(|a| a.name.clone())
             .collect()
+    }
+
+    fn shrink_to(&mut self, particles: usize) {
+        self.qmdp.shrink_to(particles);
+    }
+
+    fn capacity(&self) -> usize {
+        self.qmdp.capacity()
     }
 }
 
@@ -347,6 +357,27 @@ impl DecisionPolicy {
                 .collect(),
             elapsed_us: d.elapsed.as_secs_f64() * 1e6,
         })
+    }
+
+    /// Gives back the memory of the reused buffers (the converted poses and weights, the
+    /// decision maker's per-particle scratch) beyond room for `particles` particles, so that
+    /// one large query does not keep its memory for the life of the policy. Replies are
+    /// unchanged (the buffers are refilled from every query).
+    pub fn shrink_to(&mut self, particles: usize) {
+        self.poses.clear();
+        self.poses.shrink_to(particles);
+        self.weights.clear();
+        self.weights.shrink_to(particles);
+        self.decider.shrink_to(particles);
+    }
+
+    /// Particles the reused buffers hold without allocating: the largest capacity among them
+    /// (what [`shrink_to`](Self::shrink_to) bounds).
+    pub fn buffer_capacity(&self) -> usize {
+        self.poses
+            .capacity()
+            .max(self.weights.capacity())
+            .max(self.decider.capacity())
     }
 
     /// The library's [`Decision`] for `query` as decision `k` (no allocation once the buffers

@@ -110,6 +110,19 @@ impl ParticleBatch<KeeperPrep> for KeeperBatch {
     fn len(&self) -> usize {
         self.len
     }
+
+    fn shrink_to(&mut self, particles: usize) {
+        self.clear();
+        // the pose-cell table depends on the task only: kept
+        self.blocks.truncate(particles.div_ceil(L));
+        self.blocks.shrink_to_fit();
+        self.flags.truncate(particles.div_ceil(4));
+        self.flags.shrink_to_fit();
+    }
+
+    fn capacity(&self) -> usize {
+        self.blocks.capacity() * L
+    }
 }
 
 impl KeeperBatch {
