@@ -43,8 +43,8 @@
 //! ```
 
 mod error;
-pub mod policy;
 pub mod listen;
+pub mod policy;
 pub mod registry;
 pub mod request;
 pub mod server;
@@ -52,9 +52,9 @@ pub mod solve;
 mod units;
 
 pub use error::ServeError;
+pub use listen::{ListenLimits, ListenStats, Server, ServerHandle, listen};
 pub use policy::{CONFIG_KEY, DEFAULT_SEED, DecisionPolicy, OpenOptions};
 pub use registry::{ServedTask, TASKS};
 pub use request::{BallInput, Query, Reply, ReplyOption, Request, RobotBall, STAND};
-pub use listen::{ListenLimits, ListenStats, Server, ServerHandle, listen};
 pub use server::{MAX_LINE_BYTES, ServeOptions, serve, serve_with};
 pub use units::Units;

@@ -669,10 +669,7 @@ fn worker(
     shared: &Shared,
 ) {
     loop {
-        let next = queue
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .recv();
+        let next = queue.lock().unwrap_or_else(PoisonError::into_inner).recv();
         let Ok(stream) = next else {
             return;
         };

@@ -172,11 +172,7 @@ fn read_line_charged<R: BufRead + ?Sized>(
             Err(e) => return Err(e),
         };
         if chunk.is_empty() {
-            return Ok(if any {
-                end(total, refused)
-            } else {
-                Line::End
-            });
+            return Ok(if any { end(total, refused) } else { Line::End });
         }
         any = true;
         let (part, used, done) = match chunk.iter().position(|&b| b == b'\n') {
