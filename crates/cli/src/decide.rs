@@ -102,16 +102,16 @@ fn limits(args: &DecideArgs) -> Result<ListenLimits> {
         write_timeout: seconds("--write-timeout", args.write_timeout)?,
         ..ListenLimits::default()
     };
-    limits.check().map_err(|e| {
-        let flag = match &e {
-            rtqmdp_serve::ServeError::Limits { field, .. } => match field.as_str() {
-                "max_line_bytes" => "--max-line-mib",
-                "in_flight_bytes" => "--in-flight-mib",
-                f => return anyhow::anyhow!("--{}: {e}", f.replace('_', "-")),
-            },
-            _ => "--listen",
-        };
-        anyhow::anyhow!("{flag}: {e}")
+    limits.check().map_err(|e| match e {
+        rtqmdp_serve::ServeError::Limits { field, what } => {
+            let flag = match field.as_str() {
+                "max_line_bytes" => "--max-line-mib".to_string(),
+                "in_flight_bytes" => "--in-flight-mib".to_string(),
+                f => format!("--{}", f.replace('_', "-")),
+            };
+            anyhow::anyhow!("{flag}: {what}")
+        }
+        e => e.into(),
     })?;
     Ok(limits)
 }

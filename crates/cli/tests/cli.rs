@@ -956,6 +956,10 @@ fn decide_serves_json_lines_on_stdin_and_over_tcp() {
             "3",
             "--listen",
             "127.0.0.1:0",
+            "--max-connections",
+            "1",
+            "--idle-timeout",
+            "1.5",
             "--policy",
         ])
         .arg(&out)
@@ -994,6 +998,49 @@ fn decide_serves_json_lines_on_stdin_and_over_tcp() {
             replies.iter().map(strip).collect::<Vec<_>>()
         );
     }
+    // one connection at a time: a second one gets the refusal line and is closed; the first
+    // is closed once idle
+    let a = std::net::TcpStream::connect(&addr).unwrap();
+    (&a).write_all(format!("{good}\n").as_bytes()).unwrap();
+    let mut ra = BufReader::new(a.try_clone().unwrap());
+    let mut l = String::new();
+    ra.read_line(&mut l).unwrap();
+    assert!(l.contains("\"action\""), "{l}");
+    let b = std::net::TcpStream::connect(&addr).unwrap();
+    let got: Vec<String> = BufReader::new(b).lines().map(|l| l.unwrap()).collect();
+    assert_eq!(got.len(), 1, "{got:?}");
+    assert!(
+        got[0].contains("server: busy: at most 1 connections"),
+        "{got:?}"
+    );
+    let t = std::time::Instant::now();
+    let rest: Vec<String> = ra.lines().map(|l| l.unwrap()).collect();
+    assert_eq!(rest.len(), 1, "{rest:?}");
+    assert!(rest[0].contains("server: idle"), "{rest:?}");
+    assert!(t.elapsed() < std::time::Duration::from_secs(10));
     server.kill().unwrap();
     server.wait().unwrap();
+    // the limits are checked before the folder is opened, naming the flag
+    let missing = dir.path().join("missing");
+    let m = missing.to_str().unwrap();
+    for (flag, value) in [
+        ("--max-connections", "0"),
+        ("--max-connections", "100000"),
+        ("--idle-timeout", "0"),
+        ("--write-timeout", "nan"),
+        ("--max-line-mib", "65"),
+        ("--in-flight-mib", "1"),
+    ] {
+        let o = rtqmdp(&[
+            "decide",
+            "--listen",
+            "127.0.0.1:0",
+            flag,
+            value,
+            "--policy",
+            m,
+        ]);
+        let err = assert_refused(&o, &[flag]);
+        assert!(!err.contains("missing"), "{err}");
+    }
 }

@@ -745,6 +745,7 @@ fn serve_connection(
         max_line_bytes: limits.max_line_bytes,
         keep_bytes: limits.keep_bytes,
         budget: Some(&shared.budget),
+        budget_wait: limits.idle_timeout,
     };
     let (stats, stop) = serve_loop(policy, &mut input, &mut output, &options);
     let end = match stop {

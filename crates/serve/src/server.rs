@@ -4,8 +4,10 @@
 use crate::error::{ServeError, bad};
 use crate::policy::DecisionPolicy;
 use crate::request::Request;
+use std::collections::BTreeSet;
 use std::io::{BufRead, Write};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex, PoisonError};
+use std::time::{Duration, Instant};
 
 /// Longest request line read (64 MiB, about two million particles); a longer line is
 /// skipped to its end without being kept in memory and answered with an error.
@@ -41,12 +43,28 @@ pub enum Line {
 /// each (which every connection may hold without asking). What a request costs in memory
 /// grows with its line (parsed particles, converted poses, the decision maker's scratch:
 /// about 23 times the line at the shortest particle text), so bounding the lines held at
-/// once bounds the memory of all requests in flight. A line that does not fit is skipped and
-/// answered with an error; the connection carries on.
+/// once bounds the memory of all requests in flight.
+///
+/// When the budget is used up, the line that started taking from it first (the oldest
+/// holder) waits for the others to give theirs back (at most
+/// [`ServeOptions::budget_wait`]); any other line that needs more is refused at once — read
+/// to its end, dropped and answered with an error, the connection carrying on. So among
+/// large lines arriving together the first one is served, instead of all of them running
+/// out of budget half-way.
 #[derive(Debug)]
 pub struct RequestBudget {
     limit: usize,
-    used: AtomicUsize,
+    state: Mutex<BudgetState>,
+    freed: Condvar,
+}
+
+/// What [`RequestBudget`] guards.
+#[derive(Debug, Default)]
+struct BudgetState {
+    used: usize,
+    next_ticket: u64,
+    /// The tickets of the lines holding bytes (the smallest is the oldest holder).
+    holders: BTreeSet<u64>,
 }
 
 impl RequestBudget {
@@ -54,7 +72,8 @@ impl RequestBudget {
     pub fn new(limit: usize) -> Self {
         Self {
             limit,
-            used: AtomicUsize::new(0),
+            state: Mutex::new(BudgetState::default()),
+            freed: Condvar::new(),
         }
     }
 
@@ -65,21 +84,51 @@ impl RequestBudget {
 
     /// Bytes in use now.
     pub fn in_use(&self) -> usize {
-        self.used.load(Ordering::Relaxed)
+        self.lock().used
     }
 
-    /// Takes `n` bytes if they fit.
-    fn take(&self, n: usize) -> bool {
-        self.used
-            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |u| {
-                u.checked_add(n).filter(|&t| t <= self.limit)
-            })
-            .is_ok()
+    fn lock(&self) -> std::sync::MutexGuard<'_, BudgetState> {
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Gives back `n` bytes taken before.
-    fn give(&self, n: usize) {
-        self.used.fetch_sub(n, Ordering::AcqRel);
+    /// Takes `n` more bytes for the line holding `ticket` (given one with its first bytes):
+    /// at once if they fit; the oldest holder waits up to `wait` for them; false otherwise.
+    fn take(&self, ticket: &mut Option<u64>, n: usize, wait: Duration) -> bool {
+        let mut s = self.lock();
+        let deadline = Instant::now() + wait;
+        loop {
+            if s.used.checked_add(n).is_some_and(|t| t <= self.limit) {
+                s.used += n;
+                if ticket.is_none() {
+                    let t = s.next_ticket;
+                    s.next_ticket += 1;
+                    s.holders.insert(t);
+                    *ticket = Some(t);
+                }
+                return true;
+            }
+            let oldest = ticket.is_some() && s.holders.first() == ticket.as_ref();
+            let now = Instant::now();
+            if !oldest || now >= deadline {
+                return false;
+            }
+            s = self
+                .freed
+                .wait_timeout(s, deadline - now)
+                .unwrap_or_else(PoisonError::into_inner)
+                .0;
+        }
+    }
+
+    /// Gives back `n` bytes taken for the line holding `ticket` (all it holds).
+    fn give(&self, ticket: &mut Option<u64>, n: usize) {
+        let mut s = self.lock();
+        s.used -= n;
+        if let Some(t) = ticket.take() {
+            s.holders.remove(&t);
+        }
+        drop(s);
+        self.freed.notify_all();
     }
 }
 
@@ -88,11 +137,24 @@ struct Charge<'a> {
     budget: Option<&'a RequestBudget>,
     free: usize,
     held: usize,
+    ticket: Option<u64>,
+    wait: Duration,
     /// The last line refused was refused by the allocator, not the budget.
     out_of_memory: bool,
 }
 
-impl Charge<'_> {
+impl<'a> Charge<'a> {
+    fn new(budget: Option<&'a RequestBudget>, free: usize, wait: Duration) -> Self {
+        Self {
+            budget,
+            free,
+            held: 0,
+            ticket: None,
+            wait,
+            out_of_memory: false,
+        }
+    }
+
     /// Makes sure that a line of `total` bytes is covered; false if the budget refuses.
     fn cover(&mut self, total: usize) -> bool {
         let Some(b) = self.budget else {
@@ -102,7 +164,7 @@ impl Charge<'_> {
         if need <= self.held {
             return true;
         }
-        if b.take(need - self.held) {
+        if b.take(&mut self.ticket, need - self.held, self.wait) {
             self.held = need;
             true
         } else {
@@ -115,7 +177,7 @@ impl Charge<'_> {
         if let Some(b) = self.budget
             && self.held > 0
         {
-            b.give(self.held);
+            b.give(&mut self.ticket, self.held);
             self.held = 0;
         }
     }
@@ -134,12 +196,7 @@ pub fn read_line_bounded<R: BufRead + ?Sized>(
     buf: &mut Vec<u8>,
     max: usize,
 ) -> std::io::Result<Line> {
-    let mut charge = Charge {
-        budget: None,
-        free: 0,
-        held: 0,
-        out_of_memory: false,
-    };
+    let mut charge = Charge::new(None, 0, Duration::ZERO);
     read_line_charged(reader, buf, max, &mut charge)
 }
 
@@ -215,6 +272,9 @@ pub struct ServeOptions<'a> {
     /// The budget of request bytes held at once, shared with other connections; `None`: no
     /// budget (only `max_line_bytes`).
     pub budget: Option<&'a RequestBudget>,
+    /// How long the oldest line holding budget waits for more when it is used up (see
+    /// [`RequestBudget`]).
+    pub budget_wait: Duration,
 }
 
 impl Default for ServeOptions<'_> {
@@ -225,6 +285,7 @@ impl Default for ServeOptions<'_> {
             max_line_bytes: MAX_LINE_BYTES,
             keep_bytes: KEEP_LINE_BYTES,
             budget: None,
+            budget_wait: Duration::ZERO,
         }
     }
 }
@@ -314,12 +375,7 @@ pub(crate) fn serve_loop<R: BufRead + ?Sized, W: Write + ?Sized>(
     let max = options.max_line_bytes;
     let keep = options.keep_bytes.min(max);
     let keep_particles = keep / MIN_PARTICLE_BYTES;
-    let mut charge = Charge {
-        budget: options.budget,
-        free: keep,
-        held: 0,
-        out_of_memory: false,
-    };
+    let mut charge = Charge::new(options.budget, keep, options.budget_wait);
     let mut buf = Vec::new();
     let mut stats = ServeStats::default();
     let mut k = 0u64;

@@ -435,6 +435,31 @@ fn a_line_over_the_budget_is_refused_and_the_connection_carries_on() {
     let got = without_time(serde_json::from_str(&l).unwrap());
     assert_eq!(got, expected[2]);
     drop((ra, rb, b));
+    // three such lines at once with room for one: the first to take from the budget is
+    // served (it waits for the others to give theirs back), the others are refused
+    let line = Arc::new(line);
+    let clients: Vec<_> = (0..3)
+        .map(|_| {
+            let s = TcpStream::connect(server.addr).unwrap();
+            let line = line.clone();
+            std::thread::spawn(move || {
+                (&s).write_all(line.as_bytes()).unwrap();
+                let mut r = BufReader::new(s);
+                let l = read_line(&mut r, Duration::from_secs(30)).unwrap();
+                (&r.get_ref().try_clone().unwrap())
+                    .shutdown(std::net::Shutdown::Write)
+                    .unwrap();
+                assert_eq!(read_line(&mut r, Duration::from_secs(30)).unwrap(), "");
+                l.contains("\"action\"")
+            })
+        })
+        .collect();
+    let decided = clients
+        .into_iter()
+        .map(|c| c.join().unwrap())
+        .filter(|&d| d)
+        .count();
+    assert!(decided >= 1, "none of three large lines was served");
     let stats = server.stop();
     assert_eq!(stats.panics, 0);
     assert_eq!(stats.in_flight_bytes, 0);
