@@ -384,30 +384,21 @@ pub(crate) fn serve_loop<R: BufRead + ?Sized, W: Write + ?Sized>(
             Ok(l) => l,
             Err(e) => return (stats, Some(Stop::Read(e))),
         };
-        let (text, ok) = match line {
+        let reply = match line {
             Line::End => return (stats, None),
-            Line::TooLong(n) => (
+            Line::TooLong(n) => Some((
                 error_json(&bad(
                     "request",
                     format!("a line of {n} bytes, longer than the limit of {max}"),
                 )),
                 false,
-            ),
-            Line::OverBudget(n) => (over_budget(n, &charge), false),
-            Line::Complete => {
-                if buf.iter().all(u8::is_ascii_whitespace) {
-                    continue;
-                }
-                reply_to_line(policy, &buf, k)
-            }
+            )),
+            Line::OverBudget(n) => Some((over_budget(n, &charge), false)),
+            // a blank line gets no reply (and is no request)
+            Line::Complete if buf.iter().all(u8::is_ascii_whitespace) => None,
+            Line::Complete => Some(reply_to_line(policy, &buf, k)),
         };
-        k += 1;
-        if ok {
-            stats.decided += 1;
-        } else {
-            stats.refused += 1;
-        }
-        // give back what a large request took before replying
+        // give back what a large line took before replying
         if buf.capacity() > keep {
             buf.clear();
             buf.shrink_to(keep);
@@ -417,6 +408,15 @@ pub(crate) fn serve_loop<R: BufRead + ?Sized, W: Write + ?Sized>(
             crate::listen::trim_heap();
         }
         charge.release();
+        let Some((text, ok)) = reply else {
+            continue;
+        };
+        k += 1;
+        if ok {
+            stats.decided += 1;
+        } else {
+            stats.refused += 1;
+        }
         if let Err(e) = output
             .write_all(text.as_bytes())
             .and_then(|()| output.write_all(b"\n"))

@@ -446,9 +446,7 @@ fn a_line_over_the_budget_is_refused_and_the_connection_carries_on() {
                 (&s).write_all(line.as_bytes()).unwrap();
                 let mut r = BufReader::new(s);
                 let l = read_line(&mut r, Duration::from_secs(30)).unwrap();
-                (&r.get_ref().try_clone().unwrap())
-                    .shutdown(std::net::Shutdown::Write)
-                    .unwrap();
+                r.get_ref().shutdown(std::net::Shutdown::Write).unwrap();
                 assert_eq!(read_line(&mut r, Duration::from_secs(30)).unwrap(), "");
                 l.contains("\"action\"")
             })
@@ -460,6 +458,16 @@ fn a_line_over_the_budget_is_refused_and_the_connection_carries_on() {
         .filter(|&d| d)
         .count();
     assert!(decided >= 1, "none of three large lines was served");
+    // a long blank line (no request, no reply) gives its budget back too
+    let c = TcpStream::connect(server.addr).unwrap();
+    let mut rc = BufReader::new(c.try_clone().unwrap());
+    (&c).write_all(&vec![b' '; 900 << 10]).unwrap();
+    (&c).write_all(b"\n").unwrap();
+    (&c).write_all(small.as_bytes()).unwrap();
+    let l = read_line(&mut rc, Duration::from_secs(10)).unwrap();
+    assert_eq!(without_time(serde_json::from_str(&l).unwrap()), expected[0]);
+    server.wait_for(Duration::from_secs(10), |s| s.in_flight_bytes == 0);
+    drop((rc, c));
     let stats = server.stop();
     assert_eq!(stats.panics, 0);
     assert_eq!(stats.in_flight_bytes, 0);
