@@ -24,9 +24,10 @@ use std::sync::Mutex;
 /// A library error as a Python exception with the library's message.
 fn to_py(e: ServeError) -> PyErr {
     match e {
-        ServeError::Request { .. } | ServeError::Task(_) | ServeError::Decide(_) => {
-            PyValueError::new_err(e.to_string())
-        }
+        ServeError::Request { .. }
+        | ServeError::Task(_)
+        | ServeError::Decide(_)
+        | ServeError::Limits { .. } => PyValueError::new_err(e.to_string()),
         ServeError::Folder { .. } | ServeError::Policy(_) | ServeError::Io { .. } => {
             PyOSError::new_err(e.to_string())
         }
