@@ -318,7 +318,7 @@ impl PolicyFile {
     /// V\* by global state index, read in place from the file's bytes.
     pub fn values(&self) -> &[f32] {
         let bytes = &self.bytes.as_slice()[self.layout.values_range()];
-        // SAFETY: the range starts at a multiple of 64 and the buffer is 8-byte aligned, so
+        // SAFETY: the range starts at a multiple of 64 and the buffer is 64-byte aligned, so
         // the pointer is aligned for f32; the slice is 4 n bytes inside the buffer (indexing checks
         // it; `verify_bytes` made sure it fits); any bit pattern is a valid f32; the target is
         // little-endian like the file.

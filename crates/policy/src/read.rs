@@ -86,19 +86,25 @@ fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// Bytes of a file read into memory, 8-byte aligned (so that a 64-byte aligned offset into
-/// it is aligned for `f32`).
+/// One cache line of an [`AlignedBytes`] buffer.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Line([u8; 64]);
+
+/// Bytes of a file read into memory, 64-byte aligned: a 64-byte aligned offset into it
+/// (where a policy file's V\* starts) is aligned for `f32` and starts a cache line, as in a
+/// memory map of the file.
 pub(crate) struct AlignedBytes {
-    words: Vec<u64>,
+    pages: Vec<Line>,
     len: usize,
 }
 
 impl AlignedBytes {
     /// The bytes.
     pub(crate) fn as_slice(&self) -> &[u8] {
-        // SAFETY: `words` holds at least `len` initialised bytes (`read_aligned` sizes it so);
+        // SAFETY: `pages` (cache lines) holds at least `len` initialised bytes (`read_aligned` sizes it so);
         // u8 has alignment 1.
-        unsafe { std::slice::from_raw_parts(self.words.as_ptr().cast::<u8>(), self.len) }
+        unsafe { std::slice::from_raw_parts(self.pages.as_ptr().cast::<u8>(), self.len) }
     }
 }
 
@@ -115,22 +121,22 @@ pub(crate) fn read_aligned(path: &Path, max: u64) -> Result<AlignedBytes, Policy
         });
     }
     let io = |e| PolicyError::io(path, e);
-    let mut words: Vec<u64> = Vec::new();
-    words
-        .try_reserve_exact((len as usize).div_ceil(8) + 1)
-        .map_err(|_| {
-            io(std::io::Error::other(format!(
-                "cannot allocate {len} bytes to read it"
-            )))
-        })?;
-    words.resize((len as usize).div_ceil(8) + 1, 0);
-    let cap = words.len() * 8;
-    // SAFETY: the u64 buffer is initialised (zeroed) and `cap` bytes long; u8 has alignment 1.
-    let buf = unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr().cast::<u8>(), cap) };
+    // one byte more than the file, so that a file grown since `metadata` is noticed
+    let pages_needed = (len as usize + 1).div_ceil(64);
+    let mut pages: Vec<Line> = Vec::new();
+    pages.try_reserve_exact(pages_needed).map_err(|_| {
+        io(std::io::Error::other(format!(
+            "cannot allocate {len} bytes to read it"
+        )))
+    })?;
+    pages.resize(pages_needed, Line([0; 64]));
+    let cap = pages.len() * 64;
+    // SAFETY: the lines are initialised (zeroed) and `cap` bytes long; u8 has alignment 1.
+    let buf = unsafe { std::slice::from_raw_parts_mut(pages.as_mut_ptr().cast::<u8>(), cap) };
     let mut filled = 0usize;
     loop {
         if filled == cap {
-            // longer than it was when opened (and than `len` + 8): refuse rather than chase it
+            // longer than it was when opened: refuse rather than chase it
             return Err(io(std::io::Error::other(
                 "the file grew while it was read (is it being written?)",
             )));
@@ -142,5 +148,5 @@ pub(crate) fn read_aligned(path: &Path, max: u64) -> Result<AlignedBytes, Policy
             Err(e) => return Err(io(e)),
         }
     }
-    Ok(AlignedBytes { words, len: filled })
+    Ok(AlignedBytes { pages, len: filled })
 }
