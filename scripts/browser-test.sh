@@ -133,8 +133,9 @@ body = re.search(r"<body([^>]*)>", dom)
 attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body.group(1))) if body else {}
 if attrs.get("errors") != "0" or attrs.get("step") != "1":
     failures.append(f"hostile log: the player did not run (errors {attrs.get('errors')}, step {attrs.get('step')})")
-elif "alert(1)" in dom.split('id="log"')[0]:
-    failures.append("hostile log: its text got out of the JSON element")
+elif dom.count("<script") != 2 or "<!--" in dom:
+    # the page has exactly its two script elements; the log's markup is text, not elements
+    failures.append(f"hostile log: its text became markup ({dom.count('<script')} script elements)")
 else:
     print("hostile log: the player runs (step 1, no script error)")
 
