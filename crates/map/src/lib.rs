@@ -171,70 +171,57 @@ impl OccupancyMap {
                 e.utf8_error().valid_up_to()
             ),
         })?;
-        let image = Self::image_path(&text, yaml)?;
-        let bytes = read_regular(&image)?;
-        Self::from_parts(&text, yaml, &bytes)
-    }
-
-    /// The image file the YAML text of `yaml` names (relative to the YAML's folder).
-    fn image_path(text: &str, yaml: &Path) -> Result<PathBuf, MapError> {
-        let y: MapYaml = serde_norway::from_str(text).map_err(|e| MapError::Yaml {
-            path: yaml.to_path_buf(),
-            what: e.to_string(),
-        })?;
-        let p = Path::new(&y.image);
-        let image = if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            yaml.parent().unwrap_or(Path::new(".")).join(p)
-        };
+        let y = parse_yaml(&text, yaml)?;
+        let t = Thresholds::check(&y, yaml)?;
+        let image = image_of(&y, yaml);
         match std::fs::metadata(&image) {
-            Ok(m) if m.is_file() => Ok(image),
-            Ok(m) => Err(MapError::Field {
-                path: yaml.to_path_buf(),
-                field: "image",
-                expected: "a regular image file",
-                got: format!(
-                    "{} ({})",
-                    image.display(),
-                    if m.is_dir() {
-                        "a folder"
-                    } else {
-                        "not a regular file"
-                    }
-                ),
-            }),
-            Err(_) => Err(MapError::Field {
-                path: yaml.to_path_buf(),
-                field: "image",
-                expected: "an existing image file",
-                got: format!("{} (not found)", image.display()),
-            }),
+            Ok(m) if m.is_file() => {}
+            Ok(m) => {
+                return Err(MapError::Field {
+                    path: yaml.to_path_buf(),
+                    field: "image",
+                    expected: "a regular image file",
+                    got: format!(
+                        "{} ({})",
+                        image.display(),
+                        if m.is_dir() {
+                            "a folder"
+                        } else {
+                            "not a regular file"
+                        }
+                    ),
+                });
+            }
+            Err(_) => {
+                return Err(MapError::Field {
+                    path: yaml.to_path_buf(),
+                    field: "image",
+                    expected: "an existing image file",
+                    got: format!("{} (not found)", image.display()),
+                });
+            }
         }
+        let bytes = read_regular(&image)?;
+        Self::from_checked(&t, image, &bytes)
     }
 
     /// A map from the text of its YAML file and the bytes of its image (what [`load`](Self::load)
     /// reads; `yaml` names the file in errors and the image is not opened). Every check of
     /// `load` but the files' own.
     pub fn from_parts(yaml_text: &str, yaml: &Path, image: &[u8]) -> Result<Self, MapError> {
-        let y: MapYaml = serde_norway::from_str(yaml_text).map_err(|e| MapError::Yaml {
-            path: yaml.to_path_buf(),
-            what: e.to_string(),
-        })?;
+        let y = parse_yaml(yaml_text, yaml)?;
         let t = Thresholds::check(&y, yaml)?;
-        let image_path = {
-            let p = Path::new(&y.image);
-            if p.is_absolute() {
-                p.to_path_buf()
-            } else {
-                yaml.parent().unwrap_or(Path::new(".")).join(p)
-            }
-        };
+        Self::from_checked(&t, image_of(&y, yaml), image)
+    }
+
+    /// The map of checked YAML fields and the bytes of the image at `image_path` (named in
+    /// errors).
+    fn from_checked(t: &Thresholds, image_path: PathBuf, image: &[u8]) -> Result<Self, MapError> {
         let pgm = Pgm::parse(image).map_err(|what| MapError::Pgm {
             path: image_path,
             what,
         })?;
-        Ok(Self::from_pgm(&pgm, &t))
+        Ok(Self::from_pgm(&pgm, t))
     }
 
     fn from_pgm(pgm: &Pgm, t: &Thresholds) -> Self {
@@ -416,6 +403,24 @@ impl Thresholds {
             free,
             negate,
         })
+    }
+}
+
+/// The YAML text of the file `yaml`, parsed.
+fn parse_yaml(text: &str, yaml: &Path) -> Result<MapYaml, MapError> {
+    serde_norway::from_str(text).map_err(|e| MapError::Yaml {
+        path: yaml.to_path_buf(),
+        what: e.to_string(),
+    })
+}
+
+/// The image file a map's YAML names (relative to the YAML's folder).
+fn image_of(y: &MapYaml, yaml: &Path) -> PathBuf {
+    let p = Path::new(&y.image);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        yaml.parent().unwrap_or(Path::new(".")).join(p)
     }
 }
 

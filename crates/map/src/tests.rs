@@ -154,27 +154,22 @@ fn extra_pixel_data_and_non_regular_images_are_named() {
     let e = OccupancyMap::load(&yaml).unwrap_err().to_string();
     assert!(e.contains("2 bytes after the 2 x 2 pixels"), "{e}");
 
-    let folder = dir.path().join("img");
-    std::fs::create_dir(&folder).unwrap();
-    std::fs::write(
-        dir.path().join("f.yaml"),
-        "image: img\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
-    )
-    .unwrap();
-    let e = OccupancyMap::load(&dir.path().join("f.yaml"))
-        .unwrap_err()
-        .to_string();
+    // a map YAML naming `image`, loaded: its error
+    let load_naming = |name: &str, image: &str| {
+        let y = dir.path().join(name);
+        std::fs::write(
+            &y,
+            format!("image: {image}\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"),
+        )
+        .unwrap();
+        OccupancyMap::load(&y).unwrap_err().to_string()
+    };
+    std::fs::create_dir(dir.path().join("img")).unwrap();
+    let e = load_naming("f.yaml", "img");
     assert!(e.contains("a folder") && !e.contains("not found"), "{e}");
     #[cfg(unix)]
     {
-        std::fs::write(
-            dir.path().join("d.yaml"),
-            "image: /dev/zero\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
-        )
-        .unwrap();
-        let e = OccupancyMap::load(&dir.path().join("d.yaml"))
-            .unwrap_err()
-            .to_string();
+        let e = load_naming("d.yaml", "/dev/zero");
         assert!(e.contains("not a regular file"), "{e}");
     }
     // the map's own save loads back to the same cells

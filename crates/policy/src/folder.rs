@@ -682,20 +682,25 @@ impl SolveFolder {
     /// proceed (another task's or configuration's solve it did not write, a damaged or
     /// unvouched folder, an unconverged solve without `req.allow_unconverged`).
     pub fn plan_use(&self, req: &Request<'_>) -> Result<Plan, PolicyError> {
+        self.plan(req).map(|(plan, _)| plan)
+    }
+
+    /// [`plan_use`](Self::plan_use), also returning the verified policy file of a
+    /// [`Plan::Reuse`] (so that it is not read and hashed again).
+    fn plan(&self, req: &Request<'_>) -> Result<(Plan, Option<PolicyFile>), PolicyError> {
+        let solve = |reason: String| Ok((Plan::Solve { reason }, None));
         let contents = self.contents()?;
         if req.force {
             let reason = match &contents {
                 Contents::Empty => format!("no solve in {} yet", self.dir.display()),
                 _ => format!("--force: solving again over {}", self.dir.display()),
             };
-            return Ok(Plan::Solve { reason });
+            return solve(reason);
         }
         let how =
             "Nothing was changed. Pass --force to solve again over it, or give another folder.";
         match contents {
-            Contents::Empty => Ok(Plan::Solve {
-                reason: format!("no solve in {} yet", self.dir.display()),
-            }),
+            Contents::Empty => solve(format!("no solve in {} yet", self.dir.display())),
             Contents::BadManifest(p) => Err(self.refused(format!(
                 "its {MANIFEST_FILE} {p}, so what the folder holds is unknown. {how}"
             ))),
@@ -722,13 +727,11 @@ impl SolveFolder {
                 let own = !req.explicit && m.written_by == req.command;
                 if m.task != req.task || m.config_hash != req.config_hash {
                     if own {
-                        return Ok(Plan::Solve {
-                            reason: format!(
-                                "{} holds {}; its configuration changed, so solving again",
-                                self.dir.display(),
-                                m.describe()
-                            ),
-                        });
+                        return solve(format!(
+                            "{} holds {}; its configuration changed, so solving again",
+                            self.dir.display(),
+                            m.describe()
+                        ));
                     }
                     return Err(self.refused(format!(
                         "holds {}; this command needs a `{}` solve with configuration hash {}. {how}",
@@ -737,13 +740,9 @@ impl SolveFolder {
                         req.config_hash
                     )));
                 }
-                let m = match self.verify() {
-                    Ok(m) => m,
-                    Err(e) if own => {
-                        return Ok(Plan::Solve {
-                            reason: format!("{e}; solving again"),
-                        });
-                    }
+                let (m, file) = match self.open_verified() {
+                    Ok(x) => x,
+                    Err(e) if own => return solve(format!("{e}; solving again")),
                     Err(e) => {
                         return Err(self.refused(format!("does not verify: {e}. {how}")));
                     }
@@ -754,7 +753,7 @@ impl SolveFolder {
                         m.describe()
                     )));
                 }
-                Ok(Plan::Reuse(m))
+                Ok((Plan::Reuse(m), Some(file)))
             }
         }
     }
@@ -768,23 +767,27 @@ impl SolveFolder {
         log: &mut dyn FnMut(&str),
         solve: impl FnOnce() -> Result<(), E>,
     ) -> Result<Reused, E> {
-        let solved_now = match self.plan_use(req)? {
-            Plan::Reuse(_) => {
+        let (solved_now, verified) = match self.plan(req)? {
+            (Plan::Reuse(m), file) => {
                 log(&format!(
                     "reusing {} (verified against its manifest; configuration hash {} matches)",
                     self.dir.display(),
                     req.config_hash
                 ));
-                false
+                (false, file.map(|f| (m, f)))
             }
-            Plan::Solve { reason } => {
+            (Plan::Solve { reason }, _) => {
                 log(&format!("{reason}; solving"));
                 solve()?;
-                true
+                (true, None)
             }
         };
-        // verified again as it is read for use: the bytes used are the bytes checked
-        let (manifest, file) = self.open_verified()?;
+        // the bytes used are the bytes checked: the reused file as verified, or the folder
+        // just written, verified as it is read
+        let (manifest, file) = match verified {
+            Some(x) => x,
+            None => self.open_verified()?,
+        };
         if manifest.task != req.task || manifest.config_hash != req.config_hash {
             return Err(self
                 .refused(format!(

@@ -18,6 +18,7 @@ use pyo3::types::{PyDict, PyList};
 use rtqmdp_serve::{
     BallInput, DecisionPolicy, OpenOptions, Query, Reply, ServeError, Units, solve::SolveRequest,
 };
+use rtqmdp_tasks::navigate::Reachability;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -350,59 +351,40 @@ fn solve(
     threads: usize,
     force: bool,
 ) -> PyResult<PathBuf> {
-    let manifest = py
-        .detach(|| {
-            rtqmdp_serve::solve::solve(&SolveRequest {
-                task,
-                config_toml: config_toml.as_deref(),
-                out: &out,
-                tolerance,
-                threads,
-                force,
-                written_by: "python solve",
-            })
+    py.detach(|| {
+        rtqmdp_serve::solve::solve(&SolveRequest {
+            task,
+            config_toml: config_toml.as_deref(),
+            out: &out,
+            tolerance,
+            threads,
+            force,
+            written_by: "python solve",
         })
-        .map_err(|e| {
-            // the folder rules speak the CLI's flags; say them as this function's arguments
-            let py_err = to_py(e);
-            let text = py_err.to_string();
-            if text.contains("--force") {
-                let text = text
-                    .replace("Pass --force", "Pass force=True")
-                    .replace("--force", "force=True")
-                    .replace("another --out", "another out=");
-                let text = text.split_once(": ").map_or(text.as_str(), |(_, t)| t);
-                return PyOSError::new_err(text.to_string());
-            }
-            py_err
-        })?;
-    // a warning the CLI prints: the goal unreachable from part of the map
-    let facts = std::fs::read(out.join(rtqmdp_policy::SOLVE_FILE))
-        .ok()
-        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok());
-    if let Some(r) = facts
-        .as_ref()
-        .and_then(|f| f["task_facts"]["reachability"].as_object())
-    {
-        let n = r
-            .get("unreachable_states")
-            .and_then(|v| v.as_u64())
-            .unwrap_or(0);
-        let of = r
-            .get("regular_states")
-            .and_then(|v| v.as_u64())
-            .unwrap_or(0);
-        if n > 0 {
-            let msg = std::ffi::CString::new(format!(
-                "the goal cannot be reached from {n} of the {of} regular states ({:.1} %): the free space is split; there the optimal policy drives into the nearest obstacle",
-                100.0 * n as f64 / of.max(1) as f64
-            ))
-            .unwrap_or_default();
-            let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
-            PyErr::warn(py, &category, &msg, 1)?;
+    })
+    .map_err(|e| {
+        // the folder rules speak the CLI's flags; say them as this function's arguments
+        let text = e.to_string();
+        if text.contains("--force") {
+            return PyOSError::new_err(
+                text.replace("--force", "force=True")
+                    .replace("another --out", "another out="),
+            );
         }
+        to_py(e)
+    })?;
+    // the warning the CLI prints: the goal unreachable from part of the map
+    let reachability = std::fs::read(out.join(rtqmdp_policy::SOLVE_FILE))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .and_then(|f| {
+            serde_json::from_value::<Reachability>(f["task_facts"]["reachability"].clone()).ok()
+        });
+    if let Some(w) = reachability.and_then(|r| r.warning()) {
+        let msg = std::ffi::CString::new(w).unwrap_or_default();
+        let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+        PyErr::warn(py, &category, &msg, 1)?;
     }
-    let _ = manifest;
     Ok(out)
 }
 

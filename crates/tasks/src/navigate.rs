@@ -233,7 +233,7 @@ pub fn parse_goal(text: &str) -> Result<[f64; 3], TaskError> {
 }
 
 /// What [`NavigateTask::reachability`] found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Reachability {
     /// Regular (non-final, in-domain) states.
     pub regular_states: u64,
