@@ -55,7 +55,7 @@ pub enum BenchCommand {
         #[arg(long)]
         solve: bool,
         /// Sweep mode of the solve (default: that of `solve navigate`, jacobi).
-        #[arg(long, value_enum, default_value_t = crate::solve::ModeArg::default_for(crate::tasks::TaskName::Navigate))]
+        #[arg(long, value_enum, default_value_t = crate::solve::ModeArg::Jacobi)]
         mode: crate::solve::ModeArg,
         /// Tolerance of the solve (max change of a sweep).
         #[arg(long, default_value_t = 0.01)]
@@ -314,7 +314,7 @@ fn navigate(
         .num_threads(threads)
         .build()?;
     let mode = SweepMode::BlockGaussSeidel {
-        block: crate::solve::DEFAULT_BLOCK,
+        block: rtqmdp_serve::solve::DEFAULT_BLOCK,
     };
     let b = task.backup();
     let n = b.n_states();
@@ -359,7 +359,7 @@ fn navigate(
         "threads": pool.current_num_threads(),
         "build_s": build_s,
         "stencil": {
-            "gauss_seidel_block": crate::solve::DEFAULT_BLOCK,
+            "gauss_seidel_block": rtqmdp_serve::solve::DEFAULT_BLOCK,
             "mean_stencil_entries": b.mean_stencil_len(),
             "sweep_s": sweep_s,
             "backups_per_s": rate,
@@ -396,10 +396,8 @@ fn match_bench(
         "bench match",
         reuse,
     )?;
-    let crate::tasks::Task::Keeper(keeper) = &p.task else {
-        unreachable!("asked for the keeper")
-    };
-    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &p.reused.file)?;
+    let keeper = &p.task;
+    let solved = rtqmdp_decide::Solved::from_file(keeper, &p.reused.file)?;
     let t0 = Instant::now();
     let results = p.pool.install(|| {
         keeper_match::run_all(
@@ -444,7 +442,7 @@ fn keeper_policy(
     policy: Option<std::path::PathBuf>,
     command: &'static str,
     flags: crate::solve::ReuseFlags,
-) -> Result<(crate::tasks::Task, rtqmdp_policy::Reused)> {
+) -> Result<(rtqmdp_tasks::KeeperTask, rtqmdp_policy::Reused)> {
     keeper_policy_with(policy, None, 0, command, flags)
 }
 
@@ -455,7 +453,7 @@ pub(crate) fn keeper_policy_with(
     threads: usize,
     command: &'static str,
     flags: crate::solve::ReuseFlags,
-) -> Result<(crate::tasks::Task, rtqmdp_policy::Reused)> {
+) -> Result<(rtqmdp_tasks::KeeperTask, rtqmdp_policy::Reused)> {
     let explicit = policy.is_some();
     let dir = policy.unwrap_or_else(|| "results/keeper".into());
     let reuse = crate::solve::Reuse {
@@ -463,13 +461,7 @@ pub(crate) fn keeper_policy_with(
         explicit,
         flags,
     };
-    crate::solve::ensure_policy_reused(
-        crate::tasks::TaskName::Keeper,
-        &dir,
-        config,
-        threads,
-        &reuse,
-    )
+    crate::solve::ensure_policy::<rtqmdp_tasks::KeeperTask>(&dir, config, threads, &reuse)
 }
 
 /// `particles`, checked: at least 1, at most the filter's cap.
@@ -516,10 +508,8 @@ fn soak(
     anyhow::ensure!(window > 0, "--window: expected at least 1, got 0");
     check_particles(particles)?;
     let (task, reused) = keeper_policy(policy, "bench soak", flags)?;
-    let crate::tasks::Task::Keeper(keeper) = &task else {
-        unreachable!("asked for the keeper")
-    };
-    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &reused.file)?;
+    let keeper = &task;
+    let solved = rtqmdp_decide::Solved::from_file(keeper, &reused.file)?;
     std::fs::create_dir_all(out)
         .with_context(|| format!("creating output folder {}", out.display()))?;
     let cfg = SoakConfig {
@@ -590,12 +580,7 @@ fn soak(
     Ok(ExitCode::SUCCESS)
 }
 
-/// `/proc/loadavg` without the process counts, or "unknown".
-pub(crate) fn loadavg() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "unknown".into())
-}
+pub(crate) use rtqmdp_mdp::limits::loadavg;
 
 fn decide(
     policy: Option<std::path::PathBuf>,
@@ -605,10 +590,8 @@ fn decide(
 ) -> Result<ExitCode> {
     check_particles(particles)?;
     let (task, reused) = keeper_policy(policy, "bench decide", flags)?;
-    let crate::tasks::Task::Keeper(keeper) = &task else {
-        unreachable!("asked for the keeper")
-    };
-    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &reused.file)?;
+    let keeper = &task;
+    let solved = rtqmdp_decide::Solved::from_file(keeper, &reused.file)?;
     eprintln!("timing decisions on one thread ...");
     let opts = rtqmdp_experiments::decide_bench::BenchOptions {
         particles,
@@ -628,11 +611,8 @@ fn model_error(
     seed: u64,
 ) -> Result<ExitCode> {
     use anyhow::Context;
-    let cfg = match crate::tasks::load_config(crate::tasks::TaskName::Keeper, config)? {
-        crate::tasks::TaskConfig::Keeper(c) => c,
-        _ => unreachable!("asked for the keeper"),
-    };
-    let task = rtqmdp_tasks::KeeperTask::new(*cfg)?;
+    let cfg = crate::tasks::load_config::<rtqmdp_tasks::KeeperTask>(config)?;
+    let task = rtqmdp_tasks::KeeperTask::new(cfg)?;
     let folder = rtqmdp_policy::SolveFolder::new(dir);
     let manifest = folder
         .verify()

@@ -148,10 +148,9 @@ pub fn run(args: ServeBenchArgs) -> Result<ExitCode> {
     }
     let mut policy = DecisionPolicy::open_with(&args.policy, &options)?;
     let full_build_ms = if args.full_build {
-        let name = <crate::tasks::TaskName as clap::ValueEnum>::from_str(policy.task(), false)
-            .map_err(|e| anyhow::anyhow!("--full-build: {e}"))?;
         let t = Instant::now();
-        crate::tasks::build(crate::tasks::load_config(name, None)?, None)?;
+        rtqmdp_serve::solve::build_named(policy.task(), None, None, None)
+            .map_err(|e| anyhow::anyhow!("--full-build: {e}"))?;
         Some(micros(t) / 1e3)
     } else {
         None

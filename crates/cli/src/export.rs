@@ -1,18 +1,20 @@
 //! `rtqmdp export-mdp TASK --out mdp.npz`.
 
-use crate::tasks::{Task, TaskName, build, load_config};
 use anyhow::{Context, Result, bail};
 use rtqmdp_mdp::Model;
 use rtqmdp_policy::GridJson;
 use rtqmdp_policy::mdp_export::{build_explicit, estimate_nonzeros, estimated_bytes};
+use rtqmdp_serve::TaskEntry;
+use rtqmdp_serve::solve::BuiltTask;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Arguments of `rtqmdp export-mdp`.
 #[derive(Debug, clap::Args)]
 pub struct ExportArgs {
-    /// The task.
-    pub task: TaskName,
+    /// The task (keeper, return, navigate).
+    #[arg(value_parser = crate::tasks::parse_task)]
+    pub task: &'static TaskEntry,
     /// The `.npz` file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -28,28 +30,24 @@ pub struct ExportArgs {
 }
 
 fn available_gib() -> f64 {
-    std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("MemAvailable:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
-        })
-        .map(|kb| kb / (1024.0 * 1024.0))
+    rtqmdp_mdp::limits::available_memory()
+        .map(|b| b as f64 / (1u64 << 30) as f64)
         .unwrap_or(8.0)
 }
 
 /// `rtqmdp export-mdp`.
 pub fn run(args: ExportArgs) -> Result<ExitCode> {
-    let mut config = load_config(args.task, args.config.as_deref())?;
-    if let Some(g) = args.discount {
-        config.set_discount(g);
-    }
-    let task = build(config, args.config.as_deref())?;
-    task.with_model(|model| export(model, &task, &args))
+    let text = crate::tasks::read_config(args.config.as_deref())?;
+    let task = rtqmdp_serve::solve::build_named(
+        args.task.name,
+        text.as_deref(),
+        args.config.as_deref(),
+        args.discount,
+    )?;
+    export(task.model(), task.as_ref(), &args)
 }
 
-fn export<M: Model + ?Sized>(model: &M, task: &Task, args: &ExportArgs) -> Result<ExitCode> {
+fn export(model: &dyn Model, task: &dyn BuiltTask, args: &ExportArgs) -> Result<ExitCode> {
     let n = model.space().len();
     let nnz = estimate_nonzeros(model, (n / 20_000).max(1));
     let bytes = estimated_bytes(nnz, n + 1, model.n_actions());
@@ -66,7 +64,7 @@ fn export<M: Model + ?Sized>(model: &M, task: &Task, args: &ExportArgs) -> Resul
         bail!(
             "the explicit {} MDP would have about {:.2e} non-zeros and need about {gib:.1} GiB in memory and on disk \
              (limit {limit:.1} GiB; raise it with --max-gib, or export a coarser grid with --config)",
-            args.task.as_str(),
+            args.task.name,
             nnz as f64
         );
     }
@@ -78,7 +76,7 @@ fn export<M: Model + ?Sized>(model: &M, task: &Task, args: &ExportArgs) -> Resul
     );
     let mdp = build_explicit(model);
     let header = rtqmdp_policy::PolicyHeader {
-        task: args.task.as_str().into(),
+        task: args.task.name.into(),
         space: model.space().clone(),
         actions: (0..model.n_actions())
             .map(|a| model.action_info(a))
@@ -87,7 +85,7 @@ fn export<M: Model + ?Sized>(model: &M, task: &Task, args: &ExportArgs) -> Resul
         solve: serde_json::Value::Null,
     };
     let info = serde_json::json!({
-        "task": args.task.as_str(),
+        "task": args.task.name,
         "config_hash": task.config_hash(),
         "rows": "grid cells in global order (sub-spaces in the order listed, each row-major like the .npy export), then one absorbing out-of-domain row",
         "terminal_rows": "final and out-of-domain cells are absorbing: self-loop, reward 0; their values are folded into R",

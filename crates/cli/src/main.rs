@@ -74,8 +74,9 @@ enum ConfigCommand {
     /// Print a task's configuration as TOML: the built-in defaults, or FILE checked and
     /// completed with the defaults.
     Show {
-        /// The task.
-        task: tasks::TaskName,
+        /// The task (keeper, return, navigate).
+        #[arg(value_parser = tasks::parse_task)]
+        task: &'static rtqmdp_serve::TaskEntry,
         /// A TOML file to check and print instead of the defaults.
         #[arg(long)]
         config: Option<std::path::PathBuf>,

@@ -98,8 +98,8 @@ pub fn method(name: &str) -> Result<MatchMethod, String> {
 
 /// The checked inputs of a match run.
 pub struct Prepared {
-    /// The keeper task and its policy file.
-    pub task: crate::tasks::Task,
+    /// The keeper task.
+    pub task: rtqmdp_tasks::KeeperTask,
     /// The policy folder's contents.
     pub reused: rtqmdp_policy::Reused,
     /// The match parameters.
@@ -168,10 +168,8 @@ pub fn run(args: MatchArgs) -> Result<ExitCode> {
         "match",
         args.reuse,
     )?;
-    let crate::tasks::Task::Keeper(keeper) = &p.task else {
-        unreachable!("asked for the keeper")
-    };
-    let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &p.reused.file)?;
+    let keeper = &p.task;
+    let solved = rtqmdp_decide::Solved::from_file(keeper, &p.reused.file)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating output folder {}", args.out.display()))?;
     eprintln!(

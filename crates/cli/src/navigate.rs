@@ -1,13 +1,13 @@
 //! `rtqmdp navigate`: seeded navigation trials on an occupancy-grid map with a simulated lidar
 //! and a lidar localiser, per decision maker (`rtqmdp_experiments::navigate_trials`).
 
-use crate::solve::{ReuseFlags, SolveArgs};
-use crate::tasks::{Task, TaskName, build, load_config};
+use crate::solve::ReuseFlags;
 use anyhow::{Context, Result, bail};
 use rtqmdp_experiments::navigate_trials::{self, NavMethod, NavigateConfig, StartKnowledge};
 use rtqmdp_experiments::reproduce::Progress;
 use rtqmdp_filter::FilterKind;
-use rtqmdp_policy::{Request, SolveFolder, write_atomically};
+use rtqmdp_policy::write_atomically;
+use rtqmdp_tasks::NavigateTask;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -105,52 +105,37 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
             on_map.join(", ")
         );
     }
-    let mut config = load_config(TaskName::Navigate, args.config.as_deref())?;
-    config.set_map_goal(args.map.as_deref(), args.goal.as_deref())?;
+    let mut config = crate::tasks::load_config::<NavigateTask>(args.config.as_deref())?;
+    let goal = args
+        .goal
+        .as_deref()
+        .map(|g| rtqmdp_tasks::navigate::parse_goal(g).context("--goal"))
+        .transpose()?;
+    <NavigateTask as rtqmdp_serve::ServedTask>::set_map_goal(
+        &mut config,
+        args.map.as_deref(),
+        goal,
+    );
     eprintln!("building the navigate task (map, stencils) ...");
-    let built = build(config, args.config.as_deref())?;
-    let Task::Navigate(task) = &built else {
-        unreachable!("asked for the navigate task")
-    };
     let policy_dir = args
         .policy
         .clone()
         .unwrap_or_else(|| args.out.join("policy"));
-    let folder = SolveFolder::new(&policy_dir);
-    let req = Request {
-        task: "navigate",
-        config_hash: built.config_hash(),
+    let reuse = crate::solve::Reuse {
         command: "navigate",
         explicit: args.policy.is_some(),
-        force: args.reuse.force,
-        allow_unconverged: args.reuse.allow_unconverged,
+        flags: args.reuse,
     };
-    let reused = folder.use_or_solve::<anyhow::Error>(&req, &mut |l| eprintln!("{l}"), || {
-        let solve = SolveArgs {
-            task: TaskName::Navigate,
-            out: policy_dir.clone(),
-            config: args.config.clone(),
-            map: args.map.clone(),
-            goal: args.goal.clone(),
-            threads: args.threads,
-            tolerance: 0.01,
-            discount: None,
-            max_sweeps: 100_000,
-            time_limit: None,
-            mode: None,
-            block: crate::solve::DEFAULT_BLOCK,
-            explicit: false,
-            checkpoint_every: 10,
-            resume: false,
-            force: true,
-        };
-        crate::solve::solve_task(&solve, &built, "navigate")?;
-        Ok(())
-    })?;
-    if let Some(w) = reused.unconverged_warning() {
-        eprintln!("warning: {w}");
-    }
-    let solved = rtqmdp_decide::Solved::from_file(task.as_ref(), &reused.file)?;
+    let (built, reused) = rtqmdp_serve::ensure_policy::<NavigateTask>(
+        &policy_dir,
+        config,
+        &rtqmdp_serve::solve::place_of(args.config.as_deref(), None),
+        args.threads,
+        &reuse.library(),
+        &mut crate::progress::CliSink,
+    )?;
+    let task = &built;
+    let solved = rtqmdp_decide::Solved::from_file(task, &reused.file)?;
     let cfg = NavigateConfig {
         trials: args.trials,
         first_seed: args.seed,

@@ -1,7 +1,6 @@
 //! `rtqmdp plot rollouts`: the paper's Fig. 4, π* trajectories with the state known.
 
-use crate::solve::{Reuse, ReuseFlags, ensure_policy_reused};
-use crate::tasks::{Task, TaskName};
+use crate::solve::{Reuse, ReuseFlags, ensure_policy};
 use anyhow::Result;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -47,10 +46,8 @@ pub fn run(cmd: PlotCommand) -> Result<ExitCode> {
     };
     let dir = args.policy.unwrap_or_else(|| "results/keeper".into());
     let (task, reused) =
-        ensure_policy_reused(TaskName::Keeper, &dir, args.config.as_deref(), 0, &reuse)?;
-    let Task::Keeper(keeper) = &task else {
-        unreachable!("asked for the keeper")
-    };
+        ensure_policy::<rtqmdp_tasks::KeeperTask>(&dir, args.config.as_deref(), 0, &reuse)?;
+    let keeper = &task;
     let summary = rtqmdp_experiments::fig4::draw(
         keeper,
         reused.file.policy(),

@@ -1,7 +1,27 @@
-//! A progress bar for value iteration (hidden when standard error is not a terminal).
+//! A progress bar for value iteration (hidden when standard error is not a terminal), and the
+//! CLI as the library's [`SolveSink`].
 
 use indicatif::{ProgressBar, ProgressStyle};
-use rtqmdp_mdp::{MdpError, Observer, Solution, SweepReport};
+use rtqmdp_mdp::{LogObserver, MdpError, Observer, Solution, SweepReport};
+use rtqmdp_serve::SolveSink;
+use std::io::IsTerminal;
+
+/// The library's solves as the CLI shows them: messages on standard error, a progress bar, and
+/// a log line every ten sweeps when standard error is not a terminal.
+pub struct CliSink;
+
+impl SolveSink for CliSink {
+    fn note(&mut self, line: &str) {
+        eprintln!("{line}");
+    }
+    fn observers(&mut self, task: &str) -> Vec<Box<dyn Observer>> {
+        let mut v: Vec<Box<dyn Observer>> = vec![Box::new(SolveProgress::new(task))];
+        if !std::io::stderr().is_terminal() {
+            v.push(Box::new(LogObserver::new(std::io::stderr(), 10)));
+        }
+        v
+    }
+}
 
 /// Shows sweeps, the current max change against the tolerance, and elapsed time.
 pub struct SolveProgress {

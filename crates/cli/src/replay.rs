@@ -1,8 +1,7 @@
 //! `rtqmdp replay`: an HTML page replaying a run — from an episode log, or by running one
 //! §3.4 trial and recording it.
 
-use crate::solve::{Reuse, ReuseFlags, ensure_policy_reused};
-use crate::tasks::{Task, TaskName};
+use crate::solve::{Reuse, ReuseFlags, ensure_policy};
 use anyhow::{Context, Result, bail};
 use rtqmdp_decide::Solved;
 use rtqmdp_experiments::episode::{EpisodeLog, EpisodeRecorder};
@@ -117,11 +116,9 @@ fn record_trial(args: &ReplayArgs, start: usize) -> Result<EpisodeLog> {
         .clone()
         .unwrap_or_else(|| "results/return".into());
     let (task, reused) =
-        ensure_policy_reused(TaskName::Return, &dir, args.config.as_deref(), 0, &reuse)?;
-    let Task::Return(ret) = &task else {
-        unreachable!("asked for the return task")
-    };
-    let solved = Solved::from_file(ret.as_ref(), &reused.file)?;
+        ensure_policy::<rtqmdp_tasks::ReturnTask>(&dir, args.config.as_deref(), 0, &reuse)?;
+    let ret = &task;
+    let solved = Solved::from_file(ret, &reused.file)?;
     let spec = TrialSpec {
         method: args.method,
         filter: args.filter,

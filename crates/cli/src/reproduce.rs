@@ -1,17 +1,13 @@
 //! `rtqmdp reproduce --out DIR`: the paper's experiments with one command. The reproduction
-//! itself lives in `rtqmdp_experiments::reproduce`; this file parses the flags and supplies
-//! what only the program decides: which policy folders may be reused or solved (the reuse
-//! rules of `crate::solve`) and the progress bars.
+//! itself lives in `rtqmdp_experiments::reproduce`; this file parses the flags, reads the
+//! configuration files and supplies the progress bars.
 
-use crate::solve::{Reuse, ReuseFlags, ensure_policy};
-use crate::tasks::{Task, TaskConfig, TaskName, load_config};
+use crate::solve::ReuseFlags;
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use rtqmdp_experiments::ExperimentError;
-use rtqmdp_experiments::reproduce::{self, Host, Options, Progress};
-use rtqmdp_policy::PolicyFile;
-use rtqmdp_tasks::{KeeperConfig, KeeperTask, ReturnConfig, ReturnTask};
-use std::path::{Path, PathBuf};
+use rtqmdp_experiments::reproduce::{self, Options, Progress, ProgressSink};
+use rtqmdp_tasks::{KeeperTask, ReturnTask};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Arguments of `rtqmdp reproduce`.
@@ -47,66 +43,16 @@ pub struct ReproduceArgs {
     pub reuse: ReuseFlags,
 }
 
-/// The CLI as the reproduction's host: policies by the reuse rules of `reproduce`, config
-/// files read with the CLI's input checks, indicatif progress bars.
-struct CliHost {
-    reuse: Reuse,
-}
+/// The CLI's progress displays for the reproduction: indicatif bars, and solves shown as
+/// `rtqmdp solve` shows them.
+struct CliProgress;
 
-/// An error of the CLI, handed to the library (the whole chain of causes in one message).
-fn host_error(e: anyhow::Error) -> ExperimentError {
-    ExperimentError::Host(format!("{e:#}"))
-}
-
-impl CliHost {
-    fn policy(
-        &self,
-        task: TaskName,
-        dir: &Path,
-        config: Option<&Path>,
-        threads: usize,
-    ) -> reproduce::Result<(Task, PolicyFile)> {
-        ensure_policy(task, dir, config, threads, &self.reuse).map_err(host_error)
-    }
-}
-
-impl Host for CliHost {
-    fn keeper_config(&self, file: Option<&Path>) -> reproduce::Result<KeeperConfig> {
-        match load_config(TaskName::Keeper, file).map_err(host_error)? {
-            TaskConfig::Keeper(c) => Ok(*c),
-            _ => unreachable!("asked for the keeper"),
-        }
-    }
-    fn return_config(&self, file: Option<&Path>) -> reproduce::Result<ReturnConfig> {
-        match load_config(TaskName::Return, file).map_err(host_error)? {
-            TaskConfig::Return(c) => Ok(*c),
-            _ => unreachable!("asked for the return task"),
-        }
-    }
-    fn keeper_policy(
-        &self,
-        dir: &Path,
-        config: Option<&Path>,
-        threads: usize,
-    ) -> reproduce::Result<(KeeperTask, PolicyFile)> {
-        match self.policy(TaskName::Keeper, dir, config, threads)? {
-            (Task::Keeper(t), f) => Ok((*t, f)),
-            _ => unreachable!("asked for the keeper"),
-        }
-    }
-    fn return_policy(
-        &self,
-        dir: &Path,
-        config: Option<&Path>,
-        threads: usize,
-    ) -> reproduce::Result<(ReturnTask, PolicyFile)> {
-        match self.policy(TaskName::Return, dir, config, threads)? {
-            (Task::Return(t), f) => Ok((*t, f)),
-            _ => unreachable!("asked for the return task"),
-        }
-    }
+impl ProgressSink for CliProgress {
     fn progress(&self, len: u64, what: &str) -> Box<dyn Progress + '_> {
         Box::new(Bar::new(len, what))
+    }
+    fn solves(&self) -> Box<dyn rtqmdp_serve::SolveSink + '_> {
+        Box::new(crate::progress::CliSink)
     }
 }
 
@@ -161,19 +107,29 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
     crate::limits::check_threads("--threads", args.threads)?;
     // every protocol counts its seeds up from --seed; none runs 2^32 of them
     crate::limits::seed_range("--seed", args.seed, 1 << 32)?;
-    let host = CliHost {
-        reuse: Reuse::own("reproduce", args.reuse),
+    let (keeper, ret) = if args.quick {
+        // --quick uses its own configurations
+        Default::default()
+    } else {
+        (
+            crate::tasks::load_config::<KeeperTask>(args.keeper_config.as_deref())?,
+            crate::tasks::load_config::<ReturnTask>(args.return_config.as_deref())?,
+        )
     };
     let options = Options {
         out: args.out,
         quick: args.quick,
         seed: args.seed,
         repetitions: args.repetitions,
-        keeper_config: args.keeper_config,
-        return_config: args.return_config,
+        keeper,
+        keeper_file: args.keeper_config,
+        ret,
+        return_file: args.return_config,
         sensitivity: args.sensitivity,
         threads: args.threads,
+        force: args.reuse.force,
+        allow_unconverged: args.reuse.allow_unconverged,
     };
-    reproduce::run(&options, &host)?;
+    reproduce::run(&options, &CliProgress)?;
     Ok(ExitCode::SUCCESS)
 }

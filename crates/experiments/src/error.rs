@@ -25,9 +25,12 @@ pub enum ExperimentError {
     /// Reading or writing JSON failed.
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),
-    /// The program running an experiment failed to provide what it needs (a policy).
-    #[error("{0}")]
-    Host(String),
+    /// A policy could not be solved, reused or opened, or a configuration was refused.
+    #[error(transparent)]
+    Serve(#[from] rtqmdp_serve::ServeError),
+    /// A task's configuration is invalid.
+    #[error(transparent)]
+    Task(#[from] rtqmdp_tasks::TaskError),
     /// Drawing a figure failed.
     #[error(transparent)]
     Plot(#[from] rtqmdp_plot::PlotError),

@@ -218,15 +218,7 @@ pub enum SoakEvent<'a> {
     Window(&'a SoakWindow),
 }
 
-/// A value of `/proc/self/status` (`VmRSS`, `VmHWM`, ...) in MiB; `None` when unavailable.
-pub fn proc_status_mib(key: &str) -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s
-        .lines()
-        .find(|l| l.strip_prefix(key).is_some_and(|r| r.starts_with(':')))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
-}
+pub use rtqmdp_mdp::limits::proc_status_mib;
 
 /// Resident memory of this process now \[MiB\] (`VmRSS`).
 pub fn rss_mib() -> Option<f64> {
@@ -256,8 +248,7 @@ pub fn preemptions() -> Option<u64> {
 
 /// The 1-minute load average (`/proc/loadavg`).
 pub fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
+    rtqmdp_mdp::limits::loadavg()
         .split_whitespace()
         .next()?
         .parse()

@@ -89,6 +89,29 @@ pub fn check_solve_memory(field: &str, states: u64, bytes_per_state: u64) -> Res
     )
 }
 
+/// A value of `/proc/self/status` (`VmRSS`, `VmHWM`, ...) in MiB; `None` when unavailable.
+pub fn proc_status_mib(key: &str) -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s
+        .lines()
+        .find(|l| l.strip_prefix(key).is_some_and(|r| r.starts_with(':')))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// The peak resident memory of this process so far \[MiB\] (`VmHWM`); `None` when unknown.
+pub fn peak_rss_mib() -> Option<f64> {
+    proc_status_mib("VmHWM")
+}
+
+/// The system's load averages over 1, 5 and 15 minutes as `/proc/loadavg` gives them (its
+/// first three fields), or `"unknown"`.
+pub fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

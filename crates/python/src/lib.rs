@@ -18,20 +18,30 @@ use pyo3::types::{PyDict, PyList};
 use rtqmdp_serve::{
     BallInput, DecisionPolicy, OpenOptions, Query, Reply, ServeError, Units, solve::SolveRequest,
 };
-use rtqmdp_tasks::navigate::Reachability;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
 /// A library error as a Python exception with the library's message.
 fn to_py(e: ServeError) -> PyErr {
-    match e {
-        ServeError::Request { .. }
-        | ServeError::Task(_)
-        | ServeError::Decide(_)
-        | ServeError::Limits { .. } => PyValueError::new_err(e.to_string()),
-        ServeError::Folder { .. } | ServeError::Policy(_) | ServeError::Io { .. } => {
-            PyOSError::new_err(e.to_string())
+    /// Whether the error is about files (`OSError`) rather than input (`ValueError`).
+    fn is_os(e: &ServeError) -> bool {
+        match e {
+            ServeError::Request { .. }
+            | ServeError::Task(_)
+            | ServeError::Decide(_)
+            | ServeError::Solve(_)
+            | ServeError::Limits { .. } => false,
+            ServeError::Folder { .. }
+            | ServeError::Policy(_)
+            | ServeError::Io { .. }
+            | ServeError::Plot(_) => true,
+            ServeError::Config { source, .. } => is_os(source),
         }
+    }
+    if is_os(&e) {
+        PyOSError::new_err(e.to_string())
+    } else {
+        PyValueError::new_err(e.to_string())
     }
 }
 
@@ -351,36 +361,31 @@ fn solve(
     threads: usize,
     force: bool,
 ) -> PyResult<PathBuf> {
-    py.detach(|| {
-        rtqmdp_serve::solve::solve(&SolveRequest {
-            task,
-            config_toml: config_toml.as_deref(),
-            out: &out,
-            tolerance,
-            threads,
-            force,
-            written_by: "python solve",
+    let (_, warnings) = py
+        .detach(|| {
+            rtqmdp_serve::solve::solve_warning(&SolveRequest {
+                task,
+                config_toml: config_toml.as_deref(),
+                out: &out,
+                tolerance,
+                threads,
+                force,
+                written_by: "python solve",
+            })
         })
-    })
-    .map_err(|e| {
-        // the folder rules speak the CLI's flags; say them as this function's arguments
-        let text = e.to_string();
-        if text.contains("--force") {
-            return PyOSError::new_err(
-                text.replace("--force", "force=True")
-                    .replace("another --out", "another out="),
-            );
-        }
-        to_py(e)
-    })?;
-    // the warning the CLI prints: the goal unreachable from part of the map
-    let reachability = std::fs::read(out.join(rtqmdp_policy::SOLVE_FILE))
-        .ok()
-        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-        .and_then(|f| {
-            serde_json::from_value::<Reachability>(f["task_facts"]["reachability"].clone()).ok()
-        });
-    if let Some(w) = reachability.and_then(|r| r.warning()) {
+        .map_err(|e| {
+            // the folder rules speak the CLI's flags; say them as this function's arguments
+            let text = e.to_string();
+            if text.contains("--force") {
+                return PyOSError::new_err(
+                    text.replace("--force", "force=True")
+                        .replace("another --out", "another out="),
+                );
+            }
+            to_py(e)
+        })?;
+    // the warnings the CLI prints: the goal unreachable from part of the map
+    for w in warnings {
         let msg = std::ffi::CString::new(w).unwrap_or_default();
         let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
         PyErr::warn(py, &category, &msg, 1)?;

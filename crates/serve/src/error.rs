@@ -33,6 +33,22 @@ pub enum ServeError {
     /// The decision maker refused the belief or its tables.
     #[error(transparent)]
     Decide(#[from] rtqmdp_decide::DecideError),
+    /// A figure could not be drawn or written.
+    #[error(transparent)]
+    Plot(#[from] rtqmdp_plot::PlotError),
+    /// A solve's value iteration or checkpoint failed.
+    #[error(transparent)]
+    Solve(#[from] rtqmdp_mdp::MdpError),
+    /// A task's configuration failed its checks (`place`: the file or the built-in
+    /// configuration).
+    #[error("{place}: {source}")]
+    Config {
+        /// Where the configuration came from (`config file F`, `built-in configuration`).
+        place: String,
+        /// What is wrong.
+        #[source]
+        source: Box<ServeError>,
+    },
     /// A server limit is out of range ([`crate::listen::ListenLimits::check`]).
     #[error("{field}: {what}")]
     Limits {

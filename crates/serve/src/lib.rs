@@ -43,6 +43,7 @@
 //! ```
 
 mod error;
+mod figures;
 pub mod listen;
 pub mod policy;
 pub mod registry;
@@ -54,7 +55,10 @@ mod units;
 pub use error::ServeError;
 pub use listen::{ListenLimits, ListenStats, Server, ServerHandle, listen};
 pub use policy::{CONFIG_KEY, DEFAULT_SEED, DecisionPolicy, OpenOptions};
-pub use registry::{ServedTask, TASKS};
+pub use registry::{Catalog, ServedTask, TASKS, TaskEntry};
 pub use request::{BallInput, Query, Reply, ReplyOption, Request, RobotBall, STAND};
 pub use server::{MAX_LINE_BYTES, ServeOptions, serve, serve_with};
+pub use solve::{
+    NamedSolve, Quiet, Reuse, SolveSettings, SolveSink, ensure_policy, solve_into, solve_named,
+};
 pub use units::Units;

@@ -175,7 +175,7 @@ impl<T: ServedTask> Decider for Served<T> {
 /// only.
 pub struct DecisionPolicy {
     decider: Box<dyn Decider>,
-    entry: &'static TaskEntry,
+    entry: TaskEntry,
     dir: PathBuf,
     manifest: Manifest,
     names: Vec<String>,
@@ -208,16 +208,28 @@ impl DecisionPolicy {
     /// manifest's task for decisions from the configuration the folder records (or
     /// `options.config_toml`), refusing a policy solved for another configuration.
     pub fn open_with(dir: &Path, options: &OpenOptions) -> Result<Self, ServeError> {
+        Self::open_in(&registry::Catalog::builtin(), dir, options)
+    }
+
+    /// [`open_with`](Self::open_with) for a folder of any task of `catalog` (a task of your
+    /// own registered with [`Catalog::register`](registry::Catalog::register)).
+    pub fn open_in(
+        catalog: &registry::Catalog,
+        dir: &Path,
+        options: &OpenOptions,
+    ) -> Result<Self, ServeError> {
         let folder = SolveFolder::new(dir);
         let (manifest, file) = folder.open_verified()?;
-        let entry = registry::find(&manifest.task).ok_or_else(|| ServeError::Folder {
-            dir: dir.to_path_buf(),
-            what: format!(
-                "a solve of task {:?}, which is not served (served: {})",
-                manifest.task,
-                registry::names()
-            ),
-        })?;
+        let entry = *catalog
+            .find(&manifest.task)
+            .ok_or_else(|| ServeError::Folder {
+                dir: dir.to_path_buf(),
+                what: format!(
+                    "a solve of task {:?}, which is not served (served: {})",
+                    manifest.task,
+                    catalog.names()
+                ),
+            })?;
         let recorded = file
             .header()
             .solve
@@ -340,7 +352,7 @@ impl DecisionPolicy {
             &mut *self.decider,
             &mut self.poses,
             &mut self.weights,
-            self.entry,
+            &self.entry,
             self.seed,
             query,
             k,
@@ -398,7 +410,7 @@ impl DecisionPolicy {
             &mut *self.decider,
             &mut self.poses,
             &mut self.weights,
-            self.entry,
+            &self.entry,
             self.seed,
             query,
             k,

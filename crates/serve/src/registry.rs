@@ -6,20 +6,29 @@ use crate::error::ServeError;
 use crate::policy::{Decider, Served};
 use crate::request::RobotBall;
 use rtqmdp_decide::ParticleTask;
-use rtqmdp_mdp::{ExplicitBackup, MdpError, Solution, ValueIteration};
-use rtqmdp_policy::{Manifest, PolicyFile};
+use rtqmdp_mdp::{Backup, Model, StencilBackup, SweepMode};
+use rtqmdp_policy::PolicyFile;
 use rtqmdp_tasks::{
     BallEstimate, KeeperConfig, KeeperTask, NavigateConfig, NavigateTask, ReturnConfig, ReturnTask,
     TaskError,
 };
 
-/// A particle task that can be opened for decisions from a solve folder.
-pub trait ServedTask: ParticleTask + Send + Sync + Sized + 'static {
+/// A task of the catalog: everything the tools ask of a task by its name — its configuration
+/// (`config show`), solving (the Bellman operator and sweep mode it prefers), export, what a
+/// solve folder records, its figures, opening for decisions and serving. Implement it for the
+/// task's type and add one [`entry`] to [`TASKS`] (or [`Catalog::register`] it at run time).
+pub trait ServedTask: ParticleTask + Model + Send + Sync + Sized + 'static {
     /// Its configuration (TOML; missing fields take the defaults).
-    type Config: serde::de::DeserializeOwned + serde::Serialize + Default + Clone;
+    type Config: serde::de::DeserializeOwned + serde::Serialize + Default + Clone + Send + Sync;
 
     /// Whether a request may carry a ball estimate.
     const HAS_BALL: bool;
+
+    /// Other names the command line accepts for it.
+    const ALIASES: &'static [&'static str] = &[];
+
+    /// One line saying what the task is (the command line's help).
+    const ABOUT: &'static str;
 
     /// The configuration hash of the task `config` gives, computed without building it (a
     /// map task reads its map): compared with a policy's before anything large is built.
@@ -28,6 +37,24 @@ pub trait ServedTask: ParticleTask + Send + Sync + Sized + 'static {
     /// The number of states a solve of `config` has, computed from its axes (a map task
     /// reads its map) without building anything.
     fn state_count(config: &Self::Config) -> Result<u64, TaskError>;
+
+    /// The discount γ of `config`, to override it (`--discount`).
+    fn discount_mut(config: &mut Self::Config) -> &mut f64;
+
+    /// Sets the map file and the goal pose (metres, radians) of a task on a map; returns
+    /// `false`, changing nothing, for a task without a map.
+    fn set_map_goal(
+        _config: &mut Self::Config,
+        _map: Option<&std::path::Path>,
+        _goal: Option<[f64; 3]>,
+    ) -> bool {
+        false
+    }
+
+    /// Why `config` cannot be checked as it stands (a map task without its map), if it cannot.
+    fn unchecked_note(_config: &Self::Config) -> Option<&'static str> {
+        None
+    }
 
     /// The task for decisions: the grid, the cell kinds and the rewards, never the sampled
     /// transition tables (they are sampled on first use only, which decisions never make).
@@ -39,19 +66,26 @@ pub trait ServedTask: ParticleTask + Send + Sync + Sized + 'static {
     /// The complete task for solving (transition tables sampled).
     fn build(config: Self::Config) -> Result<Self, TaskError>;
 
-    /// Value iteration on the task with `vi` (the keeper's factorised backup, the return
-    /// task's explicit successor lists), no observers.
-    fn run_value_iteration(&self, vi: &ValueIteration) -> Result<Solution, MdpError>;
+    /// The sweep mode a solve uses unless told otherwise.
+    fn default_mode() -> SweepMode {
+        SweepMode::BlockGaussSeidel {
+            block: crate::solve::DEFAULT_BLOCK,
+        }
+    }
+
+    /// Runs `f` on the Bellman operator a solve sweeps (a factorised or compiled backup,
+    /// bit-identical to the task's explicit model).
+    fn with_backup<R>(&self, f: impl FnOnce(&dyn Backup) -> R) -> Result<R, TaskError>;
 
     /// Statistics of the task's transition tables for `solve.json` (null when it has none).
     fn table_stats(&self) -> serde_json::Value {
         serde_json::Value::Null
     }
 
-    /// Facts about the task a solve records in `solve.json` under `task_facts` (null: none): the
-    /// map task's reachability of the goal.
-    fn solve_facts(&self) -> serde_json::Value {
-        serde_json::Value::Null
+    /// Facts about the task a solve records in `solve.json` under `task_facts` (null: none),
+    /// with a warning for the user when there is one: the map task's reachability of the goal.
+    fn solve_facts(&self) -> (serde_json::Value, Option<String>) {
+        (serde_json::Value::Null, None)
     }
 
     /// The configuration a solve folder records for this task, built from `config` (a map
@@ -70,11 +104,25 @@ pub trait ServedTask: ParticleTask + Send + Sync + Sized + 'static {
     fn resolved_in(config: Self::Config, _dir: &std::path::Path) -> Self::Config {
         config
     }
+
+    /// Figures a solve writes into its folder `dir` beside its files, from V\* (`values`):
+    /// the map task's heat map per heading layer. Returns the files written.
+    fn figures(
+        &self,
+        _dir: &std::path::Path,
+        _values: &[f32],
+    ) -> Result<Vec<std::path::PathBuf>, ServeError> {
+        Ok(Vec::new())
+    }
 }
 
 impl ServedTask for KeeperTask {
     type Config = KeeperConfig;
     const HAS_BALL: bool = true;
+    const ABOUT: &'static str = "The goalkeeper of the paper's Table 1 (2,980,152 states).";
+    fn discount_mut(config: &mut KeeperConfig) -> &mut f64 {
+        &mut config.discount
+    }
     fn state_count(config: &KeeperConfig) -> Result<u64, TaskError> {
         config.state_count()
     }
@@ -87,8 +135,9 @@ impl ServedTask for KeeperTask {
     fn build(config: KeeperConfig) -> Result<Self, TaskError> {
         KeeperTask::new(config)
     }
-    fn run_value_iteration(&self, vi: &ValueIteration) -> Result<Solution, MdpError> {
-        vi.run(self, None, &mut [])
+    fn with_backup<R>(&self, f: impl FnOnce(&dyn Backup) -> R) -> Result<R, TaskError> {
+        // the factorised backup of the task itself
+        Ok(f(self))
     }
     fn table_stats(&self) -> serde_json::Value {
         KeeperTask::table_stats(self)
@@ -107,6 +156,11 @@ impl ServedTask for KeeperTask {
 impl ServedTask for ReturnTask {
     type Config = ReturnConfig;
     const HAS_BALL: bool = false;
+    const ALIASES: &'static [&'static str] = &["return-to-goal"];
+    const ABOUT: &'static str = "Return to the goal from anywhere on the field (21,870 states).";
+    fn discount_mut(config: &mut ReturnConfig) -> &mut f64 {
+        &mut config.discount
+    }
     fn state_count(config: &ReturnConfig) -> Result<u64, TaskError> {
         config.state_count()
     }
@@ -119,8 +173,9 @@ impl ServedTask for ReturnTask {
     fn build(config: ReturnConfig) -> Result<Self, TaskError> {
         ReturnTask::new(config)
     }
-    fn run_value_iteration(&self, vi: &ValueIteration) -> Result<Solution, MdpError> {
-        vi.run(&ExplicitBackup::new(self)?, None, &mut [])
+    fn with_backup<R>(&self, f: impl FnOnce(&dyn Backup) -> R) -> Result<R, TaskError> {
+        // the compiled stencils, bit-identical to the explicit model
+        Ok(f(&StencilBackup::new(self.stencil_model()?)?))
     }
     fn observation(_ball: Option<RobotBall>) -> Result<(), ServeError> {
         // (a ball is refused before: `HAS_BALL` is false)
@@ -131,6 +186,33 @@ impl ServedTask for ReturnTask {
 impl ServedTask for NavigateTask {
     type Config = NavigateConfig;
     const HAS_BALL: bool = false;
+    const ABOUT: &'static str = "Navigation to a goal pose on an occupancy-grid map (`--map FILE.yaml --goal X,Y,THETA`, metres and radians).";
+    fn discount_mut(config: &mut NavigateConfig) -> &mut f64 {
+        &mut config.discount
+    }
+    fn set_map_goal(
+        config: &mut NavigateConfig,
+        map: Option<&std::path::Path>,
+        goal: Option<[f64; 3]>,
+    ) -> bool {
+        if let Some(m) = map {
+            config.map = m.to_path_buf();
+        }
+        if let Some(g) = goal {
+            config.goal = Some(g);
+        }
+        true
+    }
+    fn unchecked_note(config: &NavigateConfig) -> Option<&'static str> {
+        config.map.as_os_str().is_empty().then_some(
+            "navigate: no map set; the configuration is checked by `solve navigate --map FILE --goal X,Y,THETA`",
+        )
+    }
+    /// Jacobi: the vectorised stencil sweep is several times faster than a Gauss–Seidel sweep
+    /// and needs about as many sweeps.
+    fn default_mode() -> SweepMode {
+        SweepMode::Jacobi
+    }
     fn state_count(config: &NavigateConfig) -> Result<u64, TaskError> {
         config.state_count()
     }
@@ -144,11 +226,21 @@ impl ServedTask for NavigateTask {
     fn build(config: NavigateConfig) -> Result<Self, TaskError> {
         NavigateTask::new(config)
     }
-    fn run_value_iteration(&self, vi: &ValueIteration) -> Result<Solution, MdpError> {
-        vi.run(self.backup(), None, &mut [])
+    fn with_backup<R>(&self, f: impl FnOnce(&dyn Backup) -> R) -> Result<R, TaskError> {
+        Ok(f(self.backup()))
     }
-    fn solve_facts(&self) -> serde_json::Value {
-        serde_json::json!({ "reachability": self.reachability() })
+    fn solve_facts(&self) -> (serde_json::Value, Option<String>) {
+        let r = self.reachability();
+        (serde_json::json!({ "reachability": r }), r.warning())
+    }
+    fn figures(
+        &self,
+        dir: &std::path::Path,
+        values: &[f32],
+    ) -> Result<Vec<std::path::PathBuf>, ServeError> {
+        let path = dir.join("value_heatmap.png");
+        crate::figures::navigate_heat_map(self, values, &path)?;
+        Ok(vec![path])
     }
     fn recorded_config(&self, _config: NavigateConfig) -> NavigateConfig {
         NavigateTask::recorded_config(self)
@@ -175,15 +267,37 @@ pub(crate) type OpenFn = fn(
     Option<&std::path::Path>,
 ) -> Result<Box<dyn Decider>, ServeError>;
 
-/// How to open one task's policy: its name in policy files and a constructor.
+/// One task of the catalog: its names, what it is, and the task's functions behind its name
+/// (built by [`entry`] from its [`ServedTask`] implementation).
 #[derive(Clone, Copy)]
 pub struct TaskEntry {
-    /// The task's name in policy files and manifests.
+    /// The task's name in policy files, manifests and on the command line.
     pub name: &'static str,
+    /// Other names the command line accepts.
+    pub aliases: &'static [&'static str],
+    /// One line saying what the task is.
+    pub about: &'static str,
     /// Whether its requests may carry a ball.
     pub has_ball: bool,
     pub(crate) open: OpenFn,
-    pub(crate) solve: fn(&crate::solve::SolveRequest<'_>) -> Result<Manifest, ServeError>,
+    pub(crate) solve: fn(
+        &crate::solve::NamedSolve<'_>,
+        &mut dyn crate::solve::SolveSink,
+    ) -> Result<rtqmdp_mdp::Solution, ServeError>,
+    pub(crate) show:
+        fn(Option<&str>, Option<&std::path::Path>) -> Result<crate::solve::ShownConfig, ServeError>,
+    pub(crate) build: fn(
+        Option<&str>,
+        Option<&std::path::Path>,
+        Option<f64>,
+    ) -> Result<Box<dyn crate::solve::BuiltTask>, ServeError>,
+}
+
+impl TaskEntry {
+    /// Whether `name` names this task (its name or an alias).
+    pub fn is_named(&self, name: &str) -> bool {
+        self.name == name || self.aliases.contains(&name)
+    }
 }
 
 impl std::fmt::Debug for TaskEntry {
@@ -198,25 +312,96 @@ impl std::fmt::Debug for TaskEntry {
 pub const fn entry<T: ServedTask>() -> TaskEntry {
     TaskEntry {
         name: T::NAME,
+        aliases: T::ALIASES,
+        about: T::ABOUT,
         has_ball: T::HAS_BALL,
         open: Served::<T>::open_boxed,
-        solve: crate::solve::solve_task::<T>,
+        solve: crate::solve::solve_named_task::<T>,
+        show: crate::solve::show_task::<T>,
+        build: crate::solve::build_task::<T>,
     }
 }
 
-/// Every task that can be served. **Add a task here** (after implementing [`ServedTask`]).
+/// The built-in tasks: **the one registration point of a task** (after implementing
+/// [`ServedTask`]). The command line, the server, the Python package and `reproduce` know a
+/// task from here.
 pub const TASKS: &[TaskEntry] = &[
     entry::<KeeperTask>(),
     entry::<ReturnTask>(),
     entry::<NavigateTask>(),
 ];
 
-/// The entry of the task named `name`.
-pub fn find(name: &str) -> Option<&'static TaskEntry> {
-    TASKS.iter().find(|t| t.name == name)
+/// A catalog of tasks: the built-in [`TASKS`], and more registered at run time (a task of
+/// your own, with one line: `Catalog::builtin().register::<MyTask>()`).
+#[derive(Debug, Clone)]
+pub struct Catalog {
+    entries: Vec<TaskEntry>,
 }
 
-/// The served tasks' names, comma separated (for messages).
+impl Catalog {
+    /// The built-in tasks.
+    pub fn builtin() -> Self {
+        Self {
+            entries: TASKS.to_vec(),
+        }
+    }
+
+    /// Adds task `T` (replacing a task of the same name).
+    pub fn register<T: ServedTask>(mut self) -> Self {
+        self.entries.retain(|e| e.name != T::NAME);
+        self.entries.push(entry::<T>());
+        self
+    }
+
+    /// The tasks, in registration order.
+    pub fn entries(&self) -> &[TaskEntry] {
+        &self.entries
+    }
+
+    /// The task named `name` (or an alias).
+    pub fn find(&self, name: &str) -> Option<&TaskEntry> {
+        self.entries.iter().find(|t| t.is_named(name))
+    }
+
+    /// The task named `name`, or an error listing the tasks.
+    pub fn require(&self, name: &str) -> Result<&TaskEntry, ServeError> {
+        self.find(name).ok_or_else(|| {
+            crate::error::bad(
+                "task",
+                format!(
+                    "{name:?} is not a task of the catalog (tasks: {})",
+                    self.names()
+                ),
+            )
+        })
+    }
+
+    /// The tasks' names, comma separated (for messages).
+    pub fn names(&self) -> String {
+        self.entries
+            .iter()
+            .map(|t| t.name)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// The built-in task named `name` (or an alias).
+pub fn find(name: &str) -> Option<&'static TaskEntry> {
+    TASKS.iter().find(|t| t.is_named(name))
+}
+
+/// The built-in task named `name`, or an error listing the tasks.
+pub fn require(name: &str) -> Result<&'static TaskEntry, ServeError> {
+    find(name).ok_or_else(|| {
+        crate::error::bad(
+            "task",
+            format!("{name:?} is not a task of the catalog (tasks: {})", names()),
+        )
+    })
+}
+
+/// The built-in tasks' names, comma separated (for messages).
 pub fn names() -> String {
     TASKS.iter().map(|t| t.name).collect::<Vec<_>>().join(", ")
 }

@@ -1,7 +1,8 @@
 //! `rtqmdp reproduce --out DIR`: the paper's experiments with one command, stitched into
 //! `DIR/report.md` — the plan, the runs, the results and the report, rendered from the
-//! configuration values. The program running it supplies the policies (solve or reuse, with
-//! its own rules for folders) and the progress display through [`Host`].
+//! configuration values. Its configurations come as values ([`Options`]); policies are solved
+//! or reused by the library's one folder rule ([`rtqmdp_serve::ensure_policy`]); the program
+//! running it supplies only a progress display ([`ProgressSink`]).
 
 mod study;
 mod traces;
@@ -17,6 +18,7 @@ use rtqmdp_decide::Solved;
 use rtqmdp_filter::FilterKind;
 use rtqmdp_plot::FieldPlot;
 use rtqmdp_policy::{PolicyFile, write_atomically};
+use rtqmdp_serve::SolveSink;
 use rtqmdp_tasks::{KeeperConfig, KeeperTask, ReturnConfig, ReturnTask};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -39,15 +41,23 @@ pub struct Options {
     pub seed: u64,
     /// Seeds per start pose for §3.4 (default 20; quick 1).
     pub repetitions: Option<usize>,
-    /// The keeper configuration file (defaults if absent; ignored with `quick`).
-    pub keeper_config: Option<PathBuf>,
-    /// The return-to-goal configuration file, whose world the §3.4 trials also use (defaults
-    /// if absent; ignored with `quick`).
-    pub return_config: Option<PathBuf>,
+    /// The keeper configuration (ignored with `quick`).
+    pub keeper: KeeperConfig,
+    /// The file it was read from, named in the report's commands (`None`: the defaults).
+    pub keeper_file: Option<PathBuf>,
+    /// The return-to-goal configuration, whose world the §3.4 trials also use (ignored with
+    /// `quick`).
+    pub ret: ReturnConfig,
+    /// The file it was read from (`None`: the defaults).
+    pub return_file: Option<PathBuf>,
     /// Run the sensitivity study even with `quick`.
     pub sensitivity: bool,
     /// Worker threads for the solves and the trials (0: one per core).
     pub threads: usize,
+    /// Solve again over policy folders holding something reproduce did not write.
+    pub force: bool,
+    /// Use policies that stopped before converging (reported).
+    pub allow_unconverged: bool,
 }
 
 /// A progress display of `len` units of work.
@@ -58,29 +68,58 @@ pub trait Progress: Sync {
     fn finish(&self);
 }
 
-/// What the reproduction needs from the program running it.
-pub trait Host: Sync {
-    /// The keeper configuration of `file` (the defaults when `None`), read and parsed.
-    fn keeper_config(&self, file: Option<&Path>) -> Result<KeeperConfig>;
-    /// The return-task configuration of `file` (the defaults when `None`).
-    fn return_config(&self, file: Option<&Path>) -> Result<ReturnConfig>;
-    /// The keeper of `config` and its policy, reused from the solve folder `dir` or solved
-    /// into it (with `threads` workers, 0 = all).
-    fn keeper_policy(
-        &self,
-        dir: &Path,
-        config: Option<&Path>,
-        threads: usize,
-    ) -> Result<(KeeperTask, PolicyFile)>;
-    /// The return task of `config` and its policy, reused from `dir` or solved into it.
-    fn return_policy(
-        &self,
-        dir: &Path,
-        config: Option<&Path>,
-        threads: usize,
-    ) -> Result<(ReturnTask, PolicyFile)>;
+/// What the reproduction needs from the program running it: progress displays.
+pub trait ProgressSink: Sync {
     /// A progress display for `len` units of `what`.
     fn progress(&self, len: u64, what: &str) -> Box<dyn Progress + '_>;
+    /// Where a solve's messages and progress go.
+    fn solves(&self) -> Box<dyn SolveSink + '_>;
+}
+
+/// A sink that shows nothing.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn inc(&self) {}
+    fn finish(&self) {}
+}
+
+impl ProgressSink for NoProgress {
+    fn progress(&self, _len: u64, _what: &str) -> Box<dyn Progress + '_> {
+        Box::new(NoProgress)
+    }
+    fn solves(&self) -> Box<dyn SolveSink + '_> {
+        Box::new(rtqmdp_serve::Quiet)
+    }
+}
+
+/// The task of `config` and its policy, reused from the solve folder `dir` or solved into it
+/// by the library's one folder rule (`reproduce` as the command; `file` names the
+/// configuration's source in messages).
+pub(crate) fn policy<T: rtqmdp_serve::ServedTask>(
+    dir: &Path,
+    config: T::Config,
+    file: Option<&Path>,
+    args: &Options,
+    sink: &dyn ProgressSink,
+) -> Result<(T, PolicyFile)> {
+    let reuse = rtqmdp_serve::Reuse {
+        command: "reproduce",
+        explicit: false,
+        force: args.force,
+        allow_unconverged: args.allow_unconverged,
+    };
+    let place = rtqmdp_serve::solve::place_of(file, None);
+    let (task, reused) = rtqmdp_serve::ensure_policy::<T>(
+        dir,
+        config,
+        &place,
+        args.threads,
+        &reuse,
+        sink.solves().as_mut(),
+    )?;
+    Ok((task, reused.file))
 }
 
 /// The settings a run uses, written into the report.
@@ -106,7 +145,7 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
 }
 
 /// Runs the reproduction as `args` say and writes `args.out/report.md`; returns its path.
-pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
+pub fn run(args: &Options, host: &dyn ProgressSink) -> Result<PathBuf> {
     let t0 = Instant::now();
     let out = &args.out;
     std::fs::create_dir_all(out).map_err(io_error(out))?;
@@ -156,20 +195,41 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
 
     // 1. Policies.
     eprintln!("[1/8] policies");
-    let (kcfg, rcfg) = if args.quick {
+    let (kcfg, rcfg, kbase, rbase) = if args.quick {
+        // written as files so that the report's commands can name them
         let dir = out.join("configs");
         std::fs::create_dir_all(&dir).map_err(io_error(&dir))?;
         write_text(&dir.join("keeper-quick.toml"), QUICK_KEEPER)?;
         write_text(&dir.join("return-quick.toml"), QUICK_RETURN)?;
-        (
-            Some(dir.join("keeper-quick.toml")),
-            Some(dir.join("return-quick.toml")),
-        )
+        let kpath = dir.join("keeper-quick.toml");
+        let rpath = dir.join("return-quick.toml");
+        let kbase: KeeperConfig =
+            rtqmdp_tasks::parse_toml(QUICK_KEEPER, &format!("config file {}", kpath.display()))?;
+        let rbase: ReturnConfig =
+            rtqmdp_tasks::parse_toml(QUICK_RETURN, &format!("config file {}", rpath.display()))?;
+        (Some(kpath), Some(rpath), kbase, rbase)
     } else {
-        (args.keeper_config.clone(), args.return_config.clone())
+        (
+            args.keeper_file.clone(),
+            args.return_file.clone(),
+            args.keeper.clone(),
+            args.ret.clone(),
+        )
     };
-    let (keeper, kfile) = host.keeper_policy(&out.join("keeper"), kcfg.as_deref(), args.threads)?;
-    let (ret, rfile) = host.return_policy(&out.join("return"), rcfg.as_deref(), args.threads)?;
+    let (keeper, kfile) = policy::<KeeperTask>(
+        &out.join("keeper"),
+        kbase.clone(),
+        kcfg.as_deref(),
+        args,
+        host,
+    )?;
+    let (ret, rfile) = policy::<ReturnTask>(
+        &out.join("return"),
+        rbase.clone(),
+        rcfg.as_deref(),
+        args,
+        host,
+    )?;
     let (keeper, ret) = (&keeper, &ret);
     let ksolved = Solved::from_file(keeper, &kfile)?;
     let rsolved = Solved::from_file(ret, &rfile)?;
@@ -276,15 +336,15 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
         eprintln!("[5/8] sensitivity study ({reps} seeds per start and variant)");
         let study = study::run(&study::StudyInputs {
             out,
-            threads: args.threads,
+            options: args,
             host,
             pool: &pool,
             seed: args.seed,
             starts: &plan.starts,
             repetitions: reps,
             trial: plan.trial,
-            return_config: rcfg.as_deref(),
-            keeper_config: kcfg.as_deref(),
+            return_config: &rbase,
+            keeper_config: &kbase,
             rsolved,
             ksolved,
             main_results: &results,

@@ -3,7 +3,7 @@
 //! policies solved anew where the MDP changes. Work already done is reused: policies by their
 //! configuration hash (`ensure_policy`), trials by a key of everything they depend on.
 
-use super::{Host, Result};
+use super::{Options, ProgressSink, Result};
 use crate::ExperimentError;
 use crate::error::io_error;
 use crate::fig6::{self, Fig6Run};
@@ -21,10 +21,10 @@ use std::time::Instant;
 pub struct StudyInputs<'a> {
     /// The reproduction's output folder (the study writes under `sensitivity/`).
     pub out: &'a Path,
-    /// Worker threads for solves.
-    pub threads: usize,
-    /// Who solves (or reuses) the variants' policies.
-    pub host: &'a dyn Host,
+    /// The reproduction's options (threads and reuse flags for the variants' solves).
+    pub options: &'a Options,
+    /// Where the solves' progress goes.
+    pub host: &'a dyn ProgressSink,
     /// The pool the trials run in.
     pub pool: &'a rayon::ThreadPool,
     /// Base seed.
@@ -35,10 +35,10 @@ pub struct StudyInputs<'a> {
     pub repetitions: usize,
     /// The trials' settings (the variants change `rtqmdp_stand_still` only).
     pub trial: TrialConfig,
-    /// The configuration files of the main run (`None`: the defaults).
-    pub return_config: Option<&'a Path>,
+    /// The configuration of the main run's return task.
+    pub return_config: &'a ReturnConfig,
     /// Likewise for the keeper.
-    pub keeper_config: Option<&'a Path>,
+    pub keeper_config: &'a KeeperConfig,
     /// The main run's return-to-goal policy and task.
     pub rsolved: Solved<'a, ReturnTask>,
     /// The main run's keeper policy and task.
@@ -95,7 +95,8 @@ fn mdp_part(world: &WorldConfig, base: &WorldConfig) -> WorldConfig {
 
 /// The folder of a variant's policy of task `name` (`"return"`, `"keeper"`): variants with the
 /// same MDP share the folder of the first of them. The variant's configuration is written
-/// there as TOML (`NAME.toml`); returns the folder and that file.
+/// there as TOML (`NAME.toml`, a record for the user: the solve takes the value); returns the
+/// folder and that file.
 fn variant_folder(
     name: &str,
     toml_text: &str,
@@ -177,8 +178,8 @@ fn cached_trials(
 /// Runs the study.
 pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
     let t0 = Instant::now();
-    let rbase = inp.host.return_config(inp.return_config)?;
-    let kbase = inp.host.keeper_config(inp.keeper_config)?;
+    let rbase = inp.return_config.clone();
+    let kbase = inp.keeper_config.clone();
     let rvariants = sensitivity::variants(&rbase.world);
     let kvariants = sensitivity::variants(&kbase.world);
     let root = inp.out.join("sensitivity");
@@ -246,7 +247,13 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
             )?;
             let (pdir, cfg) =
                 variant_folder("return", &to_toml(&rcfg, true)?, key, &dir, &mut shared_r)?;
-            Some(inp.host.return_policy(&pdir, Some(&cfg), inp.threads)?)
+            Some(super::policy::<ReturnTask>(
+                &pdir,
+                rcfg.clone(),
+                Some(&cfg),
+                inp.options,
+                inp.host,
+            )?)
         } else {
             None
         };
@@ -294,7 +301,13 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
                 )?;
                 let (pdir, cfg) =
                     variant_folder("keeper", &to_toml(&kcfg, true)?, key, &dir, &mut shared_k)?;
-                Some(inp.host.keeper_policy(&pdir, Some(&cfg), inp.threads)?)
+                Some(super::policy::<KeeperTask>(
+                    &pdir,
+                    kcfg.clone(),
+                    Some(&cfg),
+                    inp.options,
+                    inp.host,
+                )?)
             } else {
                 None
             };
