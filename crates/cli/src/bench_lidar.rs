@@ -56,7 +56,7 @@ fn tracked_cloud(t: Pose, n: usize) -> Vec<Pose> {
 
 /// `rtqmdp bench lidar`.
 pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
-    crate::bench::check_particles(args.particles)?;
+    crate::bench_keeper::check_particles(args.particles)?;
     anyhow::ensure!(
         (1..=4096).contains(&args.beams),
         "--beams: expected 1 to 4096"

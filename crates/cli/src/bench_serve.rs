@@ -129,7 +129,7 @@ fn line_of(p: &[[f64; 3]], b: &Option<BallInput>) -> String {
 pub fn run(args: ServeBenchArgs) -> Result<ExitCode> {
     anyhow::ensure!(args.rounds >= 1, "--rounds: expected at least 1");
     anyhow::ensure!(args.requests >= 1, "--requests: expected at least 1");
-    crate::bench::check_particles(args.particles)?;
+    crate::bench_keeper::check_particles(args.particles)?;
     let options = OpenOptions {
         config_toml: None,
         seed: args.seed,
@@ -221,7 +221,7 @@ pub fn run(args: ServeBenchArgs) -> Result<ExitCode> {
         "ratio_server_line_p50_to_rust_p50": line_work.p50 / rust.p50,
         "ratio_pipe_p50_to_rust_p50": pipe.p50 / rust.p50,
         "mean_line_bytes": lines.iter().map(String::len).sum::<usize>() / lines.len(),
-        "loadavg": crate::bench::loadavg(),
+        "loadavg": rtqmdp_mdp::limits::loadavg(),
         "note": "rust_decide_us: DecisionPolicy::decide_raw (check, unit conversion, real-time Q_MDP); server_line_us: one request line parsed, checked, decided and its reply serialised, in process; server_pipe_round_trip_us: a line written to a running `rtqmdp decide` and its reply read back (pipe and scheduling included); *_ms of open and verify: per call, over --rounds calls",
     });
     println!("{}", serde_json::to_string_pretty(&report)?);

@@ -2,6 +2,7 @@
 //! the libraries, and prints; every algorithm lives in a library crate.
 
 mod bench;
+mod bench_keeper;
 mod bench_lidar;
 mod bench_serve;
 mod decide;

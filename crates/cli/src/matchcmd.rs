@@ -125,9 +125,10 @@ pub fn prepare(
         "--minutes: expected a length in [1, 1440] minutes, got {}",
         crate::limits::short_number(minutes)
     );
-    crate::bench::check_particles(particles)?;
+    crate::bench_keeper::check_particles(particles)?;
     crate::limits::check_threads("--threads", threads)?;
-    let (task, reused) = crate::bench::keeper_policy_with(policy, config, threads, command, flags)?;
+    let (task, reused) =
+        crate::bench_keeper::keeper_policy_with(policy, config, threads, command, flags)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

@@ -82,7 +82,7 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
     if !(1..=100_000).contains(&args.trials) {
         bail!("--trials: expected 1 to 100000, got {}", args.trials);
     }
-    crate::bench::check_particles(args.particles)?;
+    crate::bench_keeper::check_particles(args.particles)?;
     crate::limits::check_threads("--threads", args.threads)?;
     if !(args.max_time.is_finite() && args.max_time > 0.0 && args.max_time <= 86_400.0) {
         bail!(

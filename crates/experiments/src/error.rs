@@ -31,6 +31,9 @@ pub enum ExperimentError {
     /// A task's configuration is invalid.
     #[error(transparent)]
     Task(#[from] rtqmdp_tasks::TaskError),
+    /// Value iteration (a benchmark's solve) failed.
+    #[error(transparent)]
+    Solve(#[from] rtqmdp_mdp::MdpError),
     /// Drawing a figure failed.
     #[error(transparent)]
     Plot(#[from] rtqmdp_plot::PlotError),

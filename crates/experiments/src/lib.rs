@@ -20,6 +20,7 @@ pub mod return_trials;
 pub mod sensitivity;
 pub mod soak;
 pub mod stats;
+pub mod sweep_bench;
 pub mod table;
 
 pub use error::ExperimentError;

@@ -220,6 +220,23 @@ pub enum SoakEvent<'a> {
 
 pub use rtqmdp_mdp::limits::proc_status_mib;
 
+/// Writes a soak's `soak.csv` (per window) and `soak.json` (the report, with `warning` as its
+/// `policy_warning` when the policy did not converge) into `out` (created); returns their
+/// paths.
+pub fn write(
+    out: &std::path::Path,
+    report: &SoakReport,
+    warning: Option<String>,
+) -> Result<[std::path::PathBuf; 2], ExperimentError> {
+    std::fs::create_dir_all(out).map_err(crate::error::io_error(out))?;
+    let (csv_path, json_path) = (out.join("soak.csv"), out.join("soak.json"));
+    let csv = to_csv(report);
+    rtqmdp_policy::write_atomically(&csv_path, |w| w.write_all(csv.as_bytes()))?;
+    let json = crate::sweep_bench::with_policy_warning(report, warning)?;
+    rtqmdp_policy::write_atomically(&json_path, |w| w.write_all(json.as_bytes()))?;
+    Ok([csv_path, json_path])
+}
+
 /// Resident memory of this process now \[MiB\] (`VmRSS`).
 pub fn rss_mib() -> Option<f64> {
     proc_status_mib("VmRSS")

@@ -22,6 +22,7 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 mod lidar;
+mod synthetic;
 pub use lidar::{FreeSpaceMap, Lidar, LidarConfig, ObstacleGrid, Scan};
 
 /// Largest map accepted, in cells (a 32 768 × 32 768 map).
