@@ -313,3 +313,27 @@ def test_a_navigate_folder_opens_from_anywhere_and_warns_of_an_unreachable_goal(
     assert 0 < facts["unreachable_states"] < facts["regular_states"], facts
     d = p.decide(np.array([[2.4, 0.5, 0.0]]), units="m-rad")
     assert d.action
+
+
+def test_solve_writes_the_clis_files_byte_for_byte(tmp_path, return_dir):
+    """One task catalog, one solve path: `rtqmdp.solve` and `rtqmdp solve` give the same V*,
+    pi*, grid and recorded configuration for the same task and configuration."""
+    cfg = tmp_path / "keeper.toml"
+    cfg.write_text(QUICK_KEEPER)
+    cases = [("return", None, return_dir), ("keeper", QUICK_KEEPER, None)]
+    for task, text, py_dir in cases:
+        if py_dir is None:
+            py_dir = tmp_path / f"py-{task}"
+            rtqmdp.solve(task, text, out=str(py_dir))
+        cli_dir = tmp_path / f"cli-{task}"
+        args = [rtqmdp_bin(), "solve", task, "--out", str(cli_dir)]
+        if text is not None:
+            args += ["--config", str(cfg)]
+        subprocess.run(args, check=True, capture_output=True)
+        arrays = sorted(p.name for p in cli_dir.glob("*.npy"))
+        assert arrays and arrays == sorted(p.name for p in py_dir.glob("*.npy")), task
+        for name in arrays + ["grid.json"]:
+            assert (cli_dir / name).read_bytes() == (py_dir / name).read_bytes(), (task, name)
+        facts = [json.loads((d / "solve.json").read_text()) for d in (cli_dir, py_dir)]
+        for key in ("config_hash", "sweeps", "mode", "max_change", "config_toml"):
+            assert facts[0].get(key) == facts[1].get(key), (task, key)

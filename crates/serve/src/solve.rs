@@ -526,8 +526,6 @@ pub fn solve_warning(req: &SolveRequest<'_>) -> Result<(Manifest, Vec<String>), 
             threads: req.threads,
             force: req.force,
             written_by: req.written_by.to_string(),
-            // the Python binding's sweep mode before the catalog (changed in its own commit)
-            mode: Some(SweepMode::default()),
             ..SolveSettings::default()
         },
     };
