@@ -285,6 +285,37 @@ fn reproduce_quick_is_complete_and_identical_with_1_2_and_4_threads() {
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
+    // One catalog, one solve path: `rtqmdp solve` of the configuration reproduce records
+    // gives its policy folders' arrays byte for byte.
+    for (task, config) in [
+        ("keeper", "keeper-quick.toml"),
+        ("return", "return-quick.toml"),
+    ] {
+        let solo = dir.path().join(format!("solo-{task}"));
+        let cfg = one.join("configs").join(config);
+        let o = rtqmdp(&[
+            "solve",
+            task,
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            solo.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let arrays: Vec<_> = std::fs::read_dir(&solo)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .filter(|n| n.ends_with(".npy") || n == "grid.json")
+            .collect();
+        assert!(arrays.len() >= 3, "{arrays:?}");
+        for name in arrays {
+            assert!(
+                std::fs::read(solo.join(&name)).unwrap()
+                    == std::fs::read(one.join(task).join(&name)).unwrap(),
+                "{task}/{name}: reproduce and solve differ"
+            );
+        }
+    }
     for f in [
         "report.md",
         "trials.csv",
