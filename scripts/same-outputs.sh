@@ -18,7 +18,9 @@
 # counts are compared, with the soak's action digest.
 # Exits 0 when all are identical, 1 naming every file that differs or exists on one side only.
 # Takes two release builds and about two minutes of runs on 2 cores. To compare several
-# changes against one base, build it once and set SAME_OUTPUTS_BASE_BIN to its binary.
+# changes against one base, build it once and set SAME_OUTPUTS_BASE_BIN to its binary; to
+# skip the base's runs too, set SAME_OUTPUTS_BASE_RUN to the `base` folder of an earlier run
+# of this script against the same BASE (it is only read).
 set -euo pipefail
 
 if [[ $# -lt 1 ]]; then
@@ -32,7 +34,13 @@ head_target=${CARGO_TARGET_DIR:-$root/target}
 
 rm -rf "$work"
 mkdir -p "$work"
-if [[ -n "${SAME_OUTPUTS_BASE_BIN:-}" ]]; then
+if [[ -n "${SAME_OUTPUTS_BASE_RUN:-}" ]]; then
+    [[ -d "$SAME_OUTPUTS_BASE_RUN/quick" ]] || {
+        echo "SAME_OUTPUTS_BASE_RUN=$SAME_OUTPUTS_BASE_RUN holds no earlier base run" >&2
+        exit 2
+    }
+    base_bin=
+elif [[ -n "${SAME_OUTPUTS_BASE_BIN:-}" ]]; then
     base_bin=$SAME_OUTPUTS_BASE_BIN
 else
     git -C "$root" worktree add --detach "$work/base-src" "$base" >/dev/null
@@ -55,8 +63,13 @@ run() {
     "$bin" localize --filter uniform --out "$out/localize-uniform" >"$out/localize.log" 2>&1
     "$bin" localize --filter standard --out "$out/localize-standard" >>"$out/localize.log" 2>&1
 }
-echo "running $base ..." >&2
-run "$base_bin" "$work/base"
+if [[ -n "$base_bin" ]]; then
+    echo "running $base ..." >&2
+    run "$base_bin" "$work/base"
+else
+    echo "using the earlier run of $base in $SAME_OUTPUTS_BASE_RUN" >&2
+    ln -s "$(cd "$SAME_OUTPUTS_BASE_RUN" && pwd)" "$work/base"
+fi
 echo "running the working tree ..." >&2
 run "$head_target/release/rtqmdp" "$work/head"
 

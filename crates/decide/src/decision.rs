@@ -150,6 +150,19 @@ pub trait BeliefPolicy<O = ()> {
     fn act(&mut self, belief: &Belief<'_, O>) -> Option<usize> {
         self.decide(belief).ok().and_then(|d| d.choice.action())
     }
+
+    /// Makes the next decision draw its random numbers as decision `k` of `seed` (real-time
+    /// Q_MDP's streams); nothing for a decision maker that draws none (the default).
+    fn reseed_at(&mut self, _seed: u64, _k: u64) {}
+
+    /// Gives back the memory of per-particle buffers beyond room for `particles` particles
+    /// (nothing by default).
+    fn shrink_to(&mut self, _particles: usize) {}
+
+    /// Particles the per-particle buffers hold without allocating (0 by default: none kept).
+    fn capacity(&self) -> usize {
+        0
+    }
 }
 
 /// Picks the best option: highest value; ties go to standing still, then to the lowest action

@@ -25,6 +25,14 @@ pub enum DecideError {
         /// What was found.
         found: String,
     },
+    /// A decision method that is not registered.
+    #[error("unknown decision method {name:?}: expected one of {known}")]
+    UnknownMethod {
+        /// The name asked for (at most 40 characters of it).
+        name: String,
+        /// The registered names, comma-separated.
+        known: String,
+    },
     /// Opening a policy file failed.
     #[error("policy {path}: {source}")]
     Policy {

@@ -171,4 +171,11 @@ impl<T: ParticleTask> BeliefPolicy<T::Observation> for ExactQmdp<'_, T> {
     fn decide(&mut self, belief: &Belief<'_, T::Observation>) -> Result<Decision<'_>, DecideError> {
         ExactQmdp::decide(self, belief)
     }
+    fn shrink_to(&mut self, particles: usize) {
+        self.hist.truncate(particles);
+        self.hist.shrink_to(particles);
+    }
+    fn capacity(&self) -> usize {
+        self.hist.capacity()
+    }
 }

@@ -20,6 +20,8 @@
 //!   ([`RealTimeQmdp::decide_within`]).
 //! * [`ExactQmdp`] — eq. 1 on the particle histogram with the discrete P and R.
 //! * [`MeanPosePolicy`] — the §3.4 baselines impl 1 and impl 2 ([`StopRule`]).
+//! * [`Methods`] — **the one registry of decision methods** ([`Method`] names one,
+//!   [`DecisionMethod`] is what a new one implements).
 //! * [`FastPoseGrid`] — locating successors on an (x, y, θ) grid fast, for tasks' kernels.
 //!
 //! # Final states at decision time
@@ -103,6 +105,7 @@ pub mod belief;
 pub mod decision;
 mod error;
 pub mod exact;
+pub mod methods;
 mod normals;
 pub mod pose_grid;
 pub mod realtime;
@@ -115,6 +118,9 @@ pub use belief::Belief;
 pub use decision::{BeliefPolicy, Choice, Decision, OptionValue, OwnedDecision};
 pub use error::DecideError;
 pub use exact::ExactQmdp;
+pub use methods::{
+    BoxedPolicy, DecisionMethod, Method, MethodEntry, MethodOptions, Methods, builtin_entries, entry,
+};
 pub use pose_grid::{FastAxis, FastPoseGrid};
 pub use realtime::{Candidates, RealTimeQmdp, RtConfig, StandStillRule};
 pub use solved::{POLICY_FILE, Solved, open_policy};

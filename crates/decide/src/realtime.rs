@@ -537,4 +537,13 @@ impl<T: ParticleTask> BeliefPolicy<T::Observation> for RealTimeQmdp<'_, T> {
     fn decide(&mut self, belief: &Belief<'_, T::Observation>) -> Result<Decision<'_>, DecideError> {
         RealTimeQmdp::decide(self, belief)
     }
+    fn reseed_at(&mut self, seed: u64, k: u64) {
+        RealTimeQmdp::reseed_at(self, seed, k)
+    }
+    fn shrink_to(&mut self, particles: usize) {
+        RealTimeQmdp::shrink_to(self, particles)
+    }
+    fn capacity(&self) -> usize {
+        RealTimeQmdp::capacity(self)
+    }
 }
