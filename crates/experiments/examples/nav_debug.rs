@@ -94,7 +94,7 @@ fn main() {
     };
     let r = run_trial_with(
         solved,
-        NavMethod::Rtqmdp,
+        NavMethod::RTQMDP,
         kind,
         start,
         seed,

@@ -13,13 +13,12 @@
 //! is counted, and final state (iii) secures the ball (play restarts).
 
 use crate::ExperimentError;
-use crate::return_trials::Method;
 use crate::stats::poisson_interval95;
 use crate::table::CsvText;
 use rayon::prelude::*;
 use rtqmdp_decide::{
-    Belief, BeliefPolicy, Choice, DecideError, Decision, MeanPosePolicy, ParticleClass,
-    ParticleTask, Solved, StandStillRule,
+    Belief, BeliefPolicy, Choice, DecideError, Decision, MeanPosePolicy, Method, MethodOptions,
+    Methods, ParticleClass, ParticleTask, Solved, StandStillRule,
 };
 use rtqmdp_filter::{FilterKind, scatter_square};
 use rtqmdp_sim::closed_loop::{
@@ -34,16 +33,12 @@ use serde::Serialize;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// The keepers compared in a match.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
+/// The keepers compared in a match: a decision method of the registry
+/// ([`rtqmdp_decide::Methods`]) on the particle filter, or one of the match's extras.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum MatchMethod {
-    /// Real-time Q_MDP on the particle filter.
-    Rtqmdp,
-    /// Mean pose of the particles → π\* (always acts).
-    Impl1,
-    /// The same, standing still while the belief is too wide.
-    Impl2,
+    /// A registered decision method on the particle filter and the Kalman ball estimate.
+    Decide(Method),
     /// π\* of the true state (true pose and true ball): an upper reference.
     Oracle,
     /// No keeper: the ball passes where the keeper would be.
@@ -51,30 +46,79 @@ pub enum MatchMethod {
 }
 
 impl MatchMethod {
-    /// All five, in the report's order.
-    pub const ALL: [MatchMethod; 5] = [
-        MatchMethod::Rtqmdp,
-        MatchMethod::Impl1,
-        MatchMethod::Impl2,
+    /// Real-time Q_MDP on the particle filter.
+    pub const RTQMDP: MatchMethod = MatchMethod::Decide(Method::RTQMDP);
+    /// Impl 1: the mean pose of the particles → π\* (always acts).
+    pub const IMPL1: MatchMethod = MatchMethod::Decide(Method::IMPL1);
+    /// Impl 2: the same, standing still while the belief is too wide.
+    pub const IMPL2: MatchMethod = MatchMethod::Decide(Method::IMPL2);
+
+    /// The match's own extras, in the report's order.
+    pub const EXTRAS: [MatchMethod; 2] = [MatchMethod::Oracle, MatchMethod::NoKeeper];
+
+    /// The default five, in the report's order: the paper's three methods
+    /// ([`Method::PAPER`]) and the extras.
+    pub const DEFAULT: [MatchMethod; 5] = [
+        MatchMethod::RTQMDP,
+        MatchMethod::IMPL1,
+        MatchMethod::IMPL2,
         MatchMethod::Oracle,
         MatchMethod::NoKeeper,
     ];
 
-    /// The name in `match.csv`.
+    /// Every keeper a match knows, in the report's order: the built-in methods of the
+    /// registry ([`Method::BUILTIN`]), then the extras.
+    pub fn all() -> impl Iterator<Item = MatchMethod> {
+        Method::BUILTIN
+            .iter()
+            .map(|&m| MatchMethod::Decide(m))
+            .chain(Self::EXTRAS)
+    }
+
+    /// The name in `match.csv`: the method's registered name, `oracle` or `no_keeper`.
     pub fn as_str(self) -> &'static str {
         match self {
-            MatchMethod::Rtqmdp => "rtqmdp",
-            MatchMethod::Impl1 => "impl1",
-            MatchMethod::Impl2 => "impl2",
+            MatchMethod::Decide(m) => m.name(),
             MatchMethod::Oracle => "oracle",
             MatchMethod::NoKeeper => "no_keeper",
         }
     }
 
-    /// The method named `name` ([`as_str`](Self::as_str)).
+    /// The keeper named `name` ([`as_str`](Self::as_str)) among [`all`](Self::all).
     pub fn named(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.as_str() == name)
+        Self::all().find(|m| m.as_str() == name)
     }
+
+    /// The names of [`all`](Self::all), comma-separated.
+    pub fn names() -> String {
+        Self::all().map(|m| m.as_str()).collect::<Vec<_>>().join(", ")
+    }
+
+    /// Its position in the report's order ([`all`](Self::all); a method not built in comes
+    /// after them all).
+    fn rank(self) -> usize {
+        Self::all().position(|m| m == self).unwrap_or(usize::MAX)
+    }
+}
+
+impl Serialize for MatchMethod {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+/// The distinct keepers of `results` in the report's order (the built-in methods and the
+/// extras as [`MatchMethod::all`] lists them, then any other in order of appearance).
+pub fn methods_of(results: &[MatchResult]) -> Vec<MatchMethod> {
+    let mut out: Vec<MatchMethod> = Vec::new();
+    for r in results {
+        if !out.contains(&r.method) {
+            out.push(r.method);
+        }
+    }
+    // stable: methods that are not built in keep their order of appearance
+    out.sort_by_key(|m| m.rank());
+    out
 }
 
 /// The shortest match accepted \[min\].
@@ -530,6 +574,23 @@ pub fn run_match_with(
     cfg: &MatchConfig,
     observers: &mut [&mut dyn LoopObserver<BallEstimate>],
 ) -> Result<MatchResult, ExperimentError> {
+    run_match_in(&Methods::builtin(), solved, world, method, seed, cfg, observers)
+}
+
+/// [`run_match_with`] building the keeper's decision maker from `methods` (a registry with
+/// methods of your own).
+///
+/// # Errors
+/// As [`run_match_with`]; a method `methods` does not hold.
+pub fn run_match_in(
+    methods: &Methods<KeeperTask>,
+    solved: Solved<'_, KeeperTask>,
+    world: &World,
+    method: MatchMethod,
+    seed: u64,
+    cfg: &MatchConfig,
+    observers: &mut [&mut dyn LoopObserver<BallEstimate>],
+) -> Result<MatchResult, ExperimentError> {
     // at least a minute: play restarts within 30 s at most (the stall rule), so a shorter
     // match need hold no shot, and its per-20-minute rates would extrapolate nothing
     if !(cfg.minutes.is_finite() && cfg.minutes >= MIN_MATCH_MINUTES && cfg.minutes <= 24.0 * 60.0)
@@ -582,9 +643,11 @@ pub fn run_match_with(
         _ => &mut kalman,
     };
     let mut policy: Box<dyn BeliefPolicy<BallEstimate> + '_> = match method {
-        MatchMethod::Rtqmdp => Method::Rtqmdp.policy(solved, seed, StandStillRule::Voted)?,
-        MatchMethod::Impl1 => Method::Impl1.policy(solved, seed, StandStillRule::Voted)?,
-        MatchMethod::Impl2 => Method::Impl2.policy(solved, seed, StandStillRule::Voted)?,
+        MatchMethod::Decide(m) => methods.build(
+            m,
+            solved,
+            &MethodOptions::seeded(seed, StandStillRule::Voted),
+        )?,
         MatchMethod::Oracle => Box::new(MeanPosePolicy::impl1(solved)),
         MatchMethod::NoKeeper => Box::new(NoKeeper),
     };
@@ -874,9 +937,10 @@ pub struct MethodSummary {
     pub final_share: [f64; 3],
 }
 
-/// One [`MethodSummary`] per method present in `results`, in [`MatchMethod::ALL`]'s order.
+/// One [`MethodSummary`] per method present in `results`, in the report's order
+/// ([`methods_of`]).
 pub fn summarize(results: &[MatchResult]) -> Vec<MethodSummary> {
-    MatchMethod::ALL
+    methods_of(results)
         .into_iter()
         .filter_map(|m| {
             let rs: Vec<&MatchResult> = results.iter().filter(|r| r.method == m).collect();
@@ -931,11 +995,8 @@ pub fn draw_shot_maps(
     dir: &Path,
 ) -> Result<Vec<String>, ExperimentError> {
     let mut files = Vec::new();
-    for m in MatchMethod::ALL {
+    for m in methods_of(results) {
         let rs: Vec<&MatchResult> = results.iter().filter(|r| r.method == m).collect();
-        if rs.is_empty() {
-            continue;
-        }
         let goals: u64 = rs.iter().map(|r| r.goals).sum();
         let minutes: f64 = rs.iter().map(|r| r.minutes).sum();
         let mut plot = rtqmdp_plot::FieldPlot::new(
@@ -981,7 +1042,7 @@ pub fn clearly_fewer(a: &MethodSummary, b: &MethodSummary) -> bool {
 pub fn verdict(summary: &[MethodSummary]) -> Option<String> {
     let get = |m| summary.iter().find(|s| s.method == m);
     let none = get(MatchMethod::NoKeeper)?;
-    let q = get(MatchMethod::Rtqmdp)?;
+    let q = get(MatchMethod::RTQMDP)?;
     let o = get(MatchMethod::Oracle)?;
     let word = |s: &MethodSummary| {
         if clearly_fewer(s, none) {
@@ -1011,7 +1072,7 @@ pub fn verdict(summary: &[MethodSummary]) -> Option<String> {
         none.goals_per_20_hi,
         word(q),
         word(o),
-        [MatchMethod::Impl1, MatchMethod::Impl2]
+        [MatchMethod::IMPL1, MatchMethod::IMPL2]
             .iter()
             .filter_map(|&m| get(m))
             .map(|s| format!("{:.1}", s.goals_per_20))
@@ -1019,7 +1080,7 @@ pub fn verdict(summary: &[MethodSummary]) -> Option<String> {
             .join(" / "),
         q.goals_per_shot,
         o.goals_per_shot,
-        [MatchMethod::Impl1, MatchMethod::Impl2]
+        [MatchMethod::IMPL1, MatchMethod::IMPL2]
             .iter()
             .filter_map(|&m| get(m))
             .map(|s| format!("{:.2}", s.goals_per_shot))
@@ -1196,9 +1257,17 @@ mod tests {
 
     #[test]
     fn method_names_round_trip() {
-        for m in MatchMethod::ALL {
+        for m in MatchMethod::all() {
             assert_eq!(MatchMethod::named(m.as_str()), Some(m));
         }
         assert_eq!(MatchMethod::named("goalie"), None);
+        assert_eq!(
+            MatchMethod::names(),
+            "rtqmdp, exact, impl1, impl2, oracle, no_keeper"
+        );
+        assert_eq!(
+            MatchMethod::named("exact"),
+            Some(MatchMethod::Decide(Method::EXACT))
+        );
     }
 }

@@ -28,7 +28,7 @@ pub struct PlayVariant {
 /// The methods a variant is played with: the method under test, the oracle and no keeper
 /// (the mean-pose baselines are in the main table).
 pub const VARIANT_METHODS: [MatchMethod; 3] = [
-    MatchMethod::Rtqmdp,
+    MatchMethod::RTQMDP,
     MatchMethod::Oracle,
     MatchMethod::NoKeeper,
 ];
@@ -265,7 +265,7 @@ pub fn report_section(
                 )
             })
         };
-        let clear = match (get(MatchMethod::Rtqmdp), get(MatchMethod::NoKeeper)) {
+        let clear = match (get(MatchMethod::RTQMDP), get(MatchMethod::NoKeeper)) {
             (Some(q), Some(n)) => {
                 if keeper_match::clearly_fewer(q, n) {
                     "yes"
@@ -288,7 +288,7 @@ pub fn report_section(
             r,
             "| {} | {change} | {} | {} | {} | {clear} |",
             v.name,
-            cell(MatchMethod::Rtqmdp),
+            cell(MatchMethod::RTQMDP),
             cell(MatchMethod::Oracle),
             cell(MatchMethod::NoKeeper)
         )?;

@@ -202,7 +202,7 @@ pub fn trace_fig6(
         weights.resize(s.particles.len(), 1.0 / s.particles.len().max(1) as f64);
         rows.push(row(
             ("fig6a", "defaults"),
-            Method::Rtqmdp.as_str(),
+            Method::RTQMDP.as_str(),
             (0, spec.seed, spec.delta),
             s.step,
             s.step as f64 * world.action_duration,

@@ -5,15 +5,17 @@
 //! about the start, its true heading).
 //!
 //! A trial ends when the true pose is within the goal's tolerances (reached) or after
-//! `max_time_s` simulated seconds. Methods: real-time Q_MDP, the mean-pose policy (impl 1),
-//! impl 2, and π\* of the true pose (`oracle`, no localiser). Trials run in parallel; each is
+//! `max_time_s` simulated seconds. Methods: those of the registry (by default the paper's:
+//! real-time Q_MDP, the mean-pose policy impl 1, impl 2) and π\* of the true pose (`oracle`,
+//! no localiser). Trials run in parallel; each is
 //! seeded by its own seed alone, so results do not depend on the thread count, and every
 //! method and filter meets the same starts.
 
 use crate::ExperimentError;
-use crate::return_trials::Method;
 use rayon::prelude::*;
-use rtqmdp_decide::{BeliefPolicy, MeanPosePolicy, Solved, StandStillRule};
+use rtqmdp_decide::{
+    BeliefPolicy, MeanPosePolicy, Method, MethodOptions, Methods, Solved, StandStillRule,
+};
 use rtqmdp_filter::{FilterKind, Localiser};
 use rtqmdp_mdp::{CellKind, Model};
 use rtqmdp_sim::closed_loop::{BeliefSource, Fixed, LoopObserver, StopWhen, simulate};
@@ -23,40 +25,69 @@ use rtqmdp_world::{Pose, Rng64, rng_from_seed};
 use serde::Serialize;
 use std::fmt::Write as _;
 
-/// A decision maker of the navigation trials.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
-#[serde(rename_all = "snake_case")]
+/// A decision maker of the navigation trials: a decision method of the registry
+/// ([`rtqmdp_decide::Methods`]) on the localiser's particles, or the oracle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum NavMethod {
-    /// Real-time Q_MDP over the localiser's particles.
-    Rtqmdp,
-    /// π\* of the weighted mean pose.
-    Impl1,
-    /// The same, standing still while the belief is too wide.
-    Impl2,
+    /// A registered decision method over the localiser's particles.
+    Decide(Method),
     /// π\* of the true pose (no localiser).
     Oracle,
 }
 
 impl NavMethod {
-    /// All four, in table order.
-    pub const ALL: [NavMethod; 4] = [
-        NavMethod::Rtqmdp,
-        NavMethod::Impl1,
-        NavMethod::Impl2,
+    /// Real-time Q_MDP over the localiser's particles.
+    pub const RTQMDP: NavMethod = NavMethod::Decide(Method::RTQMDP);
+    /// Impl 1: π\* of the weighted mean pose.
+    pub const IMPL1: NavMethod = NavMethod::Decide(Method::IMPL1);
+    /// Impl 2: the same, standing still while the belief is too wide.
+    pub const IMPL2: NavMethod = NavMethod::Decide(Method::IMPL2);
+
+    /// The default four, in table order: the paper's three methods ([`Method::PAPER`]) and
+    /// the oracle.
+    pub const DEFAULT: [NavMethod; 4] = [
+        NavMethod::RTQMDP,
+        NavMethod::IMPL1,
+        NavMethod::IMPL2,
         NavMethod::Oracle,
     ];
-    /// The name in `navigate.csv`.
+
+    /// Every decision maker the trials know, in table order: the built-in methods of the
+    /// registry ([`Method::BUILTIN`]), then the oracle.
+    pub fn all() -> impl Iterator<Item = NavMethod> {
+        Method::BUILTIN
+            .iter()
+            .map(|&m| NavMethod::Decide(m))
+            .chain([NavMethod::Oracle])
+    }
+
+    /// The name in `navigate.csv`: the method's registered name or `oracle`.
     pub fn as_str(self) -> &'static str {
         match self {
-            NavMethod::Rtqmdp => "rtqmdp",
-            NavMethod::Impl1 => "impl1",
-            NavMethod::Impl2 => "impl2",
+            NavMethod::Decide(m) => m.name(),
             NavMethod::Oracle => "oracle",
         }
     }
-    /// The method named `name`.
+
+    /// The decision maker named `name` among [`all`](Self::all).
     pub fn named(name: &str) -> Option<NavMethod> {
-        Self::ALL.into_iter().find(|m| m.as_str() == name)
+        Self::all().find(|m| m.as_str() == name)
+    }
+
+    /// The names of [`all`](Self::all), comma-separated.
+    pub fn names() -> String {
+        Self::all().map(|m| m.as_str()).collect::<Vec<_>>().join(", ")
+    }
+
+    /// Its position in table order (a method not built in comes after them all).
+    fn rank(self) -> usize {
+        Self::all().position(|m| m == self).unwrap_or(usize::MAX)
+    }
+}
+
+impl Serialize for NavMethod {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
     }
 }
 
@@ -109,7 +140,7 @@ impl Default for NavigateConfig {
             trials: 50,
             first_seed: 1,
             particles: 1000,
-            methods: NavMethod::ALL.to_vec(),
+            methods: NavMethod::DEFAULT.to_vec(),
             filters: vec![FilterKind::LIDAR, FilterKind::LIDAR_UNIFORM],
             starts: vec![StartKnowledge::Unknown, StartKnowledge::Known],
             max_time_s: 300.0,
@@ -264,6 +295,34 @@ pub fn run_trial_with(
     cfg: &NavigateConfig,
     observers: &mut [&mut dyn LoopObserver<()>],
 ) -> Result<NavigateRow, ExperimentError> {
+    run_trial_in(
+        &Methods::builtin(),
+        solved,
+        method,
+        filter,
+        start,
+        seed,
+        cfg,
+        observers,
+    )
+}
+
+/// [`run_trial_with`] building the decision maker from `methods` (a registry with methods of
+/// your own).
+///
+/// # Errors
+/// As [`run_trial`]; a method `methods` does not hold.
+#[allow(clippy::too_many_arguments)]
+pub fn run_trial_in(
+    methods: &Methods<NavigateTask>,
+    solved: Solved<'_, NavigateTask>,
+    method: NavMethod,
+    filter: FilterKind,
+    start: StartKnowledge,
+    seed: u64,
+    cfg: &NavigateConfig,
+    observers: &mut [&mut dyn LoopObserver<()>],
+) -> Result<NavigateRow, ExperimentError> {
     let task = solved.task();
     let world = task.world();
     let start_pose = start_pose(&solved, seed, cfg.min_start_distance)?;
@@ -295,9 +354,11 @@ pub fn run_trial_with(
         &mut localiser
     };
     let mut policy: Box<dyn BeliefPolicy<()> + '_> = match method {
-        NavMethod::Rtqmdp => Method::Rtqmdp.policy(solved, seed, StandStillRule::Voted)?,
-        NavMethod::Impl1 => Method::Impl1.policy(solved, seed, StandStillRule::Voted)?,
-        NavMethod::Impl2 => Method::Impl2.policy(solved, seed, StandStillRule::Voted)?,
+        NavMethod::Decide(m) => methods.build(
+            m,
+            solved,
+            &MethodOptions::seeded(seed, StandStillRule::Voted),
+        )?,
         NavMethod::Oracle => Box::new(MeanPosePolicy::impl1(solved)),
     };
     let mut stop = StopWhen(|s: &Simulator| in_goal(task, &s.pose()));
@@ -531,7 +592,15 @@ pub fn draw_trajectories(
     let mut plot = rtqmdp_plot::MapPlot::new(task.map(), title);
     let [gx, gy, _] = task.goal();
     plot.goal(gx / 1000.0, gy / 1000.0);
-    for m in NavMethod::ALL {
+    let mut methods: Vec<NavMethod> = Vec::new();
+    for r in rows {
+        if !methods.contains(&r.method) {
+            methods.push(r.method);
+        }
+    }
+    // stable: methods that are not built in keep their order of appearance
+    methods.sort_by_key(|m| m.rank());
+    for m in methods {
         let sel = rows
             .iter()
             .filter(|r| {

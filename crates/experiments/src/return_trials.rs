@@ -1,11 +1,10 @@
 //! §3.4: return to the goal from the paper's ten start poses with the belief uniform over the
-//! field, for real-time Q_MDP and the two mean-pose baselines, under uniform or standard MCL.
+//! field, for the decision methods of the registry (the paper's: real-time Q_MDP and the two
+//! mean-pose baselines), under uniform or standard MCL.
 
 use crate::ExperimentError;
 use rayon::prelude::*;
-use rtqmdp_decide::{
-    BeliefPolicy, Decision, MeanPosePolicy, RealTimeQmdp, RtConfig, Solved, StandStillRule,
-};
+use rtqmdp_decide::{Decision, MethodOptions, Methods, Solved, StandStillRule};
 use rtqmdp_filter::{FilterKind, Localiser};
 use rtqmdp_sim::Simulator;
 use rtqmdp_sim::closed_loop::{DecisionView, Fixed, LoopObserver, StopWhen, simulate};
@@ -27,54 +26,27 @@ pub const PAPER_STARTS: [(f64, f64, f64); 10] = [
     (1000.0, 1000.0, -135.0),
 ];
 
-/// The decision makers compared.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// Real-time Q_MDP (eqs. 4 and 5), voting keeps every action with votes.
-    Rtqmdp,
-    /// Weighted mean pose → π\*.
-    Impl1,
-    /// The same, standing still while the belief is too wide (1000 mm, 90°).
-    Impl2,
-}
+/// The decision makers compared: the registry's ([`rtqmdp_decide::Methods`]);
+/// [`Method::PAPER`] are the paper's three (real-time Q_MDP, impl 1, impl 2).
+pub use rtqmdp_decide::Method;
 
-impl Method {
-    /// All three, in the paper's order.
-    pub const ALL: [Method; 3] = [Method::Rtqmdp, Method::Impl1, Method::Impl2];
-
-    /// The name in `trials.csv`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Method::Rtqmdp => "rtqmdp",
-            Method::Impl1 => "impl1",
-            Method::Impl2 => "impl2",
+/// The distinct methods of `results` in the registry's order ([`Method::BUILTIN`]; a method
+/// not built in comes after them, in order of appearance): the order of the report's tables.
+pub fn methods_of(results: &[TrialResult]) -> Vec<Method> {
+    let mut out: Vec<Method> = Vec::new();
+    for r in results {
+        if !out.contains(&r.spec.method) {
+            out.push(r.spec.method);
         }
     }
-
-    /// The decision maker of this method on `solved`, seeded with `seed` (real-time Q_MDP's
-    /// per-decision streams) and with `stand_still` (real-time Q_MDP's rule for standing
-    /// still). This is the registration point of the trials' decision makers: a new method is
-    /// a variant here, in [`ALL`](Self::ALL), `as_str` and this constructor.
-    pub fn policy<'p, T: rtqmdp_decide::ParticleTask + 'p>(
-        self,
-        solved: Solved<'p, T>,
-        seed: u64,
-        stand_still: StandStillRule,
-    ) -> Result<Box<dyn BeliefPolicy<T::Observation> + 'p>, rtqmdp_decide::DecideError> {
-        Ok(match self {
-            Method::Rtqmdp => Box::new(RealTimeQmdp::new(
-                solved,
-                RtConfig {
-                    seed,
-                    stand_still,
-                    ..RtConfig::default()
-                },
-            )?),
-            Method::Impl1 => Box::new(MeanPosePolicy::impl1(solved)),
-            Method::Impl2 => Box::new(MeanPosePolicy::impl2(solved)),
-        })
-    }
+    // stable: methods that are not built in keep their order of appearance
+    out.sort_by_key(|m| {
+        Method::BUILTIN
+            .iter()
+            .position(|b| b == m)
+            .unwrap_or(usize::MAX)
+    });
+    out
 }
 
 /// The name of a filter kind in `trials.csv` (its registered name).
@@ -222,6 +194,22 @@ pub fn run_trial_with(
     cfg: &TrialConfig,
     observers: &mut [&mut dyn LoopObserver<()>],
 ) -> Result<TrialResult, ExperimentError> {
+    run_trial_in(&Methods::builtin(), solved, world, spec, cfg, observers)
+}
+
+/// [`run_trial_with`] building the decision maker of `spec.method` from `methods` (a
+/// registry with methods of your own: see `crates/experiments/tests/recipe_method.rs`).
+///
+/// # Errors
+/// A method `methods` does not hold, no particles, a start pose that is not free.
+pub fn run_trial_in(
+    methods: &Methods<ReturnTask>,
+    solved: Solved<'_, ReturnTask>,
+    world: &World,
+    spec: &TrialSpec,
+    cfg: &TrialConfig,
+    observers: &mut [&mut dyn LoopObserver<()>],
+) -> Result<TrialResult, ExperimentError> {
     if cfg.particles == 0 {
         return Err(ExperimentError::Invalid {
             field: "particles",
@@ -233,9 +221,11 @@ pub fn run_trial_with(
     let mut sim = Simulator::new(world, Pose::from_degrees(x, y, t), spec.seed)?;
     let mut frng = rng_from_seed(spec.seed, 2);
     let mut filter: Box<dyn Localiser> = spec.filter.build(world, cfg.particles, &mut frng)?;
-    let mut policy = spec
-        .method
-        .policy(solved, spec.seed, cfg.rtqmdp_stand_still)?;
+    let mut policy = methods.build(
+        spec.method,
+        solved,
+        &MethodOptions::seeded(spec.seed, cfg.rtqmdp_stand_still),
+    )?;
     let task = solved.task();
     let mut stop = StopWhen(|sim: &Simulator| task.is_final(&sim.pose()));
     let mut all: Vec<&mut dyn LoopObserver<()>> = Vec::with_capacity(observers.len() + 1);
@@ -286,10 +276,22 @@ pub fn run_all(
     cfg: &TrialConfig,
     done: &(dyn Fn() + Sync),
 ) -> Result<Vec<TrialResult>, ExperimentError> {
+    run_all_in(&Methods::builtin(), solved, world, specs, cfg, done)
+}
+
+/// [`run_all`] building the decision makers from `methods`.
+pub fn run_all_in(
+    methods: &Methods<ReturnTask>,
+    solved: Solved<'_, ReturnTask>,
+    world: &World,
+    specs: &[TrialSpec],
+    cfg: &TrialConfig,
+    done: &(dyn Fn() + Sync),
+) -> Result<Vec<TrialResult>, ExperimentError> {
     specs
         .par_iter()
         .map(|s| {
-            let r = run_trial(solved, world, s, cfg);
+            let r = run_trial_in(methods, solved, world, s, cfg, &mut []);
             done();
             r
         })

@@ -48,7 +48,7 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
         value,
         world,
         stand_still: StandStillRule::Never,
-        methods: Method::ALL.to_vec(),
+        methods: Method::PAPER.to_vec(),
         filters: all.clone(),
         changes_mdp: false,
         changes_fig6: false,
@@ -170,7 +170,7 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
     }
     out.push(Variant {
         stand_still: StandStillRule::Voted,
-        methods: vec![Method::Rtqmdp],
+        methods: vec![Method::RTQMDP],
         ..v(
             "stand-still-voted",
             "rtqmdp stand still (§3.4)",
@@ -232,7 +232,7 @@ pub struct SensitivityRow {
 pub fn rows(variant: &Variant, results: &[TrialResult]) -> Vec<SensitivityRow> {
     let mut out = Vec::new();
     for filter in [FilterKind::UNIFORM, FilterKind::STANDARD] {
-        for m in Method::ALL {
+        for m in crate::return_trials::methods_of(results) {
             let r: Vec<&TrialResult> = results
                 .iter()
                 .filter(|t| t.spec.method == m && t.spec.filter == filter)

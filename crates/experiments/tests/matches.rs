@@ -30,7 +30,7 @@ fn every_keeper_faces_the_same_attack_until_it_touches_the_ball() {
     for seed in [3, 4] {
         let none = run_match(solved, world, MatchMethod::NoKeeper, seed, &c).unwrap();
         assert!(none.shots >= 5, "seed {seed}: {} shots", none.shots);
-        for m in [MatchMethod::Oracle, MatchMethod::Rtqmdp, MatchMethod::Impl1] {
+        for m in [MatchMethod::Oracle, MatchMethod::RTQMDP, MatchMethod::IMPL1] {
             let r = run_match(solved, world, m, seed, &c).unwrap();
             let k = first_keeper_event(&r.events);
             assert!(k > 0, "{m:?}: the first event is a restart");
@@ -86,7 +86,7 @@ fn matches_do_not_depend_on_the_thread_count() {
     let solved = keeper_solved();
     let world = solved.task().world();
     let c = cfg(1.0, 150);
-    let methods = [MatchMethod::Rtqmdp, MatchMethod::Impl2, MatchMethod::Oracle];
+    let methods = [MatchMethod::RTQMDP, MatchMethod::IMPL2, MatchMethod::Oracle];
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -153,7 +153,7 @@ fn play_never_stalls() {
     let c = cfg(5.0, 200);
     let stall_s = world.play.attacker.stall_s;
     let step_s = world.action_duration;
-    let specs: Vec<(MatchMethod, u64)> = MatchMethod::ALL
+    let specs: Vec<(MatchMethod, u64)> = MatchMethod::DEFAULT
         .into_iter()
         .flat_map(|m| (100..120).map(move |s| (m, s)))
         .collect();

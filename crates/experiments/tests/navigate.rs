@@ -154,8 +154,8 @@ fn trials_reach_the_goal_and_write_the_columns() {
     for seed in 1..=3 {
         for (m, s) in [
             (NavMethod::Oracle, StartKnowledge::Known),
-            (NavMethod::Rtqmdp, StartKnowledge::Known),
-            (NavMethod::Rtqmdp, StartKnowledge::Unknown),
+            (NavMethod::RTQMDP, StartKnowledge::Known),
+            (NavMethod::RTQMDP, StartKnowledge::Unknown),
         ] {
             let r = run_trial(solved(), m, FilterKind::LIDAR_UNIFORM, s, seed, &cfg).unwrap();
             assert!(
@@ -178,7 +178,7 @@ fn trials_reach_the_goal_and_write_the_columns() {
     // the same seed gives the same trial
     let again = run_trial(
         solved(),
-        NavMethod::Rtqmdp,
+        NavMethod::RTQMDP,
         FilterKind::LIDAR_UNIFORM,
         StartKnowledge::Unknown,
         2,

@@ -48,6 +48,9 @@ pub struct Options {
     pub sensitivity: bool,
     /// Worker threads for the solves and the trials (0: one per core).
     pub threads: usize,
+    /// The decision methods compared in §3.4 and the matches (empty: the paper's three,
+    /// [`Method::PAPER`]); the report's claims need real-time Q_MDP, impl 1 and impl 2.
+    pub methods: Vec<Method>,
 }
 
 /// A progress display of `len` units of work.
@@ -93,6 +96,8 @@ struct Plan {
     /// Matches per method and their length \[min\] (§3.3).
     match_seeds: u64,
     match_minutes: f64,
+    /// The decision methods compared.
+    methods: Vec<Method>,
 }
 
 const QUICK_KEEPER: &str = "# rtqmdp reproduce --quick: a coarse ball grid so the keeper solves in a second.\n\
@@ -118,6 +123,11 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
             expected: "a thread pool the system can start",
             got: e.to_string(),
         })?;
+    let methods = if args.methods.is_empty() {
+        Method::PAPER.to_vec()
+    } else {
+        args.methods.clone()
+    };
     let plan = if args.quick {
         Plan {
             starts: vec![PAPER_STARTS[0], PAPER_STARTS[5]],
@@ -138,6 +148,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
             },
             match_seeds: 1,
             match_minutes: 2.0,
+            methods: methods.clone(),
         }
     } else {
         Plan {
@@ -151,6 +162,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
             },
             match_seeds: 4,
             match_minutes: 5.0,
+            methods,
         }
     };
 
@@ -177,7 +189,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
 
     // 2. Return to the goal (§3.4) with both filters.
     let specs = return_trials::plan(
-        &Method::ALL,
+        &plan.methods,
         &[FilterKind::UNIFORM, FilterKind::STANDARD],
         &plan.starts,
         plan.repetitions,
@@ -210,14 +222,20 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
         ..MatchConfig::default()
     };
     let match_seeds: Vec<u64> = (0..plan.match_seeds).map(|k| args.seed + k).collect();
+    let match_methods: Vec<MatchMethod> = plan
+        .methods
+        .iter()
+        .map(|&m| MatchMethod::Decide(m))
+        .chain(MatchMethod::EXTRAS)
+        .collect();
     eprintln!(
         "[4/8] matches: {} methods × {} seeds × {} min",
-        MatchMethod::ALL.len(),
+        match_methods.len(),
         match_seeds.len(),
         plan.match_minutes
     );
     let pb = host.progress(
-        (MatchMethod::ALL.len() * match_seeds.len()) as u64,
+        (match_methods.len() * match_seeds.len()) as u64,
         "matches",
     );
     let tick = || pb.inc();
@@ -225,7 +243,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
         keeper_match::run_all(
             ksolved,
             keeper.world(),
-            &MatchMethod::ALL,
+            &match_methods,
             &match_seeds,
             &match_cfg,
             &tick,
@@ -313,7 +331,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
                 let fails = res
                     .iter()
                     .filter(|t| {
-                        t.spec.method == Method::Rtqmdp
+                        t.spec.method == Method::RTQMDP
                             && t.spec.filter == FilterKind::UNIFORM
                             && !t.reached
                     })
@@ -348,6 +366,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
         &panels_a,
         plan.trial.particles,
         if args.quick { 1 } else { 3 },
+        &plan.methods,
     )?;
     traces::write(&mech, out)?;
 
@@ -455,7 +474,7 @@ fn write_replays(
     let mut picks: Vec<(String, &TrialResult)> = Vec::new();
     let slowest = results
         .iter()
-        .filter(|t| t.spec.method == Method::Rtqmdp && t.spec.filter == FilterKind::UNIFORM)
+        .filter(|t| t.spec.method == Method::RTQMDP && t.spec.filter == FilterKind::UNIFORM)
         .max_by(|a, b| {
             (!a.reached, a.time_s)
                 .partial_cmp(&(!b.reached, b.time_s))
@@ -466,7 +485,7 @@ fn write_replays(
     }
     let crashing = results
         .iter()
-        .filter(|t| t.spec.method != Method::Rtqmdp)
+        .filter(|t| t.spec.method != Method::RTQMDP)
         .max_by_key(|t| (t.collisions, !t.reached));
     if let Some(t) = crashing {
         picks.push(("baseline-most-collisions".into(), t));
@@ -533,7 +552,7 @@ fn write_replays(
     let log = keeper_match::record_replay(
         ksolved,
         kworld,
-        MatchMethod::Rtqmdp,
+        MatchMethod::RTQMDP,
         match_seed,
         match_cfg,
         |m| format!("§3.3 match, real-time Q_MDP, seed {match_seed}: the first {m} min"),
@@ -628,14 +647,15 @@ fn trial_table(r: &mut String, results: &[TrialResult], with_paper: bool) -> Res
         "| method | filter | trials | failures (not in after the cap) | mean time, all [s] | mean time, reached [s] | 95 % CI (reached) | median (reached) [s] | collisions per trial | paper |"
     )?;
     writeln!(r, "|---|---|---|---|---|---|---|---|---|---|")?;
-    let paper = |m: Method| match m {
-        Method::Rtqmdp => "44 s",
-        Method::Impl2 => "56 s",
-        Method::Impl1 => "76 s without the failures; some still out after 180 s",
+    let paper = |m: Method| match m.name() {
+        "rtqmdp" => "44 s",
+        "impl2" => "56 s",
+        "impl1" => "76 s without the failures; some still out after 180 s",
+        _ => "–",
     };
     let mut means = Means::new();
     for filter in [FilterKind::UNIFORM, FilterKind::STANDARD] {
-        for m in Method::ALL {
+        for m in return_trials::methods_of(results) {
             let rows: Vec<&TrialResult> = results
                 .iter()
                 .filter(|t| t.spec.method == m && t.spec.filter == filter)
@@ -694,16 +714,14 @@ fn fmt(x: Option<f64>) -> String {
     }
 }
 
-/// Mean time with failures at the cap, per method, of one filter's trials.
-fn summaries(results: &[TrialResult], filter: FilterKind) -> [Option<Summary>; 3] {
-    Method::ALL.map(|m| {
-        let v: Vec<f64> = results
-            .iter()
-            .filter(|t| t.spec.method == m && t.spec.filter == filter)
-            .map(|t| t.time_s)
-            .collect();
-        summarize(&v)
-    })
+/// Mean time with failures at the cap of `method`'s trials under `filter`.
+fn mean_time(results: &[TrialResult], filter: FilterKind, method: Method) -> Option<Summary> {
+    let v: Vec<f64> = results
+        .iter()
+        .filter(|t| t.spec.method == method && t.spec.filter == filter)
+        .map(|t| t.time_s)
+        .collect();
+    summarize(&v)
 }
 
 /// The paired difference `time(b) − time(a)` (failures at the cap) over the (start, seed)
@@ -734,8 +752,8 @@ fn s34_verdict(
     results: &[TrialResult],
     filter: FilterKind,
 ) -> (Option<bool>, Option<Summary>, Option<Summary>) {
-    let d1 = paired(results, filter, Method::Rtqmdp, Method::Impl1);
-    let d2 = paired(results, filter, Method::Rtqmdp, Method::Impl2);
+    let d1 = paired(results, filter, Method::RTQMDP, Method::IMPL1);
+    let d2 = paired(results, filter, Method::RTQMDP, Method::IMPL2);
     let v = match (d1, d2) {
         (Some(a), Some(b)) if a.ci95_lo > 0.0 && b.ci95_lo > 0.0 => Some(true),
         (Some(a), Some(b)) if a.ci95_hi < 0.0 || b.ci95_hi < 0.0 => Some(false),
@@ -870,8 +888,12 @@ fn report(
 
     // Verdicts
     writeln!(r, "## What this reproduction says, claim by claim\n")?;
-    let [sq, si1, si2] = summaries(results, FilterKind::UNIFORM);
-    if let (Some(q), Some(i1), Some(i2)) = (sq, si1, si2) {
+    let uniform = |m| mean_time(results, FilterKind::UNIFORM, m);
+    if let (Some(q), Some(i1), Some(i2)) = (
+        uniform(Method::RTQMDP),
+        uniform(Method::IMPL1),
+        uniform(Method::IMPL2),
+    ) {
         let (v, d1, d2) = s34_verdict(results, FilterKind::UNIFORM);
         let word = match v {
             Some(true) => "**Reproduced**",
@@ -1057,10 +1079,11 @@ fn report(
     )?;
     writeln!(
         r,
-        "{} start poses × {} seeds × 3 methods × 2 filters, {} particles, belief uniform over the field at the start, cap {cap_s:.0} s ({} actions), real-time \
+        "{} start poses × {} seeds × {} methods × 2 filters, {} particles, belief uniform over the field at the start, cap {cap_s:.0} s ({} actions), real-time \
          Q_MDP choosing among the {} walking actions. Time is simulated time until the true pose is inside the goal (x > {goal_x} mm). Data: `trials.csv`.\n",
         plan.starts.len(),
         plan.repetitions,
+        plan.methods.len(),
         plan.trial.particles,
         plan.trial.max_steps,
         kworld.actions.len()
@@ -1258,6 +1281,16 @@ const AGREEMENT_100MM: (f64, f64, f64) = (77.0, 96.1, 0.125);
 /// … and with the 77 mm disc, as issue 24 measured it.
 const AGREEMENT_77MM: (f64, f64, f64) = (65.1, 85.4, 0.357);
 
+/// The short label of a method in the report's table heads (`Q_MDP`, `impl 1`).
+fn short_label(m: Method) -> &'static str {
+    match m.name() {
+        "rtqmdp" => "Q_MDP",
+        "impl1" => "impl 1",
+        "impl2" => "impl 2",
+        _ => m.label(),
+    }
+}
+
 /// The report's sensitivity section: one row per variant, the figure, Fig. 6(a) per variant.
 fn sensitivity_section(r: &mut String, st: &study::Study, starts: usize) -> Result<()> {
     writeln!(r, "## Sensitivity: what each modelling choice does\n")?;
@@ -1270,11 +1303,23 @@ fn sensitivity_section(r: &mut String, st: &study::Study, starts: usize) -> Resu
          Data: `sensitivity.csv`, `sensitivity_fig6.csv`; work folder `sensitivity/`.\n",
         st.repetitions
     )?;
+    // the columns: the methods of the defaults' variant (every method the study runs)
+    let methods: Vec<Method> = st.variants.first().map_or(Vec::new(), |v| v.methods.clone());
+    let mut head = String::from("| variant | change |");
+    for filter in ["uniform", "standard"] {
+        for (i, &m) in methods.iter().enumerate() {
+            if i == 0 {
+                write!(head, " {filter}: {} |", short_label(m))?;
+            } else {
+                write!(head, " {} |", short_label(m))?;
+            }
+        }
+    }
     writeln!(
         r,
-        "| variant | change | uniform: Q_MDP | impl 1 | impl 2 | standard: Q_MDP | impl 1 | impl 2 | verdict (uniform, paired): impl 1 − Q_MDP / impl 2 − Q_MDP [s] |"
+        "{head} verdict (uniform, paired): impl 1 − Q_MDP / impl 2 − Q_MDP [s] |"
     )?;
-    writeln!(r, "|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(r, "|---|---|{}---|", "---|".repeat(2 * methods.len()))?;
     for v in &st.variants {
         let cell = |filter: &str, m: &str| {
             st.rows
@@ -1296,19 +1341,16 @@ fn sensitivity_section(r: &mut String, st: &study::Study, starts: usize) -> Resu
             diff_text(d1),
             diff_text(d2)
         );
+        let mut cells = String::new();
+        for filter in ["uniform", "standard"] {
+            for &m in &methods {
+                write!(cells, " {} |", cell(filter, m.name()))?;
+            }
+        }
         writeln!(
             r,
-            "| {} | {} = {} | {} | {} | {} | {} | {} | {} | {} |",
-            v.name,
-            v.parameter,
-            v.value,
-            cell("uniform", "rtqmdp"),
-            cell("uniform", "impl1"),
-            cell("uniform", "impl2"),
-            cell("standard", "rtqmdp"),
-            cell("standard", "impl1"),
-            cell("standard", "impl2"),
-            verdict
+            "| {} | {} = {} |{cells} {} |",
+            v.name, v.parameter, v.value, verdict
         )?;
     }
     writeln!(r, "\n![sensitivity](sensitivity.png)\n")?;

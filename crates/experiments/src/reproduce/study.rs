@@ -186,7 +186,7 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
     let mut shared_r = BTreeMap::new();
     let mut shared_k = BTreeMap::new();
     let seeds_of_defaults: BTreeSet<u64> = return_trials::plan(
-        &[return_trials::Method::Rtqmdp],
+        &[return_trials::Method::RTQMDP],
         &[rtqmdp_filter::FilterKind::UNIFORM],
         inp.starts,
         inp.repetitions,
@@ -372,7 +372,13 @@ pub fn fig6_csv(study: &Study) -> String {
 pub fn draw(study: &Study, out: &Path) -> Result<()> {
     use rtqmdp_plot::{Interval, IntervalChart};
     let names: Vec<&str> = study.variants.iter().map(|v| v.name).collect();
-    let methods = ["rtqmdp", "impl1", "impl2"];
+    // the series: the methods of the defaults' variant (every method the study runs)
+    let methods: Vec<return_trials::Method> = study
+        .variants
+        .first()
+        .map_or(Vec::new(), |v| v.methods.clone());
+    let labels: Vec<&str> = methods.iter().map(|m| m.label()).collect();
+    let methods: Vec<&str> = methods.iter().map(|m| m.name()).collect();
     let mut chart = IntervalChart::new(
         &format!(
             "§3.4 mean time to the goal per variant ({} seeds per start; a failure counts 180 s)",
@@ -380,11 +386,7 @@ pub fn draw(study: &Study, out: &Path) -> Result<()> {
         ),
         "mean time [s], 95 % interval",
         &names,
-        &[
-            "real-time Q_MDP",
-            "impl 1 (mean pose)",
-            "impl 2 (mean pose, waits)",
-        ],
+        &labels,
     );
     for filter in ["uniform", "standard"] {
         let pts = study

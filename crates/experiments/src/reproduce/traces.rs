@@ -20,6 +20,8 @@ pub struct Mechanism {
     pub rows: Vec<TraceRow>,
     /// The §3.4 cases traced: (world, start index, seed, why: `failure` or `slowest`).
     pub cases: Vec<(&'static str, usize, u64, &'static str)>,
+    /// The methods each §3.4 case was rerun with.
+    pub methods: Vec<Method>,
 }
 
 /// A world whose §3.4 trials are searched for telling cases.
@@ -35,8 +37,8 @@ pub struct Source<'a> {
 }
 
 /// Picks up to `n` §3.4 cases per source with uniform MCL — real-time Q_MDP's failures first,
-/// then its slowest trials — and reruns each traced for all three methods (same start and
-/// seed); traces Fig. 6(a) at Δ ≥ 200 too.
+/// then its slowest trials — and reruns each traced for every one of `methods` (same start
+/// and seed); traces Fig. 6(a) at Δ ≥ 200 too.
 #[allow(clippy::too_many_arguments)]
 pub fn trace(
     sources: &[Source<'_>],
@@ -46,6 +48,7 @@ pub fn trace(
     fig6a: &[Fig6Spec],
     particles: usize,
     n: usize,
+    methods: &[Method],
 ) -> Result<Mechanism> {
     let mut rows = Vec::new();
     let mut cases = Vec::new();
@@ -53,7 +56,7 @@ pub fn trace(
         let mut q: Vec<&TrialResult> = src
             .results
             .iter()
-            .filter(|t| t.spec.method == Method::Rtqmdp && t.spec.filter == FilterKind::UNIFORM)
+            .filter(|t| t.spec.method == Method::RTQMDP && t.spec.filter == FilterKind::UNIFORM)
             .collect();
         // failures first (in plan order), then the slowest
         q.sort_by(|a, b| {
@@ -68,7 +71,7 @@ pub fn trace(
                 t.spec.seed,
                 if t.reached { "slowest" } else { "failure" },
             ));
-            for method in Method::ALL {
+            for &method in methods {
                 let spec = TrialSpec {
                     method,
                     filter: FilterKind::UNIFORM,
@@ -87,7 +90,11 @@ pub fn trace(
     for spec in fig6a.iter().filter(|s| s.delta >= 200.0) {
         rows.extend(mechanism::trace_fig6(ksolved, kworld, spec, particles)?);
     }
-    Ok(Mechanism { rows, cases })
+    Ok(Mechanism {
+        rows,
+        cases,
+        methods: methods.to_vec(),
+    })
 }
 
 /// `mechanism.csv` and the figures: `mechanism_width_<world>.png` (the cloud's lateral spread
@@ -108,14 +115,14 @@ pub fn write(m: &Mechanism, out: &Path) -> Result<()> {
             "std y of the particles [mm]",
         );
         for (k, &(_, start, seed, _)) in m.cases.iter().filter(|c| c.0 == label).enumerate() {
-            for (c, method) in ["rtqmdp", "impl1", "impl2"].iter().enumerate() {
+            for (c, method) in m.methods.iter().map(|x| x.name()).enumerate() {
                 let pts: Vec<(f64, f64)> = m
                     .rows
                     .iter()
                     .filter(|r| {
                         r.case == "s34"
                             && r.variant == label
-                            && r.method == *method
+                            && r.method == method
                             && r.start_index == start
                             && r.seed == seed
                     })
@@ -199,16 +206,25 @@ fn run_summary(rows: &[&TraceRow]) -> (usize, f64, f64) {
     )
 }
 
+/// `n` in words for the report's prose (`three`), digits beyond ten.
+fn count_word(n: usize) -> String {
+    const WORDS: [&str; 11] = [
+        "zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",
+    ];
+    WORDS.get(n).map_or_else(|| n.to_string(), |w| w.to_string())
+}
+
 /// The report's mechanism section.
 pub fn report_section(r: &mut String, m: &Mechanism, world: &World) -> Result<()> {
     let mouth = world.field.own_goal_mouth().0;
     writeln!(r, "## The mechanism: what keeps a robot out of the goal\n")?;
     writeln!(
         r,
-        "Traced reruns (`mechanism.csv`, every decision): the §3.4 cases below with uniform MCL, each run for all three methods from the same \
+        "Traced reruns (`mechanism.csv`, every decision): the §3.4 cases below with uniform MCL, each run for all {} methods from the same \
          start and seed, and Fig. 6(a) at Δ = 200 and 250 mm. For each decision the trace holds the cloud's spread, the chosen option and its value, \
          the action π* takes at the *true* state (\"informed\": what a robot that knew its pose would do; in front of the goal, walk in), that action's \
-         value in the decision and the share of the particles for which its nominal motion ends in a wall (each such particle costs −250).\n"
+         value in the decision and the share of the particles for which its nominal motion ends in a wall (each such particle costs −250).\n",
+        count_word(m.methods.len())
     )?;
     let mut labels: Vec<&'static str> = m.cases.iter().map(|c| c.0).collect();
     labels.dedup();
@@ -221,7 +237,7 @@ pub fn report_section(r: &mut String, m: &Mechanism, world: &World) -> Result<()
     )?;
     writeln!(r, "|---|---|---|---|---|---|---|---|---|")?;
     for &(variant, start, seed, why) in &m.cases {
-        for method in ["rtqmdp", "impl1", "impl2"] {
+        for method in m.methods.iter().map(|x| x.name()) {
             let rows: Vec<&TraceRow> = m
                 .rows
                 .iter()
