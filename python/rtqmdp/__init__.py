@@ -42,12 +42,15 @@ class Policy:
         self._p = native
 
     @classmethod
-    def open(cls, dir, config_toml=None, seed=0):
+    def open(cls, dir, config_toml=None, seed=0, method="rtqmdp"):
         """Opens the solve folder ``dir`` (verified; V* and pi* read once into memory, so a file changed afterwards changes nothing; milliseconds).
 
         ``config_toml`` overrides the configuration the folder records; ``seed`` seeds the
-        random successor draws."""
-        return cls(_NativePolicy.open(_os.fsdecode(_os.fspath(dir)), config_toml, seed))
+        random successor draws; ``method`` names the decision method ("rtqmdp", the default:
+        real-time Q_MDP; "exact", "impl1", "impl2")."""
+        return cls(
+            _NativePolicy.open(_os.fsdecode(_os.fspath(dir)), config_toml, seed, method)
+        )
 
     def decide(self, particles, weights=None, ball=None, *, units):
         """The action for a particle cloud.
@@ -107,6 +110,7 @@ class Policy:
         self._p.reseed(seed)
 
     seed = _forward("seed", "The seed of the random streams.")
+    method = _forward("method", 'The decision method\'s name ("rtqmdp", "exact", "impl1", "impl2").')
     task = _forward("task", 'The task\'s name ("keeper", "return").')
     action_names = _forward("action_names", "The walking actions' names, by index.")
     config_hash = _forward("config_hash", "Hash of the configuration solved for.")

@@ -154,6 +154,10 @@ pub enum BenchCommand {
         /// Particles N of the pose filter.
         #[arg(long, default_value_t = 1000)]
         particles: usize,
+        /// Keepers, comma-separated: decision methods of the registry (rtqmdp, exact,
+        /// impl1, impl2) and the match's extras (oracle, no_keeper).
+        #[arg(long, value_delimiter = ',', value_parser = crate::matchcmd::method, default_value = "rtqmdp,impl1,impl2,oracle,no_keeper")]
+        methods: Vec<rtqmdp_experiments::keeper_match::MatchMethod>,
         /// Worker threads (0: one per core).
         #[arg(long, default_value_t = 0)]
         threads: usize,
@@ -246,9 +250,10 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             seed,
             policy,
             particles,
+            methods,
             threads,
             reuse,
-        } => match_bench(minutes, seed, policy, particles, threads, reuse),
+        } => match_bench(minutes, seed, policy, particles, &methods, threads, reuse),
     }
 }
 
@@ -382,10 +387,11 @@ fn match_bench(
     seed: u64,
     policy: Option<std::path::PathBuf>,
     particles: usize,
+    methods: &[rtqmdp_experiments::keeper_match::MatchMethod],
     threads: usize,
     reuse: crate::solve::ReuseFlags,
 ) -> Result<ExitCode> {
-    use rtqmdp_experiments::keeper_match::{self, MatchMethod};
+    use rtqmdp_experiments::keeper_match;
     let p = crate::matchcmd::prepare(
         minutes,
         particles,
@@ -405,7 +411,7 @@ fn match_bench(
         keeper_match::run_all(
             solved,
             keeper.world(),
-            &MatchMethod::ALL,
+            methods,
             &[seed],
             &p.cfg,
             &|| {},
@@ -426,11 +432,11 @@ fn match_bench(
         .collect();
     let report = serde_json::json!({
         "minutes_per_method": minutes,
-        "methods": MatchMethod::ALL.len(),
+        "methods": methods.len(),
         "particles": particles,
         "threads": p.pool.current_num_threads(),
         "wall_s": wall_s,
-        "simulated_s_per_wall_s": MatchMethod::ALL.len() as f64 * minutes * 60.0 / wall_s,
+        "simulated_s_per_wall_s": methods.len() as f64 * minutes * 60.0 / wall_s,
         "per_method": per_method,
         "load": loadavg(),
     });

@@ -133,6 +133,7 @@ pub fn run(args: ServeBenchArgs) -> Result<ExitCode> {
     let options = OpenOptions {
         config_toml: None,
         seed: args.seed,
+        ..OpenOptions::default()
     };
     // opening
     let mut open = Vec::new();

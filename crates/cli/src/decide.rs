@@ -44,6 +44,9 @@ pub struct DecideArgs {
     /// decision k of this seed.
     #[arg(long, default_value_t = rtqmdp_serve::DEFAULT_SEED)]
     pub seed: u64,
+    /// The decision method, a name of the registry (rtqmdp, exact, impl1, impl2).
+    #[arg(long, default_value = "rtqmdp", value_parser = crate::replay::method)]
+    pub method: rtqmdp_decide::Method,
     /// The task's configuration (TOML), when the folder does not record the one it was solved
     /// with (folders solved before this option existed with a non-default configuration).
     #[arg(long)]
@@ -62,15 +65,17 @@ fn open(args: &DecideArgs) -> Result<DecisionPolicy> {
         &OpenOptions {
             config_toml,
             seed: args.seed,
+            method: args.method,
         },
     )?;
     let m = policy.manifest();
     eprintln!(
-        "opened {} ({} task, configuration {}) in {:.1} ms; seed {}",
+        "opened {} ({} task, configuration {}) in {:.1} ms; method {}, seed {}",
         args.policy.display(),
         policy.task(),
         m.config_hash,
         t0.elapsed().as_secs_f64() * 1e3,
+        policy.method(),
         args.seed
     );
     if !m.converged() {

@@ -34,7 +34,8 @@ pub struct MatchArgs {
     /// attacker and the ball tracker; its MDP part must match the policy's.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Methods, comma-separated (rtqmdp, impl1, impl2, oracle, no_keeper).
+    /// Keepers, comma-separated: decision methods of the registry (rtqmdp, exact, impl1,
+    /// impl2) and the match's extras (oracle, no_keeper).
     #[arg(long, value_delimiter = ',', value_parser = method, default_value = "rtqmdp,impl1,impl2,oracle,no_keeper")]
     pub methods: Vec<MatchMethod>,
     /// Particles N of the pose filter.
@@ -88,11 +89,15 @@ fn write_replays(
     Ok(files)
 }
 
-/// Parses a match method name.
+/// Parses a keeper's name: a method of the registry or one of the match's extras (clap
+/// names the flag in its error).
 pub fn method(name: &str) -> Result<MatchMethod, String> {
     MatchMethod::named(name).ok_or_else(|| {
-        let names: Vec<&str> = MatchMethod::ALL.iter().map(|m| m.as_str()).collect();
-        format!("expected one of {}, got {name:?}", names.join(", "))
+        format!(
+            "unknown method {:?}: expected one of {}",
+            name.chars().take(40).collect::<String>(),
+            MatchMethod::names()
+        )
     })
 }
 

@@ -43,7 +43,8 @@ pub struct NavigateArgs {
     /// Localisers, comma-separated (lidar, lidar-uniform).
     #[arg(long, value_delimiter = ',', value_parser = crate::localize::filter_kind, default_value = "lidar,lidar-uniform")]
     pub filters: Vec<FilterKind>,
-    /// Decision makers, comma-separated (rtqmdp, impl1, impl2, oracle).
+    /// Decision makers, comma-separated: methods of the registry (rtqmdp, exact, impl1,
+    /// impl2) and the oracle.
     #[arg(long, value_delimiter = ',', value_parser = method, default_value = "rtqmdp,impl1,impl2,oracle")]
     pub methods: Vec<NavMethod>,
     /// Start knowledge, comma-separated (unknown, known).
@@ -60,11 +61,15 @@ pub struct NavigateArgs {
     pub reuse: ReuseFlags,
 }
 
-/// Parses a navigation method name.
+/// Parses a navigation decision maker's name: a method of the registry or the oracle (clap
+/// names the flag in its error).
 pub fn method(name: &str) -> Result<NavMethod, String> {
     NavMethod::named(name).ok_or_else(|| {
-        let names: Vec<&str> = NavMethod::ALL.iter().map(|m| m.as_str()).collect();
-        format!("expected one of {}, got {name:?}", names.join(", "))
+        format!(
+            "unknown method {:?}: expected one of {}",
+            name.chars().take(40).collect::<String>(),
+            NavMethod::names()
+        )
     })
 }
 

@@ -28,7 +28,7 @@ pub struct ReplayArgs {
     /// The trial's seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// The trial's decision maker: rtqmdp, impl1 or impl2.
+    /// The trial's decision maker: a method of the registry (rtqmdp, exact, impl1, impl2).
     #[arg(long, default_value = "rtqmdp", value_parser = method)]
     pub method: Method,
     /// The trial's filter (a registered name: uniform, standard).
@@ -57,11 +57,9 @@ pub struct ReplayArgs {
     pub reuse: ReuseFlags,
 }
 
-fn method(name: &str) -> Result<Method, String> {
-    Method::ALL
-        .into_iter()
-        .find(|m| m.as_str() == name)
-        .ok_or_else(|| format!("expected rtqmdp, impl1 or impl2, got {name:?}"))
+/// Parses a decision method's name through the registry (clap names the flag in its error).
+pub fn method(name: &str) -> Result<Method, String> {
+    Method::named(name).map_err(|e| e.to_string())
 }
 
 /// `rtqmdp replay`.

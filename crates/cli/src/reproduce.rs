@@ -173,6 +173,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
         return_config: args.return_config,
         sensitivity: args.sensitivity,
         threads: args.threads,
+        methods: Vec::new(),
     };
     reproduce::run(&options, &host)?;
     Ok(ExitCode::SUCCESS)

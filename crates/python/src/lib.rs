@@ -169,17 +169,30 @@ impl Policy {
     /// Opens a solve folder (`rtqmdp solve … --out DIR`, or `rtqmdp.solve`) for decisions:
     /// verified against its manifest, V* and π* read once into memory (its own copy), the task built for decisions
     /// only (milliseconds). `config_toml` overrides the configuration the folder records;
-    /// `seed` seeds the random successor draws (call k is decision k of the seed).
+    /// `seed` seeds the random successor draws (call k is decision k of the seed); `method`
+    /// names the decision method of the registry ("rtqmdp", "exact", "impl1", "impl2").
     #[staticmethod]
-    #[pyo3(signature = (dir, config_toml=None, seed=0))]
+    #[pyo3(signature = (dir, config_toml=None, seed=0, method="rtqmdp"))]
     fn open(
         py: Python<'_>,
         dir: PathBuf,
         config_toml: Option<String>,
         seed: u64,
+        method: &str,
     ) -> PyResult<Self> {
+        let method = rtqmdp_serve::Method::named(method)
+            .map_err(|e| PyValueError::new_err(format!("method: {e}")))?;
         let policy = py
-            .detach(|| DecisionPolicy::open_with(&dir, &OpenOptions { config_toml, seed }))
+            .detach(|| {
+                DecisionPolicy::open_with(
+                    &dir,
+                    &OpenOptions {
+                        config_toml,
+                        seed,
+                        method,
+                    },
+                )
+            })
             .map_err(to_py)?;
         Ok(Self {
             inner: Mutex::new(policy),
@@ -240,6 +253,12 @@ impl Policy {
     #[getter]
     fn seed(&self) -> u64 {
         self.lock().seed()
+    }
+
+    /// The decision method's name ("rtqmdp", "exact", "impl1", "impl2").
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.lock().method().name()
     }
 
     /// The task's name ("keeper", "return").

@@ -5,7 +5,8 @@
 //!
 //! * [`DecisionPolicy`] — a solve folder of any served task, verified, its V\* and π\*
 //!   read into memory (its own verified copy), the task built for decisions only ([`ServedTask::for_decisions`]: grid,
-//!   cell kinds, rewards; never the sampled transition tables), real-time Q_MDP (eqs. 4–5).
+//!   cell kinds, rewards; never the sampled transition tables), real-time Q_MDP (eqs. 4–5) or
+//!   another decision method of the registry ([`OpenOptions::method`], `rtqmdp decide --method`).
 //! * [`Query`] / [`Request`] — what to decide for: particles `[x, y, θ]`, optional weights,
 //!   the keeper's optional ball, the [`Units`]; checked with errors naming the field.
 //! * [`Reply`] — the action (name and index, or `"stand"`), its value and standard error,
@@ -54,6 +55,8 @@ mod units;
 pub use error::ServeError;
 pub use listen::{ListenLimits, ListenStats, Server, ServerHandle, listen};
 pub use policy::{CONFIG_KEY, DEFAULT_SEED, DecisionPolicy, OpenOptions};
+/// The decision methods a [`DecisionPolicy`] opens with ([`OpenOptions::method`]).
+pub use rtqmdp_decide::Method;
 pub use registry::{ServedTask, TASKS};
 pub use request::{BallInput, Query, Reply, ReplyOption, Request, RobotBall, STAND};
 pub use server::{MAX_LINE_BYTES, ServeOptions, serve, serve_with};

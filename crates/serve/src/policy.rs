@@ -3,7 +3,10 @@
 use crate::error::{ServeError, bad};
 use crate::registry::{self, ServedTask, TaskEntry};
 use crate::request::{Query, Reply, ReplyOption, RobotBall, STAND, finite};
-use rtqmdp_decide::{Belief, Choice, Decision, ParticleTask, RealTimeQmdp, RtConfig, Solved};
+use rtqmdp_decide::{
+    Belief, BoxedPolicy, Choice, Decision, Method, MethodEntry, MethodOptions, Methods,
+    ParticleTask, Solved,
+};
 use rtqmdp_policy::{Manifest, PolicyFile, PolicyHeader, SolveFolder};
 use rtqmdp_world::Pose;
 use std::mem::ManuallyDrop;
@@ -27,6 +30,10 @@ pub struct OpenOptions {
     pub config_toml: Option<String>,
     /// The seed of the random streams ([`DEFAULT_SEED`] by default).
     pub seed: u64,
+    /// The decision method, a name of the registry ([`rtqmdp_decide::Methods::builtin`]):
+    /// real-time Q_MDP by default ([`Method::RTQMDP`]; `Method::named("exact")?` for exact
+    /// Q_MDP, which samples the task's transition tables on its first decision).
+    pub method: Method,
 }
 
 /// The task-erased decision maker behind a [`DecisionPolicy`].
@@ -44,40 +51,43 @@ pub(crate) trait Decider: Send {
     fn action_names(&self) -> Vec<String>;
     fn shrink_to(&mut self, particles: usize);
     fn capacity(&self) -> usize;
+    /// The same task and policy bytes with another decision method (of the registry).
+    fn with_method(&self, method: Method) -> Result<Box<dyn Decider>, ServeError>;
+    fn method(&self) -> Method;
 }
 
-/// Real-time Q_MDP on a task and a policy read into memory it owns (shared with its forks).
+/// A decision method of the registry (real-time Q_MDP by default) on a task and a policy
+/// read into memory it owns (shared with its forks).
 ///
-/// `qmdp` borrows `*task` and `*file`: both live in `Arc`s that this value keeps (so they
-/// do not move and outlive the borrow), `qmdp` is dropped first ([`Drop`]), and neither
+/// `policy` borrows `*task` and `*file`: both live in `Arc`s that this value keeps (so they
+/// do not move and outlive the borrow), `policy` is dropped first ([`Drop`]), and neither
 /// is ever accessed mutably.
 pub(crate) struct Served<T: ServedTask> {
-    qmdp: ManuallyDrop<RealTimeQmdp<'static, T>>,
+    policy: ManuallyDrop<BoxedPolicy<'static, T>>,
+    entry: MethodEntry<T>,
     task: Arc<T>,
     file: Arc<PolicyFile>,
 }
 
-// SAFETY: `RealTimeQmdp<'static, T>` holds shared references to `T` and `PolicyFile` (both
-// `Sync`) and owned buffers of `Send` types; the `Arc`s are `Send` for `T: Send + Sync`.
-unsafe impl<T: ServedTask> Send for Served<T> {}
-
 impl<T: ServedTask> Drop for Served<T> {
     fn drop(&mut self) {
         // SAFETY: dropped once, here, before the `Arc`s it borrows from.
-        unsafe { ManuallyDrop::drop(&mut self.qmdp) }
+        unsafe { ManuallyDrop::drop(&mut self.policy) }
     }
 }
 
 impl<T: ServedTask> Served<T> {
-    fn new(task: Arc<T>, file: Arc<PolicyFile>) -> Result<Self, ServeError> {
+    fn new(task: Arc<T>, file: Arc<PolicyFile>, entry: MethodEntry<T>) -> Result<Self, ServeError> {
         // SAFETY: see the type's comment: the pointees live as long as `self` and outlive
-        // `qmdp`, and are only read.
+        // `policy`, and are only read.
         let (t, f): (&'static T, &'static PolicyFile) =
             unsafe { (&*Arc::as_ptr(&task), &*Arc::as_ptr(&file)) };
         let solved = Solved::from_file(t, f)?;
-        let qmdp = RealTimeQmdp::new(solved, RtConfig::default())?;
+        // the seed is set per decision (`reseed_at`)
+        let policy = entry.build(solved, &MethodOptions::default())?;
         Ok(Self {
-            qmdp: ManuallyDrop::new(qmdp),
+            policy: ManuallyDrop::new(policy),
+            entry,
             task,
             file,
         })
@@ -118,7 +128,8 @@ impl<T: ServedTask> Served<T> {
         }
         let task = T::for_decisions(config)?;
         debug_assert_eq!(ParticleTask::config_hash(&task), wanted);
-        Ok(Box::new(Self::new(Arc::new(task), Arc::new(file))?))
+        let entry = Methods::<T>::builtin().entry(Method::RTQMDP)?;
+        Ok(Box::new(Self::new(Arc::new(task), Arc::new(file), entry)?))
     }
 }
 
@@ -132,14 +143,31 @@ impl<T: ServedTask> Decider for Served<T> {
         k: u64,
     ) -> Result<Decision<'_>, ServeError> {
         let observation = T::observation(ball)?;
-        self.qmdp.reseed_at(seed, k);
+        self.policy.reseed_at(seed, k);
         Ok(self
-            .qmdp
+            .policy
             .decide(&Belief::new(poses, weights, observation))?)
     }
 
     fn fork(&self) -> Result<Box<dyn Decider>, ServeError> {
-        Ok(Box::new(Self::new(self.task.clone(), self.file.clone())?))
+        Ok(Box::new(Self::new(
+            self.task.clone(),
+            self.file.clone(),
+            self.entry,
+        )?))
+    }
+
+    fn with_method(&self, method: Method) -> Result<Box<dyn Decider>, ServeError> {
+        let entry = Methods::<T>::builtin().entry(method)?;
+        Ok(Box::new(Self::new(
+            self.task.clone(),
+            self.file.clone(),
+            entry,
+        )?))
+    }
+
+    fn method(&self) -> Method {
+        self.entry.method()
     }
 
     fn file(&self) -> &PolicyFile {
@@ -155,18 +183,19 @@ impl<T: ServedTask> Decider for Served<T> {
     }
 
     fn shrink_to(&mut self, particles: usize) {
-        self.qmdp.shrink_to(particles);
+        self.policy.shrink_to(particles);
     }
 
     fn capacity(&self) -> usize {
-        self.qmdp.capacity()
+        self.policy.capacity()
     }
 }
 
 /// A solve folder opened for decisions, whatever its task ([`registry::TASKS`]): the verified,
 /// V\* and π\* (read once into memory and verified: its own copy), the task built for decisions (its grid, cell kinds and
-/// rewards; never its sampled transition tables), real-time Q_MDP (eqs. 4–5) with the
-/// library's defaults, and buffers reused from one decision to the next.
+/// rewards; never its sampled transition tables), a decision method of the registry
+/// ([`OpenOptions::method`]: real-time Q_MDP (eqs. 4–5) with the library's defaults unless
+/// asked otherwise), and buffers reused from one decision to the next.
 ///
 /// **Random streams.** Decision `k` (the `k`-th call of [`decide`](Self::decide), counting
 /// from 0, refused queries included; or the `k` given to [`decide_at`](Self::decide_at))
@@ -190,6 +219,7 @@ impl std::fmt::Debug for DecisionPolicy {
         f.debug_struct("DecisionPolicy")
             .field("task", &self.entry.name)
             .field("dir", &self.dir)
+            .field("method", &self.decider.method())
             .field("seed", &self.seed)
             .finish()
     }
@@ -236,7 +266,10 @@ impl DecisionPolicy {
             ),
             (None, None) => (None, "default configuration".to_string(), None),
         };
-        let decider = (entry.open)(file, text.as_deref(), &source, recorded_in)?;
+        let mut decider = (entry.open)(file, text.as_deref(), &source, recorded_in)?;
+        if decider.method() != options.method {
+            decider = decider.with_method(options.method)?;
+        }
         let names = decider.action_names();
         Ok(Self {
             decider,
@@ -307,6 +340,11 @@ impl DecisionPolicy {
     /// The walking actions' names, by index.
     pub fn action_names(&self) -> &[String] {
         &self.names
+    }
+
+    /// The decision method (a name of the registry).
+    pub fn method(&self) -> Method {
+        self.decider.method()
     }
 
     /// The seed of the random streams.

@@ -223,7 +223,7 @@ fn configuration_hashes_are_compared_before_the_task_is_built() {
         &dir,
         &OpenOptions {
             config_toml: Some("[grid.x]\nlo = -2100.0\nhi = 2400.0\nwidth = 0.001\n".into()),
-            seed: 0,
+            ..OpenOptions::default()
         },
     )
     .unwrap_err()

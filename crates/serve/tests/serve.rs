@@ -351,7 +351,7 @@ fn a_folder_opens_with_the_configuration_it_records_and_refuses_another() {
         dir,
         &OpenOptions {
             config_toml: Some(String::new()),
-            seed: 0,
+            ..OpenOptions::default()
         },
     )
     .unwrap_err()
