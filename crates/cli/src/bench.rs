@@ -408,14 +408,7 @@ fn match_bench(
     let solved = rtqmdp_decide::Solved::from_file(keeper.as_ref(), &p.reused.file)?;
     let t0 = Instant::now();
     let results = p.pool.install(|| {
-        keeper_match::run_all(
-            solved,
-            keeper.world(),
-            methods,
-            &[seed],
-            &p.cfg,
-            &|| {},
-        )
+        keeper_match::run_all(solved, keeper.world(), methods, &[seed], &p.cfg, &|| {})
     })?;
     let wall_s = t0.elapsed().as_secs_f64();
     let per_method: Vec<serde_json::Value> = results

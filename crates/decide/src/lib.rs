@@ -119,7 +119,8 @@ pub use decision::{BeliefPolicy, Choice, Decision, OptionValue, OwnedDecision};
 pub use error::DecideError;
 pub use exact::ExactQmdp;
 pub use methods::{
-    BoxedPolicy, DecisionMethod, Method, MethodEntry, MethodOptions, Methods, builtin_entries, entry,
+    BoxedPolicy, DecisionMethod, Method, MethodEntry, MethodOptions, Methods, builtin_entries,
+    entry,
 };
 pub use pose_grid::{FastAxis, FastPoseGrid};
 pub use realtime::{Candidates, RealTimeQmdp, RtConfig, StandStillRule};

@@ -37,8 +37,7 @@ use crate::task::ParticleTask;
 
 /// A decision maker built by the registry: boxed, `Send` (so that a server's worker can own
 /// it), borrowing the solved task for `'a`.
-pub type BoxedPolicy<'a, T> =
-    Box<dyn BeliefPolicy<<T as ParticleTask>::Observation> + Send + 'a>;
+pub type BoxedPolicy<'a, T> = Box<dyn BeliefPolicy<<T as ParticleTask>::Observation> + Send + 'a>;
 
 /// What the constructors of the registry are given besides the solved task.
 #[derive(Debug, Clone, Copy, PartialEq)]

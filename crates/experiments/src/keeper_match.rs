@@ -91,7 +91,10 @@ impl MatchMethod {
 
     /// The names of [`all`](Self::all), comma-separated.
     pub fn names() -> String {
-        Self::all().map(|m| m.as_str()).collect::<Vec<_>>().join(", ")
+        Self::all()
+            .map(|m| m.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 
     /// Its position in the report's order ([`all`](Self::all); a method not built in comes
@@ -574,7 +577,15 @@ pub fn run_match_with(
     cfg: &MatchConfig,
     observers: &mut [&mut dyn LoopObserver<BallEstimate>],
 ) -> Result<MatchResult, ExperimentError> {
-    run_match_in(&Methods::builtin(), solved, world, method, seed, cfg, observers)
+    run_match_in(
+        &Methods::builtin(),
+        solved,
+        world,
+        method,
+        seed,
+        cfg,
+        observers,
+    )
 }
 
 /// [`run_match_with`] building the keeper's decision maker from `methods` (a registry with

@@ -76,7 +76,10 @@ impl NavMethod {
 
     /// The names of [`all`](Self::all), comma-separated.
     pub fn names() -> String {
-        Self::all().map(|m| m.as_str()).collect::<Vec<_>>().join(", ")
+        Self::all()
+            .map(|m| m.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 
     /// Its position in table order (a method not built in comes after them all).

@@ -97,7 +97,13 @@ fn a_registered_method_runs_in_the_return_trials() {
         ..TrialConfig::default()
     };
     let starts = &return_trials::PAPER_STARTS[..2];
-    let specs = return_trials::plan(&[first, Method::IMPL1], &[FilterKind::UNIFORM], starts, 1, 7);
+    let specs = return_trials::plan(
+        &[first, Method::IMPL1],
+        &[FilterKind::UNIFORM],
+        starts,
+        1,
+        7,
+    );
     let results = return_trials::run_all_in(&methods, solved, world, &specs, &cfg, &|| {}).unwrap();
     assert_eq!(results.len(), 4);
     assert_eq!(
@@ -108,7 +114,11 @@ fn a_registered_method_runs_in_the_return_trials() {
     let csv = return_trials::to_csv(&results);
     assert_eq!(csv.lines().filter(|l| l.starts_with("first,")).count(), 2);
     // a built-in method gives the same trials from the registry as without it
-    let impl1: Vec<_> = specs.iter().filter(|s| s.method == Method::IMPL1).copied().collect();
+    let impl1: Vec<_> = specs
+        .iter()
+        .filter(|s| s.method == Method::IMPL1)
+        .copied()
+        .collect();
     let plain = return_trials::run_all(solved, world, &impl1, &cfg, &|| {}).unwrap();
     assert_eq!(plain, results[2..]);
     // the toy walked every step it was given (it never stands still)
@@ -119,7 +129,8 @@ fn a_registered_method_runs_in_the_return_trials() {
     // the built-in registry does not know the toy: a clear error, no panic
     let err = return_trials::run_all(solved, world, &specs[..1], &cfg, &|| {}).unwrap_err();
     assert!(
-        err.to_string().contains("unknown decision method \"first\""),
+        err.to_string()
+            .contains("unknown decision method \"first\""),
         "{err}"
     );
 }

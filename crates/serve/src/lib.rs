@@ -55,9 +55,9 @@ mod units;
 pub use error::ServeError;
 pub use listen::{ListenLimits, ListenStats, Server, ServerHandle, listen};
 pub use policy::{CONFIG_KEY, DEFAULT_SEED, DecisionPolicy, OpenOptions};
-/// The decision methods a [`DecisionPolicy`] opens with ([`OpenOptions::method`]).
-pub use rtqmdp_decide::Method;
 pub use registry::{ServedTask, TASKS};
 pub use request::{BallInput, Query, Reply, ReplyOption, Request, RobotBall, STAND};
+/// The decision methods a [`DecisionPolicy`] opens with ([`OpenOptions::method`]).
+pub use rtqmdp_decide::Method;
 pub use server::{MAX_LINE_BYTES, ServeOptions, serve, serve_with};
 pub use units::Units;

@@ -16,8 +16,7 @@ const SMALL_RETURN: &str = "[transitions]\npose_samples = 2000\n";
 fn return_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir =
-            std::env::temp_dir().join(format!("rtqmdp-serve-methods-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("rtqmdp-serve-methods-{}", std::process::id()));
         solve(&SolveRequest {
             task: "return",
             config_toml: Some(SMALL_RETURN),
@@ -124,7 +123,10 @@ fn exact_and_impl1_are_served_as_the_library_decides() {
         assert_eq!(again, expected, "{method}");
         // shrinking the buffers changes no reply
         policy.shrink_to(0);
-        let shrunk: Vec<_> = served(&mut policy).into_iter().map(|x| (x.0, x.1)).collect();
+        let shrunk: Vec<_> = served(&mut policy)
+            .into_iter()
+            .map(|x| (x.0, x.1))
+            .collect();
         assert_eq!(shrunk, expected, "{method}");
     }
 }

@@ -234,10 +234,7 @@ pub fn run(args: &Options, host: &dyn Host) -> Result<PathBuf> {
         match_seeds.len(),
         plan.match_minutes
     );
-    let pb = host.progress(
-        (match_methods.len() * match_seeds.len()) as u64,
-        "matches",
-    );
+    let pb = host.progress((match_methods.len() * match_seeds.len()) as u64, "matches");
     let tick = || pb.inc();
     let matches = pool.install(|| {
         keeper_match::run_all(
@@ -1304,7 +1301,10 @@ fn sensitivity_section(r: &mut String, st: &study::Study, starts: usize) -> Resu
         st.repetitions
     )?;
     // the columns: the methods of the defaults' variant (every method the study runs)
-    let methods: Vec<Method> = st.variants.first().map_or(Vec::new(), |v| v.methods.clone());
+    let methods: Vec<Method> = st
+        .variants
+        .first()
+        .map_or(Vec::new(), |v| v.methods.clone());
     let mut head = String::from("| variant | change |");
     for filter in ["uniform", "standard"] {
         for (i, &m) in methods.iter().enumerate() {
