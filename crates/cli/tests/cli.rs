@@ -1091,3 +1091,77 @@ fn decide_serves_json_lines_on_stdin_and_over_tcp() {
         assert!(!err.contains("missing"), "{err}");
     }
 }
+
+#[test]
+fn decide_serves_every_method_of_the_registry_and_flags_refuse_unknown_names() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = small_config(dir.path());
+    let out = dir.path().join("return");
+    assert!(solve_return(&cfg, &out, &[]).status.success());
+    let good = r#"{"particles": [[-1.0, 0.5, 0.1], [-1.02, 0.48, 0.12]], "units": "m-rad"}"#;
+    for method in ["exact", "impl1", "impl2", "rtqmdp"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_rtqmdp"))
+            .args([
+                "decide",
+                "--method",
+                method,
+                "--policy",
+                out.to_str().unwrap(),
+            ])
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(format!("{good}\n").as_bytes())
+            .unwrap();
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{method}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(&format!("method {method}")),
+            "{}",
+            stderr(&o)
+        );
+        let reply: serde_json::Value =
+            serde_json::from_str(String::from_utf8(o.stdout).unwrap().trim()).unwrap();
+        assert!(reply["action"].is_string(), "{method}: {reply}");
+    }
+    // a bad name: clap's usage error (exit 2) naming the flag and listing the valid names
+    for (args, flag, names) in [
+        (
+            vec!["decide", "--policy", "x", "--method", "oracle"],
+            "--method",
+            "rtqmdp, exact, impl1, impl2",
+        ),
+        (
+            vec!["match", "--methods", "rtqmdp,goalie"],
+            "--methods",
+            "rtqmdp, exact, impl1, impl2, oracle, no_keeper",
+        ),
+        (
+            vec!["navigate", "--methods", "no_keeper"],
+            "--methods",
+            "rtqmdp, exact, impl1, impl2, oracle",
+        ),
+        (
+            vec!["replay", "--trial", "0", "--method", "first"],
+            "--method",
+            "rtqmdp, exact, impl1, impl2",
+        ),
+        (
+            vec!["bench", "match", "--methods", "x"],
+            "--methods",
+            "rtqmdp, exact, impl1, impl2, oracle, no_keeper",
+        ),
+    ] {
+        let o = rtqmdp(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(flag) && err.contains(names), "{args:?}: {err}");
+    }
+}
