@@ -91,9 +91,18 @@ def test_every_particle_in_one_cell_gives_pi_star_of_that_cell(return_dir):
     assert checked > 100
 
 
-def server_replies(folder, lines, seed):
+def server_replies(folder, lines, seed, method="rtqmdp"):
     run = subprocess.run(
-        [rtqmdp_bin(), "decide", "--policy", str(folder), "--seed", str(seed)],
+        [
+            rtqmdp_bin(),
+            "decide",
+            "--policy",
+            str(folder),
+            "--seed",
+            str(seed),
+            "--method",
+            method,
+        ],
         input="\n".join(lines) + "\n",
         capture_output=True,
         text=True,
@@ -131,6 +140,19 @@ def test_python_and_the_server_give_identical_answers(return_dir, keeper_dir):
         p = rtqmdp.Policy.open(folder, seed=5)
         ours = [p.decide(parts, w, ball, units="m-rad").to_dict() for _, ball, parts, w in mine]
         assert [strip(s) for s in server] == [strip(o) for o in ours]
+
+
+def test_every_method_of_the_registry_decides_as_the_server(return_dir):
+    parts = cloud(200, -1.0, 0.5, 0.1, np.random.default_rng(3))
+    line = json.dumps({"particles": parts.tolist(), "units": "m-rad"})
+    for method in ("rtqmdp", "exact", "impl1", "impl2"):
+        p = rtqmdp.Policy.open(return_dir, seed=2, method=method)
+        assert p.method == method
+        ours = p.decide(parts, units="m-rad").to_dict()
+        (server,) = server_replies(return_dir, [line], seed=2, method=method)
+        assert (ours["action"], ours["index"]) == (server["action"], server["index"])
+    with pytest.raises(ValueError, match="oracle"):
+        rtqmdp.Policy.open(return_dir, method="oracle")
 
 
 def test_the_same_seed_gives_the_same_decisions(return_dir):
