@@ -152,6 +152,10 @@ pub enum BenchCommand {
         /// Particles N of the pose filter.
         #[arg(long, default_value_t = 1000)]
         particles: usize,
+        /// Keepers, comma-separated: decision methods of the registry (rtqmdp, exact,
+        /// impl1, impl2) and the match's extras (oracle, no_keeper).
+        #[arg(long, value_delimiter = ',', value_parser = crate::matchcmd::method, default_value = "rtqmdp,impl1,impl2,oracle,no_keeper")]
+        methods: Vec<rtqmdp_experiments::keeper_match::MatchMethod>,
         /// Worker threads (0: one per core).
         #[arg(long, default_value_t = 0)]
         threads: usize,
@@ -231,9 +235,12 @@ pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
             seed,
             policy,
             particles,
+            methods,
             threads,
             reuse,
-        } => crate::bench_keeper::match_bench(minutes, seed, policy, particles, threads, reuse),
+        } => crate::bench_keeper::match_bench(
+            minutes, seed, policy, particles, &methods, threads, reuse,
+        ),
     }
 }
 

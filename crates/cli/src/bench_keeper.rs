@@ -21,10 +21,11 @@ pub(crate) fn match_bench(
     seed: u64,
     policy: Option<std::path::PathBuf>,
     particles: usize,
+    methods: &[rtqmdp_experiments::keeper_match::MatchMethod],
     threads: usize,
     reuse: crate::solve::ReuseFlags,
 ) -> Result<ExitCode> {
-    use rtqmdp_experiments::keeper_match::{self, MatchMethod};
+    use rtqmdp_experiments::keeper_match;
     let p = crate::matchcmd::prepare(
         minutes,
         particles,
@@ -39,14 +40,7 @@ pub(crate) fn match_bench(
     let solved = rtqmdp_decide::Solved::from_file(keeper, &p.reused.file)?;
     let t0 = Instant::now();
     let results = p.pool.install(|| {
-        keeper_match::run_all(
-            solved,
-            keeper.world(),
-            &MatchMethod::ALL,
-            &[seed],
-            &p.cfg,
-            &|| {},
-        )
+        keeper_match::run_all(solved, keeper.world(), methods, &[seed], &p.cfg, &|| {})
     })?;
     let wall_s = t0.elapsed().as_secs_f64();
     let per_method: Vec<serde_json::Value> = results
@@ -63,11 +57,11 @@ pub(crate) fn match_bench(
         .collect();
     let report = serde_json::json!({
         "minutes_per_method": minutes,
-        "methods": MatchMethod::ALL.len(),
+        "methods": methods.len(),
         "particles": particles,
         "threads": p.pool.current_num_threads(),
         "wall_s": wall_s,
-        "simulated_s_per_wall_s": MatchMethod::ALL.len() as f64 * minutes * 60.0 / wall_s,
+        "simulated_s_per_wall_s": methods.len() as f64 * minutes * 60.0 / wall_s,
         "per_method": per_method,
         "load": rtqmdp_mdp::limits::loadavg(),
     });

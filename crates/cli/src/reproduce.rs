@@ -129,6 +129,7 @@ pub fn run(args: ReproduceArgs) -> Result<ExitCode> {
         threads: args.threads,
         force: args.reuse.force,
         allow_unconverged: args.reuse.allow_unconverged,
+        methods: Vec::new(),
     };
     reproduce::run(&options, &CliProgress)?;
     Ok(ExitCode::SUCCESS)
