@@ -18,6 +18,7 @@ pub mod replay;
 pub mod reproduce;
 pub mod return_trials;
 pub mod sensitivity;
+pub mod serve_bench;
 pub mod soak;
 pub mod stats;
 pub mod sweep_bench;
