@@ -6,7 +6,6 @@ use anyhow::{Context, Result, bail};
 use rtqmdp_experiments::navigate_trials::{self, NavMethod, NavigateConfig, StartKnowledge};
 use rtqmdp_experiments::reproduce::Progress;
 use rtqmdp_filter::FilterKind;
-use rtqmdp_policy::write_atomically;
 use rtqmdp_tasks::NavigateTask;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -173,63 +172,17 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
     bar.finish();
     let wall_s = t0.elapsed().as_secs_f64();
     let out = &args.out;
-    let write = |name: &str, text: &str| -> Result<()> {
-        write_atomically(&out.join(name), |w| w.write_all(text.as_bytes()))?;
-        Ok(())
-    };
-    write("navigate.csv", &navigate_trials::to_csv(&rows))?;
-    let summary = navigate_trials::summarize(&rows);
-    let table = navigate_trials::summary_table(&summary);
-    let [gx, gy, gt] = task.goal();
-    let mut pictures = Vec::new();
-    for &f in &cfg.filters {
-        for &s in &cfg.starts {
-            let stem = out.join(format!("trajectories-{}-{}", f.name(), s.as_str()));
-            navigate_trials::draw_trajectories(
-                task,
-                &rows,
-                f.name(),
-                s,
-                2,
-                &format!(
-                    "first two trials per method, {} filter, {} start",
-                    f.name(),
-                    s.as_str()
-                ),
-                &stem,
-            )?;
-            pictures.push(stem.with_extension("png"));
-        }
-    }
-    let map_name = task.config().map.display().to_string();
-    let mut report = format!(
-        "# Navigation trials on {map_name}\n\nGoal ({:.2} m, {:.2} m, {:.2} rad); {} trials per row from seeded random free starts at least {:.1} m from the goal; {} particles; given up after {} s. Policy: {}.\n\n",
-        gx / 1000.0,
-        gy / 1000.0,
-        gt,
-        cfg.trials,
-        cfg.min_start_distance / 1000.0,
-        cfg.particles,
-        cfg.max_time_s,
-        reused.manifest.describe()
-    );
-    report.push_str(&table);
-    report.push_str("\nThe oracle decides with π\\* of the true pose and has no localiser. Rates are the share of trials that reached the goal, with Wilson 95 % intervals.\n\n");
-    for p in &pictures {
-        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
-        report.push_str(&format!("![{name}]({name})\n\n"));
-    }
-    write("report.md", &report)?;
-    let json = serde_json::json!({
-        "config": cfg,
-        "map": map_name,
-        "goal_m_rad": [gx / 1000.0, gy / 1000.0, gt],
-        "wall_s": wall_s,
-        "threads": pool.current_num_threads(),
-        "policy": reused.manifest.describe(),
-        "summary": summary,
-    });
-    write("navigate.json", &serde_json::to_string_pretty(&json)?)?;
+    let table = navigate_trials::write_report(
+        out,
+        &navigate_trials::RunFacts {
+            task,
+            config: &cfg,
+            rows: &rows,
+            policy: &reused.manifest.describe(),
+            wall_s,
+            threads: pool.current_num_threads(),
+        },
+    )?;
     print!("{table}");
     eprintln!(
         "wrote {} in {wall_s:.1} s",

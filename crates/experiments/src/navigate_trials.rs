@@ -770,3 +770,84 @@ mod tests {
         assert!(lo == 0.0 && (hi - 0.2775).abs() < 1e-3, "{hi}");
     }
 }
+
+/// What a run of navigation trials was, for its report ([`write_report`]).
+pub struct RunFacts<'a> {
+    /// The task (map, goal).
+    pub task: &'a NavigateTask,
+    /// The trials' configuration.
+    pub config: &'a NavigateConfig,
+    /// Every trial's row.
+    pub rows: &'a [NavigateRow],
+    /// The policy folder, described (`Manifest::describe`).
+    pub policy: &'a str,
+    /// Wall time of the trials \[s\].
+    pub wall_s: f64,
+    /// Worker threads used.
+    pub threads: usize,
+}
+
+/// Writes a run's outputs into `out`: `navigate.csv` (every trial), the trajectory pictures
+/// (first two trials per method, per filter and start), `report.md` and `navigate.json`
+/// (configuration, summary, wall time). Returns the summary table (for the terminal).
+pub fn write_report(out: &std::path::Path, f: &RunFacts<'_>) -> Result<String, ExperimentError> {
+    let write = |name: &str, text: &str| -> Result<(), ExperimentError> {
+        rtqmdp_policy::write_atomically(&out.join(name), |w| w.write_all(text.as_bytes()))?;
+        Ok(())
+    };
+    let (task, cfg, rows) = (f.task, f.config, f.rows);
+    write("navigate.csv", &to_csv(rows))?;
+    let summary = summarize(rows);
+    let table = summary_table(&summary);
+    let [gx, gy, gt] = task.goal();
+    let mut pictures = Vec::new();
+    for &k in &cfg.filters {
+        for &s in &cfg.starts {
+            let stem = out.join(format!("trajectories-{}-{}", k.name(), s.as_str()));
+            draw_trajectories(
+                task,
+                rows,
+                k.name(),
+                s,
+                2,
+                &format!(
+                    "first two trials per method, {} filter, {} start",
+                    k.name(),
+                    s.as_str()
+                ),
+                &stem,
+            )?;
+            pictures.push(stem.with_extension("png"));
+        }
+    }
+    let map_name = task.config().map.display().to_string();
+    let mut report = format!(
+        "# Navigation trials on {map_name}\n\nGoal ({:.2} m, {:.2} m, {:.2} rad); {} trials per row from seeded random free starts at least {:.1} m from the goal; {} particles; given up after {} s. Policy: {}.\n\n",
+        gx / 1000.0,
+        gy / 1000.0,
+        gt,
+        cfg.trials,
+        cfg.min_start_distance / 1000.0,
+        cfg.particles,
+        cfg.max_time_s,
+        f.policy
+    );
+    report.push_str(&table);
+    report.push_str("\nThe oracle decides with π\\* of the true pose and has no localiser. Rates are the share of trials that reached the goal, with Wilson 95 % intervals.\n\n");
+    for p in &pictures {
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        report.push_str(&format!("![{name}]({name})\n\n"));
+    }
+    write("report.md", &report)?;
+    let json = serde_json::json!({
+        "config": cfg,
+        "map": map_name,
+        "goal_m_rad": [gx / 1000.0, gy / 1000.0, gt],
+        "wall_s": f.wall_s,
+        "threads": f.threads,
+        "policy": f.policy,
+        "summary": summary,
+    });
+    write("navigate.json", &serde_json::to_string_pretty(&json)?)?;
+    Ok(table)
+}
