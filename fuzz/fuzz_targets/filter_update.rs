@@ -2,7 +2,7 @@
 //! arbitrary odometry and detections — any f64 bit pattern (NaN, ±inf, subnormal, huge),
 //! any landmark index, ball detections — through its public API (`update`, `predict`,
 //! `observe`, `estimate`), optionally in a world with fuzzed sensor and filter parameters
-//! (every such world passes `WorldConfig::check`).
+//! (every such world passes `WorldConfig::check`, every such setting `FilterSettings::check`).
 //!
 //! After every step: no panic, at least one particle, one finite non-negative weight per
 //! particle summing to 1, every particle of positive weight valid (finite, free), and a
@@ -10,30 +10,31 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use rtqmdp_filter::{PoseFilter, Support, standard_mcl, uniform_mcl};
+use rtqmdp_filter::{FilterParams, FilterSettings, PoseFilter, Support, standard_mcl, uniform_mcl};
 use rtqmdp_fuzz::Bytes;
 use rtqmdp_world::{Detection, Motion, Odometry, Target, World, WorldConfig, rng_from_seed};
 
 /// Filter steps per input at most (keeps one execution in the milliseconds).
 const MAX_STEPS: usize = 64;
 
-/// The default world with sensor, noise, filter and landmark parameters read from `b`; the
-/// default world when the result does not pass the check.
-fn fuzzed_world(b: &mut Bytes) -> World {
+/// The default world with sensor, noise and landmark parameters read from `b`, and the filter
+/// settings read from `b`; the defaults of either when it does not pass its check.
+fn fuzzed_world(b: &mut Bytes) -> (World, FilterParams) {
     let mut c = WorldConfig::default();
+    let mut s = FilterSettings::default();
     c.camera.bearing_sigma = b.f64_with_scale(0.01);
     c.camera.distance_sigma_ratio = b.f64_with_scale(1e-4);
     c.camera.near_range = b.f64_with_scale(1.0);
     c.camera.far_range = b.f64_with_scale(1.0);
-    c.filter.gate_sigmas = b.f64_with_scale(1e-3);
-    c.filter.motion_noise_inflation = b.f64_with_scale(1e-3);
-    c.filter.ess_threshold = b.f64_with_scale(1e-4);
-    c.filter.reset_tries = 1 + (b.u8() % 50) as usize;
-    c.filter.uniform_jitter.xy = b.f64_with_scale(0.01);
-    c.filter.uniform_jitter.theta = b.f64_with_scale(0.01);
-    c.filter.uniform_jitter.duplicates_only = b.u8() & 1 == 1;
-    c.filter.standard_jitter.xy = b.f64_with_scale(0.01);
-    c.filter.standard_jitter.theta = b.f64_with_scale(0.01);
+    s.gate_sigmas = b.f64_with_scale(1e-3);
+    s.motion_noise_inflation = b.f64_with_scale(1e-3);
+    s.ess_threshold = b.f64_with_scale(1e-4);
+    s.reset_tries = 1 + (b.u8() % 50) as usize;
+    s.uniform_jitter.xy = b.f64_with_scale(0.01);
+    s.uniform_jitter.theta = b.f64_with_scale(0.01);
+    s.uniform_jitter.duplicates_only = b.u8() & 1 == 1;
+    s.standard_jitter.xy = b.f64_with_scale(0.01);
+    s.standard_jitter.theta = b.f64_with_scale(0.01);
     c.motion_noise.scale_sigma = b.f64_with_scale(1e-4);
     c.motion_noise.add_sigma_xy = b.f64_with_scale(0.01);
     c.motion_noise.add_sigma_theta = b.f64_with_scale(0.01);
@@ -42,7 +43,7 @@ fn fuzzed_world(b: &mut Bytes) -> World {
         c.landmarks[i].x = b.f64_with_scale(1.0);
         c.landmarks[i].y = b.f64_with_scale(1.0);
     }
-    c.check().unwrap_or_default()
+    (c.check().unwrap_or_default(), s.check().unwrap_or_default())
 }
 
 fn odometry(b: &mut Bytes) -> Odometry {
@@ -83,12 +84,13 @@ fuzz_target!(|data: &[u8]| {
     let flags = b.u8();
     let n = 50 + (b.u8() % 151) as usize;
     let mut rng = rng_from_seed(b.u64(), 0);
-    let world = if flags & 2 == 0 { World::default() } else { fuzzed_world(&mut b) };
+    let (world, params) =
+        if flags & 2 == 0 { (World::default(), FilterParams::default()) } else { fuzzed_world(&mut b) };
     let nl = world.landmarks.len();
     let mut f = if flags & 1 == 0 {
-        uniform_mcl(&world, n, &mut rng)
+        uniform_mcl(&world, &params, n, &mut rng)
     } else {
-        standard_mcl(&world, n, &mut rng)
+        standard_mcl(&world, &params, n, &mut rng)
     };
     check_invariants(&f, 0);
     let mut dets = Vec::with_capacity(4);

@@ -388,8 +388,8 @@ fn match_bench(
     use rtqmdp_experiments::keeper_match::{self, MatchMethod};
     let p = crate::matchcmd::prepare(
         minutes,
-        particles,
-        rtqmdp_filter::FilterKind::UNIFORM,
+        Some(particles),
+        Some(rtqmdp_filter::FilterKind::UNIFORM),
         policy,
         None,
         threads,

@@ -158,10 +158,15 @@ pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
     }
     // The parts of one update of the likelihood-field filter, each timed alone on the same
     // frames: predict (the frame's odometry), reweight (one scan), resample (forced).
+    let params = rtqmdp_filter::FilterParams::of(world)?;
     for uniform in [false, true] {
         let mut rng = rng_from_seed(7, 0);
-        let mut lf =
-            rtqmdp_filter::LidarFilter::new(world, &map_world, args.particles, uniform, &mut rng);
+        let build = if uniform {
+            rtqmdp_filter::LidarFilter::uniform_gate
+        } else {
+            rtqmdp_filter::LidarFilter::likelihood_field
+        };
+        let mut lf = build(world, &map_world, &params, args.particles, &mut rng);
         let (mut pm, mut wm, mut rm) = (Vec::new(), Vec::new(), Vec::new());
         let mut factors = Vec::new();
         for _ in 0..args.rounds {

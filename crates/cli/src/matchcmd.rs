@@ -37,12 +37,13 @@ pub struct MatchArgs {
     /// Methods, comma-separated (rtqmdp, impl1, impl2, oracle, no_keeper).
     #[arg(long, value_delimiter = ',', value_parser = method, default_value = "rtqmdp,impl1,impl2,oracle,no_keeper")]
     pub methods: Vec<MatchMethod>,
-    /// Particles N of the pose filter.
-    #[arg(long, default_value_t = 1000)]
-    pub particles: usize,
-    /// The pose filter.
-    #[arg(long, default_value = "uniform", value_parser = crate::localize::filter_kind)]
-    pub filter: FilterKind,
+    /// Particles N of the pose filter; default: the configuration's `world.filter.particles`
+    /// (1000).
+    #[arg(long)]
+    pub particles: Option<usize>,
+    /// The pose filter; default: the configuration's `world.filter.kind` (uniform).
+    #[arg(long, value_parser = crate::localize::filter_kind)]
+    pub filter: Option<FilterKind>,
     /// Worker threads (0: one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -108,12 +109,13 @@ pub struct Prepared {
     pub pool: rayon::ThreadPool,
 }
 
-/// Checks the flags and opens the policy.
+/// Checks the flags and opens the policy; the particle count and the filter not given are the
+/// keeper configuration's (`world.filter.particles`, `world.filter.kind`).
 #[allow(clippy::too_many_arguments)]
 pub fn prepare(
     minutes: f64,
-    particles: usize,
-    filter: FilterKind,
+    particles: Option<usize>,
+    filter: Option<FilterKind>,
     policy: Option<PathBuf>,
     config: Option<&Path>,
     threads: usize,
@@ -125,9 +127,20 @@ pub fn prepare(
         "--minutes: expected a length in [1, 1440] minutes, got {}",
         crate::limits::short_number(minutes)
     );
-    crate::bench::check_particles(particles)?;
+    if let Some(n) = particles {
+        crate::bench::check_particles(n)?;
+    }
     crate::limits::check_threads("--threads", threads)?;
     let (task, reused) = crate::bench::keeper_policy_with(policy, config, threads, command, flags)?;
+    let crate::tasks::Task::Keeper(keeper) = &task else {
+        unreachable!("asked for the keeper")
+    };
+    let settings = rtqmdp_filter::FilterParams::of(keeper.world())?;
+    let particles = particles.unwrap_or(settings.particles);
+    let filter = match filter {
+        Some(k) => k,
+        None => FilterKind::named(settings.kind)?,
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -179,8 +192,8 @@ pub fn run(args: MatchArgs) -> Result<ExitCode> {
         args.methods.len(),
         seeds.len(),
         args.minutes,
-        args.particles,
-        args.filter.name()
+        p.cfg.particles,
+        p.cfg.filter.name()
     );
     let t0 = std::time::Instant::now();
     let bar = crate::reproduce::Bar::new((args.methods.len() * seeds.len()) as u64, "matches");

@@ -31,12 +31,14 @@ pub struct ReplayArgs {
     /// The trial's decision maker: rtqmdp, impl1 or impl2.
     #[arg(long, default_value = "rtqmdp", value_parser = method)]
     pub method: Method,
-    /// The trial's filter (a registered name: uniform, standard).
-    #[arg(long, default_value = "uniform", value_parser = crate::localize::filter_kind)]
-    pub filter: FilterKind,
-    /// Particles of the trial's filter.
-    #[arg(long, default_value_t = 1000)]
-    pub particles: usize,
+    /// The trial's filter (a registered name: uniform, standard); default: the configuration's
+    /// `world.filter.kind` (uniform).
+    #[arg(long, value_parser = crate::localize::filter_kind)]
+    pub filter: Option<FilterKind>,
+    /// Particles of the trial's filter; default: the configuration's `world.filter.particles`
+    /// (1000).
+    #[arg(long)]
+    pub particles: Option<usize>,
     /// The trial's cap in actions.
     #[arg(long, default_value_t = 360)]
     pub max_steps: usize,
@@ -102,11 +104,12 @@ fn record_trial(args: &ReplayArgs, start: usize) -> Result<EpisodeLog> {
         );
     };
     let max = rtqmdp_world::MAX_PARTICLES;
-    anyhow::ensure!(
-        (1..=max).contains(&args.particles),
-        "--particles: expected 1 to {max}, got {}",
-        args.particles
-    );
+    if let Some(n) = args.particles {
+        anyhow::ensure!(
+            (1..=max).contains(&n),
+            "--particles: expected 1 to {max}, got {n}"
+        );
+    }
     let reuse = Reuse {
         command: "replay",
         explicit: args.policy.is_some(),
@@ -122,9 +125,15 @@ fn record_trial(args: &ReplayArgs, start: usize) -> Result<EpisodeLog> {
         unreachable!("asked for the return task")
     };
     let solved = Solved::from_file(ret.as_ref(), &reused.file)?;
+    let settings = rtqmdp_filter::FilterParams::of(ret.world())?;
+    let filter = match args.filter {
+        Some(k) => k,
+        None => FilterKind::named(settings.kind)?,
+    };
+    let particles = args.particles.unwrap_or(settings.particles);
     let spec = TrialSpec {
         method: args.method,
-        filter: args.filter,
+        filter,
         start_index: start,
         start: pose,
         seed: args.seed,
@@ -135,15 +144,15 @@ fn record_trial(args: &ReplayArgs, start: usize) -> Result<EpisodeLog> {
         args.max_steps
     );
     let cfg = TrialConfig {
-        particles: args.particles,
+        particles,
         max_steps: args.max_steps,
         ..TrialConfig::default()
     };
     let title = format!(
         "§3.4 trial: {} with {} MCL ({} particles), start {} ({}, {}, {}°), seed {}",
         args.method.as_str(),
-        args.filter.name(),
-        args.particles,
+        filter.name(),
+        particles,
         start,
         pose.0,
         pose.1,

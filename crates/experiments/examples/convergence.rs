@@ -3,7 +3,7 @@
 //! [duration_s] [dup|all] [motion_noise_inflation]`.
 
 use rtqmdp_experiments::localize::{self, LocalizeScenario};
-use rtqmdp_filter::FilterKind;
+use rtqmdp_filter::{FilterKind, FilterSettings};
 use rtqmdp_world::WorldConfig;
 
 fn main() {
@@ -14,10 +14,11 @@ fn main() {
     };
     let trials: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(50);
     let mut cfg = WorldConfig::default();
+    let mut settings = FilterSettings::default();
     let jit = if kind == FilterKind::STANDARD {
-        &mut cfg.filter.standard_jitter
+        &mut settings.standard_jitter
     } else {
-        &mut cfg.filter.uniform_jitter
+        &mut settings.uniform_jitter
     };
     if let Some(j) = args.get(3).and_then(|s| s.parse().ok()) {
         jit.xy = j;
@@ -29,9 +30,10 @@ fn main() {
         jit.duplicates_only = d == "dup";
     }
     if let Some(g) = args.get(7).and_then(|s| s.parse().ok()) {
-        cfg.filter.motion_noise_inflation = g;
+        settings.motion_noise_inflation = g;
     }
     let jit = jit.clone();
+    settings.store(&mut cfg);
     let duration: f64 = args.get(5).and_then(|s| s.parse().ok()).unwrap_or(10.0);
     let world = cfg.check().expect("valid world");
     let mut e = vec![];

@@ -76,7 +76,7 @@ pub struct LocalizeScenario {
     pub duration_s: f64,
     /// Filter kind.
     pub filter: FilterKind,
-    /// Particle count; `None` uses `filter.particles` of the world.
+    /// Particle count; `None` uses the world's `filter.particles` (the filter crate's settings).
     pub particles: Option<usize>,
     /// Head behaviour.
     pub head: HeadMode,
@@ -344,7 +344,10 @@ pub fn run_with_policy(
         }
         .into());
     }
-    let n = scenario.particles.unwrap_or(world.filter.particles);
+    let n = match scenario.particles {
+        Some(n) => n,
+        None => rtqmdp_filter::FilterParams::of(world)?.particles,
+    };
     if n == 0 || n > rtqmdp_world::MAX_PARTICLES {
         return Err(SimError::InvalidScenario {
             path: "particles".into(),

@@ -7,7 +7,7 @@
 use crate::return_trials::{Method, TrialResult};
 use crate::stats::summarize;
 use rtqmdp_decide::StandStillRule;
-use rtqmdp_filter::FilterKind;
+use rtqmdp_filter::{FilterKind, FilterSettings};
 use rtqmdp_world::{CollisionModel, WorldConfig};
 use serde::Serialize;
 
@@ -38,9 +38,26 @@ pub struct Variant {
 /// The name of the defaults' row.
 pub const DEFAULTS: &str = "defaults";
 
+/// `base` with its filter section `settings` changed by `edit`.
+fn with_filter(
+    base: &WorldConfig,
+    settings: &FilterSettings,
+    edit: impl FnOnce(&mut FilterSettings),
+) -> WorldConfig {
+    let mut s = settings.clone();
+    edit(&mut s);
+    let mut w = base.clone();
+    s.store(&mut w);
+    w
+}
+
 /// The variants, each changing one choice of `docs/world.md` from `base`; the first is the
 /// base itself ([`DEFAULTS`]).
-pub fn variants(base: &WorldConfig) -> Vec<Variant> {
+///
+/// # Errors
+/// The filter's refusal of `base`'s filter section.
+pub fn variants(base: &WorldConfig) -> Result<Vec<Variant>, rtqmdp_filter::FilterError> {
+    let settings = FilterSettings::of_config(base)?;
     let all = vec![FilterKind::UNIFORM, FilterKind::STANDARD];
     let v = |name, parameter, value: String, world: WorldConfig| Variant {
         name,
@@ -75,10 +92,11 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
         ("jitter-80mm-8deg", 80.0, 8.0),
         ("jitter-40mm-4deg", 40.0, 4.0),
     ] {
-        let mut w = base.clone();
-        w.filter.uniform_jitter.xy = xy;
-        w.filter.uniform_jitter.theta = theta;
-        w.filter.uniform_jitter.duplicates_only = true;
+        let w = with_filter(base, &settings, |f| {
+            f.uniform_jitter.xy = xy;
+            f.uniform_jitter.theta = theta;
+            f.uniform_jitter.duplicates_only = true;
+        });
         out.push(Variant {
             filters: vec![FilterKind::UNIFORM],
             ..v(
@@ -95,22 +113,23 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
         ("expansion-half", 0.5),
         ("expansion-double", 2.0),
     ] {
-        let mut w = base.clone();
-        w.filter.uniform_expansion.xy *= f;
-        w.filter.uniform_expansion.theta *= f;
-        let value = format!(
-            "{} mm / {} deg",
-            w.filter.uniform_expansion.xy, w.filter.uniform_expansion.theta
-        );
+        let e = &settings.uniform_expansion;
+        let (xy, theta) = (e.xy * f, e.theta * f);
+        let w = with_filter(base, &settings, |s| {
+            s.uniform_expansion.xy = xy;
+            s.uniform_expansion.theta = theta;
+        });
+        let value = format!("{xy} mm / {theta} deg");
         out.push(Variant {
             filters: vec![FilterKind::UNIFORM],
             ..v(name, "filter.uniform_expansion", value, w)
         });
     }
     {
-        let mut w = base.clone();
-        w.filter.uniform_jitter.spread_factor = 0.36;
-        w.filter.uniform_jitter.duplicates_only = true;
+        let w = with_filter(base, &settings, |f| {
+            f.uniform_jitter.spread_factor = 0.36;
+            f.uniform_jitter.duplicates_only = true;
+        });
         out.push(Variant {
             filters: vec![FilterKind::UNIFORM],
             ..v(
@@ -127,8 +146,7 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
         out.push(v("pan-89.6deg", "camera.pan_amplitude", "89.6".into(), w));
     }
     {
-        let mut w = base.clone();
-        w.filter.gate_sigmas = 2.0;
+        let w = with_filter(base, &settings, |f| f.gate_sigmas = 2.0);
         out.push(v("gate-2sigma", "filter.gate_sigmas", "2".into(), w));
     }
     {
@@ -179,11 +197,12 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
         )
     });
     {
-        let mut w = base.clone();
+        let mut w = with_filter(base, &settings, |f| {
+            f.uniform_jitter.xy = 80.0;
+            f.uniform_jitter.theta = 8.0;
+            f.uniform_jitter.duplicates_only = true;
+        });
         w.field.robot_radius = 100.0;
-        w.filter.uniform_jitter.xy = 80.0;
-        w.filter.uniform_jitter.theta = 8.0;
-        w.filter.uniform_jitter.duplicates_only = true;
         out.push(Variant {
             changes_mdp: true,
             changes_fig6: true,
@@ -195,7 +214,7 @@ pub fn variants(base: &WorldConfig) -> Vec<Variant> {
             )
         });
     }
-    out
+    Ok(out)
 }
 
 /// One row of `sensitivity.csv`.
@@ -309,7 +328,7 @@ mod tests {
     #[test]
     fn every_variant_changes_exactly_what_it_says() {
         let base = WorldConfig::default();
-        let vs = variants(&base);
+        let vs = variants(&base).unwrap();
         assert_eq!(vs[0].name, DEFAULTS);
         assert_eq!(vs[0].world, base);
         let mut names = std::collections::BTreeSet::new();
@@ -331,7 +350,7 @@ mod tests {
 
     #[test]
     fn csv_has_the_documented_columns_and_quotes_commas() {
-        let v = &variants(&WorldConfig::default())[0];
+        let v = &variants(&WorldConfig::default()).unwrap()[0];
         let r = SensitivityRow {
             variant: v.name.into(),
             parameter: "a, b".into(),

@@ -1,7 +1,7 @@
 //! Issue-4 behaviour of the simulator and the localisation runner.
 
 use rtqmdp_experiments::localize::{self, InitialBelief, Kidnap, LocalizeScenario, PoseDeg};
-use rtqmdp_filter::{FilterKind, Localiser};
+use rtqmdp_filter::{FilterKind, FilterSettings, Localiser};
 use rtqmdp_sim::{HeadMode, Simulator};
 use rtqmdp_world::{CollisionModel, Motion, Pose, World, WorldConfig, rng_from_seed};
 use rtqmdp_world::{Detection, Odometry, Target};
@@ -55,9 +55,11 @@ fn report(name: &str, e: &[(f64, f64, u64)]) -> f64 {
 /// no jitter).
 fn world_with_refill_jitter() -> World {
     let mut c = WorldConfig::default();
-    c.filter.uniform_jitter.xy = 80.0;
-    c.filter.uniform_jitter.theta = 8.0;
-    c.filter.uniform_jitter.duplicates_only = true;
+    let mut s = FilterSettings::default();
+    s.uniform_jitter.xy = 80.0;
+    s.uniform_jitter.theta = 8.0;
+    s.uniform_jitter.duplicates_only = true;
+    s.store(&mut c);
     c.check().unwrap()
 }
 

@@ -1,7 +1,7 @@
 //! Median cost of each phase of one frame's update at N = 1000 (predict, one observation,
 //! resample + postprocess), uniform and standard MCL. `phase_timing [iterations]`.
 
-use rtqmdp_filter::{FilterKind, standard_mcl, uniform_mcl};
+use rtqmdp_filter::{FilterKind, FilterParams, standard_mcl, uniform_mcl};
 use rtqmdp_world::{Detection, Odometry, Target};
 use rtqmdp_world::{Motion, Pose, World, rng_from_seed};
 use std::time::Instant;
@@ -36,9 +36,9 @@ fn main() {
         let mut rng = rng_from_seed(1, 0);
         // the concrete filter, to time its phases one by one
         let mut f = if kind == FilterKind::STANDARD {
-            standard_mcl(&world, 1000, &mut rng)
+            standard_mcl(&world, &FilterParams::default(), 1000, &mut rng)
         } else {
-            uniform_mcl(&world, 1000, &mut rng)
+            uniform_mcl(&world, &FilterParams::default(), 1000, &mut rng)
         };
         let cloud: Vec<Pose> = (0..1000)
             .map(|i| {

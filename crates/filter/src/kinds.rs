@@ -1,18 +1,23 @@
 //! The localisers the tools know, behind one trait: [`Localiser`] is what the closed loop
-//! drives (frames in, weighted pose particles out), and [`FilterKind`] names a constructor in
-//! the one registry, [`FilterKind::ALL`].
+//! drives (frames in, weighted pose particles out), and [`FilterKind`] names a constructor:
+//! the built-in ones are [`FilterKind::ALL`], a program adds its own to a [`Filters`] registry.
 //!
 //! # Adding a filter
 //!
 //! Implement [`Localiser`] (any type; a [`ParticleFilter`] over poses with an odometry motion
-//! model and a detection model already does), write a `fn(&World, usize, &mut Rng64) ->
-//! Box<dyn Localiser>` constructor, and add one `FilterKind` constant for it to
-//! [`FilterKind::ALL`]. Every tool then accepts its name (`--filter NAME`, a scenario's
-//! `filter = "NAME"`, the world's `filter.kind`).
+//! model and a detection model already does) in a file of its own, with a [`Build`]
+//! constructor (`fn(&World, &FilterParams, usize, &mut Rng64) -> Result<Box<dyn Localiser>,
+//! FilterError>`; its parameters, if it has new ones, go in [`FilterSettings`](crate::FilterSettings))
+//! and a `const` [`FilterKind::new`]`(&FilterSpec { .. })`. Then one line registers it:
+//! in this crate, its constant in [`FilterKind::ALL`] (every tool then accepts its name:
+//! `--filter NAME`, a scenario's `filter = "NAME"`, the world's `filter.kind`); in a program
+//! or a test, `filters.register(KIND)` on a [`Filters`], and the protocols, which take a
+//! [`FilterKind`] value, run it. `crates/experiments/tests/recipe_filter.rs` is the recipe.
 
 use crate::core::{FilterStats, ParticleFilter, Postprocess, Predict, Resample, Reweight, Support};
 use crate::lidar::LidarFilter;
 use crate::pose::{PoseEstimate, standard_mcl, uniform_mcl};
+use crate::settings::FilterParams;
 use rtqmdp_world::{Detection, Odometry, Pose, Rng64, Scan, World};
 
 /// A pose localiser as the closed loop sees it: fed the simulator's (or a robot's) frames,
@@ -90,7 +95,7 @@ pub struct UnknownFilter {
     pub known: String,
 }
 
-/// Why a localiser could not be built.
+/// Why a localiser could not be built, or its settings were refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum FilterError {
     /// The kind is not registered.
@@ -107,15 +112,48 @@ pub enum FilterError {
         /// The kinds that work in this world.
         use_instead: String,
     },
+    /// A setting is out of range (or NaN / infinite).
+    #[error("{path}: expected {expected}, found {found}")]
+    Invalid {
+        /// Key path under the section, e.g. `filter.gate_sigmas`.
+        path: String,
+        /// What was expected.
+        expected: String,
+        /// The value found.
+        found: String,
+    },
+    /// The filter section does not read as [`FilterSettings`](crate::FilterSettings) (an
+    /// unknown key, a value of the wrong type).
+    #[error("filter: {message}")]
+    Section {
+        /// The reader's message (it names the key).
+        message: String,
+    },
+    /// A kind of this name is registered already.
+    #[error("filter {name:?} is registered already")]
+    Duplicate {
+        /// The name.
+        name: &'static str,
+    },
 }
 
-type Build = fn(&World, usize, &mut Rng64) -> Result<Box<dyn Localiser>, FilterError>;
+/// A kind's constructor: a localiser of `n` particles, uniform over the free poses of the
+/// world, with the checked settings of the world's filter section.
+pub type Build =
+    fn(&World, &FilterParams, usize, &mut Rng64) -> Result<Box<dyn Localiser>, FilterError>;
 
-struct FilterEntry {
-    name: &'static str,
-    about: &'static str,
-    on_map: bool,
-    build: Build,
+/// What registers a filter kind: its name, a one-line description, the world it needs and its
+/// constructor. Write one as a `const` and wrap it with [`FilterKind::new`].
+#[derive(Debug)]
+pub struct FilterSpec {
+    /// The name in configurations, CSVs and flags (unique among the registered kinds).
+    pub name: &'static str,
+    /// A one-line description.
+    pub about: &'static str,
+    /// Whether it localises on a map with a lidar (`true`) or on the keeper field.
+    pub on_map: bool,
+    /// The constructor.
+    pub build: Build,
 }
 
 /// A registered localiser: its name, a one-line description and its constructor. Cheap to
@@ -130,7 +168,7 @@ struct FilterEntry {
 /// assert!(FilterKind::named("kalman").is_err());
 /// ```
 #[derive(Clone, Copy)]
-pub struct FilterKind(&'static FilterEntry);
+pub struct FilterKind(&'static FilterSpec);
 
 fn wrong_world(kind: &'static str, on_map: bool) -> FilterError {
     FilterError::WrongWorld {
@@ -147,14 +185,6 @@ fn wrong_world(kind: &'static str, on_map: bool) -> FilterError {
     }
 }
 
-/// Refuses a map world for a landmark kind named `kind`.
-fn on_field(world: &World, kind: &'static str) -> Result<(), FilterError> {
-    match world.map {
-        Some(_) => Err(wrong_world(kind, false)),
-        None => Ok(()),
-    }
-}
-
 /// The map of a map world, or the refusal of the lidar kind named `kind`.
 fn on_map<'w>(
     world: &'w World,
@@ -165,44 +195,55 @@ fn on_map<'w>(
 
 fn build_uniform(
     world: &World,
+    params: &FilterParams,
     n: usize,
     rng: &mut Rng64,
 ) -> Result<Box<dyn Localiser>, FilterError> {
-    on_field(world, "uniform")?;
-    Ok(Box::new(uniform_mcl(world, n, rng)))
+    Ok(Box::new(uniform_mcl(world, params, n, rng)))
 }
 
 fn build_standard(
     world: &World,
+    params: &FilterParams,
     n: usize,
     rng: &mut Rng64,
 ) -> Result<Box<dyn Localiser>, FilterError> {
-    on_field(world, "standard")?;
-    Ok(Box::new(standard_mcl(world, n, rng)))
+    Ok(Box::new(standard_mcl(world, params, n, rng)))
 }
 
 fn build_lidar(
     world: &World,
+    params: &FilterParams,
     n: usize,
     rng: &mut Rng64,
 ) -> Result<Box<dyn Localiser>, FilterError> {
     let map = on_map(world, "lidar")?;
-    Ok(Box::new(LidarFilter::new(world, map, n, false, rng)))
+    Ok(Box::new(LidarFilter::likelihood_field(
+        world, map, params, n, rng,
+    )))
 }
 
 fn build_lidar_uniform(
     world: &World,
+    params: &FilterParams,
     n: usize,
     rng: &mut Rng64,
 ) -> Result<Box<dyn Localiser>, FilterError> {
     let map = on_map(world, "lidar-uniform")?;
-    Ok(Box::new(LidarFilter::new(world, map, n, true, rng)))
+    Ok(Box::new(LidarFilter::uniform_gate(
+        world, map, params, n, rng,
+    )))
 }
 
 impl FilterKind {
+    /// The kind `spec` registers (a `const` of one's own filter; see the module's recipe).
+    pub const fn new(spec: &'static FilterSpec) -> FilterKind {
+        FilterKind(spec)
+    }
+
     /// Uniform Monte Carlo localisation (the paper's filter): eliminate the particles
     /// inconsistent with a detection, equal weights ([`uniform_mcl`]).
-    pub const UNIFORM: FilterKind = FilterKind(&FilterEntry {
+    pub const UNIFORM: FilterKind = FilterKind(&FilterSpec {
         name: "uniform",
         about: "uniform MCL: eliminate inconsistent particles, equal weights",
         on_map: false,
@@ -211,7 +252,7 @@ impl FilterKind {
 
     /// Standard MCL: Gaussian likelihood weights, systematic resampling below an ESS threshold
     /// ([`standard_mcl`]).
-    pub const STANDARD: FilterKind = FilterKind(&FilterEntry {
+    pub const STANDARD: FilterKind = FilterKind(&FilterSpec {
         name: "standard",
         about: "standard MCL: Gaussian likelihood weights, resampling below an ESS threshold",
         on_map: false,
@@ -219,8 +260,8 @@ impl FilterKind {
     });
 
     /// Likelihood-field MCL with a lidar on a map: beam subsampling, resampling below an ESS
-    /// threshold, augmented MCL's recovery ([`LidarFilter`]).
-    pub const LIDAR: FilterKind = FilterKind(&FilterEntry {
+    /// threshold, augmented MCL's recovery ([`LidarFilter::likelihood_field`]).
+    pub const LIDAR: FilterKind = FilterKind(&FilterSpec {
         name: "lidar",
         about: "lidar likelihood-field MCL on a map, augmented MCL recovery",
         on_map: true,
@@ -228,15 +269,16 @@ impl FilterKind {
     });
 
     /// Uniform MCL with a lidar on a map: bounded-error elimination with a tolerated number of
-    /// outlier beams, equal weights ([`LidarFilter`]).
-    pub const LIDAR_UNIFORM: FilterKind = FilterKind(&FilterEntry {
+    /// outlier beams, equal weights ([`LidarFilter::uniform_gate`]).
+    pub const LIDAR_UNIFORM: FilterKind = FilterKind(&FilterSpec {
         name: "lidar-uniform",
         about: "uniform MCL with a lidar on a map: eliminate inconsistent particles",
         on_map: true,
         build: build_lidar_uniform,
     });
 
-    /// Every registered kind, in the order tools list them: **the one registration point**.
+    /// Every built-in kind, in the order tools list them: **the one registration point** of
+    /// the crate's own filters (a program adds its own with [`Filters::register`]).
     pub const ALL: &'static [FilterKind] = &[
         FilterKind::UNIFORM,
         FilterKind::STANDARD,
@@ -244,7 +286,7 @@ impl FilterKind {
         FilterKind::LIDAR_UNIFORM,
     ];
 
-    /// The kinds for a world on a map (`true`) or on the keeper field (`false`).
+    /// The built-in kinds for a world on a map (`true`) or on the keeper field (`false`).
     pub fn for_world(on_map: bool) -> impl Iterator<Item = FilterKind> {
         Self::ALL
             .iter()
@@ -257,20 +299,10 @@ impl FilterKind {
         self.0.on_map
     }
 
-    /// The kind registered under `name`.
+    /// The built-in kind registered under `name` ([`Filters::named`] for a registry with
+    /// one's own kinds).
     pub fn named(name: &str) -> Result<FilterKind, UnknownFilter> {
-        Self::ALL
-            .iter()
-            .copied()
-            .find(|k| k.name() == name)
-            .ok_or_else(|| UnknownFilter {
-                name: name.chars().take(40).collect(),
-                known: Self::ALL
-                    .iter()
-                    .map(|k| k.name())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })
+        find(Self::ALL, name)
     }
 
     /// Its name (`"uniform"`, `"standard"`), as written in configurations, CSVs and flags.
@@ -284,19 +316,114 @@ impl FilterKind {
     }
 
     /// A localiser of this kind with `n` particles, uniform over the free poses, with the
-    /// world's filter parameters (section `filter` of the world configuration; a map world's
-    /// `localisation` for the lidar kinds).
+    /// settings of the world's filter section ([`FilterParams::of`]: `[world.filter]`, and a
+    /// navigation configuration's `[localisation]` for the lidar kinds).
     ///
     /// # Errors
     /// [`FilterError::WrongWorld`] when the kind needs another world (a lidar kind on the
-    /// keeper field, a landmark kind on a map).
+    /// keeper field, a landmark kind on a map); the errors of [`FilterParams::of`] when the
+    /// world's filter section is refused.
     pub fn build(
         self,
         world: &World,
         n: usize,
         rng: &mut Rng64,
     ) -> Result<Box<dyn Localiser>, FilterError> {
-        (self.0.build)(world, n, rng)
+        self.fits(world)?;
+        self.build_with(world, &FilterParams::of(world)?, n, rng)
+    }
+
+    /// Refuses a world of the other sort (a map world for a landmark kind, the keeper field for
+    /// a lidar kind).
+    fn fits(self, world: &World) -> Result<(), FilterError> {
+        if world.map.is_some() == self.0.on_map {
+            Ok(())
+        } else {
+            Err(wrong_world(self.0.name, self.0.on_map))
+        }
+    }
+
+    /// [`build`](Self::build) with the settings given.
+    ///
+    /// # Errors
+    /// [`FilterError::WrongWorld`] when the kind needs another world.
+    pub fn build_with(
+        self,
+        world: &World,
+        params: &FilterParams,
+        n: usize,
+        rng: &mut Rng64,
+    ) -> Result<Box<dyn Localiser>, FilterError> {
+        self.fits(world)?;
+        (self.0.build)(world, params, n, rng)
+    }
+}
+
+fn find(kinds: &[FilterKind], name: &str) -> Result<FilterKind, UnknownFilter> {
+    kinds
+        .iter()
+        .copied()
+        .find(|k| k.name() == name)
+        .ok_or_else(|| UnknownFilter {
+            name: name.chars().take(40).collect(),
+            known: kinds
+                .iter()
+                .map(|k| k.name())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+}
+
+/// A registry of filter kinds: the built-in ones ([`FilterKind::ALL`]) and any a program
+/// registers at run time, looked up by name.
+///
+/// # Examples
+///
+/// ```
+/// use rtqmdp_filter::{FilterKind, Filters};
+/// let mut filters = Filters::builtin();
+/// assert!(filters.register(FilterKind::UNIFORM).is_err(), "names are unique");
+/// assert_eq!(filters.named("lidar").unwrap(), FilterKind::LIDAR);
+/// ```
+#[derive(Debug, Clone)]
+pub struct Filters {
+    kinds: Vec<FilterKind>,
+}
+
+impl Filters {
+    /// The built-in kinds.
+    pub fn builtin() -> Self {
+        Filters {
+            kinds: FilterKind::ALL.to_vec(),
+        }
+    }
+
+    /// Adds `kind` after the others.
+    ///
+    /// # Errors
+    /// [`FilterError::Duplicate`] when a kind of its name is registered already.
+    pub fn register(&mut self, kind: FilterKind) -> Result<&mut Self, FilterError> {
+        if self.kinds.iter().any(|k| k.name() == kind.name()) {
+            return Err(FilterError::Duplicate { name: kind.name() });
+        }
+        self.kinds.push(kind);
+        Ok(self)
+    }
+
+    /// The kind registered under `name`.
+    pub fn named(&self, name: &str) -> Result<FilterKind, UnknownFilter> {
+        find(&self.kinds, name)
+    }
+
+    /// Every registered kind, built-in ones first, then in registration order.
+    pub fn iter(&self) -> impl Iterator<Item = FilterKind> + '_ {
+        self.kinds.iter().copied()
+    }
+}
+
+impl Default for Filters {
+    fn default() -> Self {
+        Self::builtin()
     }
 }
 

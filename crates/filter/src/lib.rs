@@ -14,6 +14,9 @@
 //!   covers). [`PoseMotion`] scales the noise so that the sub-steps of one action add up to the
 //!   variance of one action: multiplicative σ / √f, additive σ · √f.
 //! - **Motion-noise inflation**: every σ ×1.5 (`filter.motion_noise_inflation`).
+//! - **Settings.** Every parameter of every localiser and the particle count are the filter's
+//!   section ([`settings`]: [`FilterSettings`], checked into [`FilterParams`]); the world
+//!   carries it unread (`[world.filter]`).
 //! - **Distance σ** of a detection is 0.15 × the *predicted* (particle's) distance, i.e. the
 //!   generative model; the ±3σ gate is `d_obs/1.45 ≤ d ≤ d_obs/0.55`.
 //! - **Resampling.** Uniform MCL resamples (systematic) after every frame in which any particle
@@ -47,14 +50,21 @@ pub mod fastmath;
 pub mod kinds;
 pub mod lidar;
 pub mod pose;
+pub mod settings;
 
 pub use crate::core::{
     FilterStats, NoPostprocess, ParticleFilter, Postprocess, Predict, Rejection, RejectionCounts,
     Resample, Reweight, Screening, Support, Systematic, effective_sample_size,
 };
-pub use crate::kinds::{FilterError, FilterKind, Localiser, UnknownFilter};
+pub use crate::kinds::{
+    Build, FilterError, FilterKind, FilterSpec, Filters, Localiser, UnknownFilter,
+};
 pub use crate::lidar::{LidarFilter, LidarGate, LidarLikelihood, MapSupport};
 pub use crate::pose::{
     FreeSpace, Jitter, LandmarkGate, LandmarkGaussian, LandmarkModel, LandmarkSensor, PoseEstimate,
     PoseFilter, PoseMotion, scatter_square, standard_mcl, uniform_mcl,
+};
+pub use crate::settings::{
+    Expansion, ExpansionConfig, FilterParams, FilterSettings, JitterConfig, JitterParams,
+    LidarFilterConfig, MAX_PARTICLES,
 };

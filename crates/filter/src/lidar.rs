@@ -42,6 +42,7 @@
 use crate::core::{ParticleFilter, Rejection, Reweight, Screening, Support, Systematic};
 use crate::fastmath::sin_cos;
 use crate::pose::{Jitter, PoseMotion};
+use crate::settings::{FilterParams, LidarFilterConfig};
 use crate::{FilterStats, Localiser};
 use rand::RngExt;
 use rtqmdp_world::{Detection, MapWorld, Odometry, Pose, Rng64, Scan, World};
@@ -126,10 +127,10 @@ struct BeamSelector {
 }
 
 impl BeamSelector {
-    fn new(world: &MapWorld) -> Self {
+    fn new(world: &MapWorld, max_beams: usize) -> Self {
         let l = &world.lidar;
         let [ox, oy, ot] = l.config().offset;
-        let n = world.localisation.max_beams;
+        let n = max_beams;
         Self {
             max_beams: n,
             beams: l.beams(),
@@ -374,9 +375,8 @@ pub struct LidarLikelihood {
 }
 
 impl LidarLikelihood {
-    /// The model of `world`'s lidar with its `localisation` parameters.
-    pub fn new(world: &MapWorld) -> Self {
-        let p = &world.localisation;
+    /// The model of `world`'s lidar with the lidar localisers' parameters `p`.
+    pub fn new(world: &MapWorld, p: &LidarFilterConfig) -> Self {
         let floor = p.z_rand / world.lidar.max_range();
         let best = p.z_hit + floor;
         let value = |d: f64| {
@@ -385,7 +385,7 @@ impl LidarLikelihood {
                 as f32
         };
         Self {
-            beams: BeamSelector::new(world),
+            beams: BeamSelector::new(world, p.max_beams),
             log_ratio: CellField::new(world, value(p.max_distance), value),
         }
     }
@@ -459,13 +459,12 @@ impl LidarGate {
     /// The model of `world`'s lidar: the gate is `gate_sigmas` × the lidar's `sigma_hit` + √2
     /// cells; the outlier rate of a reading below max range is
     /// `(z_short + z_rand) / (z_hit + z_short + z_rand)` of the lidar's mixture.
-    pub fn new(world: &MapWorld) -> Self {
-        let p = &world.localisation;
+    pub fn new(world: &MapWorld, p: &LidarFilterConfig) -> Self {
         let l = world.lidar.config();
         let gate = p.gate_sigmas * l.sigma_hit + std::f64::consts::SQRT_2 * world.map.resolution();
         let [hit, short, _max, rand] = world.lidar.weights();
         Self {
-            beams: BeamSelector::new(world),
+            beams: BeamSelector::new(world, p.max_beams),
             outside: CellField::new(world, 1.0, |d| if d > gate { 1.0 } else { 0.0 }),
             outlier_rate: (short + rand) / (hit + short + rand).max(f64::MIN_POSITIVE),
             tail: p.outlier_tail,
@@ -619,26 +618,57 @@ pub struct LidarFilter {
 }
 
 impl LidarFilter {
-    /// A filter of `n` particles uniform over the free poses of `map` (the world's motion
-    /// noise ×`filter.motion_noise_inflation`); `uniform` picks the bounded-error model.
-    pub fn new(
+    /// The kind `lidar`: likelihood-field MCL of `n` particles uniform over the free poses of
+    /// `map` (the world's motion noise ×`motion_noise_inflation`), resampling below the ESS
+    /// threshold, augmented MCL's recovery with poses consistent with the scan.
+    pub fn likelihood_field(
         world: &World,
         map: &Arc<MapWorld>,
+        params: &FilterParams,
         n: usize,
-        uniform: bool,
         rng: &mut Rng64,
     ) -> Self {
-        let p = &map.localisation;
-        let (model, threshold, alpha_slow, proposal) = if uniform {
-            (LidarModel::Gate(LidarGate::new(map)), 1.0, 0.0, None)
-        } else {
-            (
-                LidarModel::Likelihood(LidarLikelihood::new(map)),
-                p.ess_threshold,
-                p.alpha_slow,
-                Some(LidarGate::new(map)),
-            )
-        };
+        let p = &params.lidar;
+        Self::assemble(
+            world,
+            map,
+            params,
+            LidarModel::Likelihood(LidarLikelihood::new(map, p)),
+            p.ess_threshold,
+            p.alpha_slow,
+            Some(LidarGate::new(map, p)),
+            n,
+            rng,
+        )
+    }
+
+    /// The kind `lidar-uniform`: uniform MCL of `n` particles uniform over the free poses of
+    /// `map` (the world's motion noise ×`motion_noise_inflation`), bounded-error elimination,
+    /// resampling after any elimination, resets from the scan.
+    pub fn uniform_gate(
+        world: &World,
+        map: &Arc<MapWorld>,
+        params: &FilterParams,
+        n: usize,
+        rng: &mut Rng64,
+    ) -> Self {
+        let gate = LidarModel::Gate(LidarGate::new(map, &params.lidar));
+        Self::assemble(world, map, params, gate, 1.0, 0.0, None, n, rng)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        world: &World,
+        map: &Arc<MapWorld>,
+        params: &FilterParams,
+        model: LidarModel,
+        threshold: f64,
+        alpha_slow: f64,
+        proposal: Option<LidarGate>,
+        n: usize,
+        rng: &mut Rng64,
+    ) -> Self {
+        let p = &params.lidar;
         let m = &map.map;
         let diagonal =
             (m.width() as f64 * m.resolution()).hypot(m.height() as f64 * m.resolution());
@@ -646,7 +676,7 @@ impl LidarFilter {
             n,
             PoseMotion {
                 noise: world.noise,
-                inflation: world.filter.motion_noise_inflation,
+                inflation: params.motion_noise_inflation,
                 max_step: diagonal * 1000.0,
             },
             model,
@@ -760,7 +790,7 @@ impl Localiser for LidarFilter {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rtqmdp_world::{LidarFilterConfig, Occupancy, OccupancyMap};
+    use rtqmdp_world::{Occupancy, OccupancyMap};
 
     /// A 60 × 40 map at 0.1 m with one occupied column at ix = 10 (x ∈ [1.0, 1.1)).
     fn wall_world() -> MapWorld {
@@ -774,14 +804,14 @@ mod tests {
         let obstacle = |o: Occupancy| o == Occupancy::Occupied;
         let space = rtqmdp_map::FreeSpaceMap::new(&map, obstacle, vec![(0.0, 0.2)]);
         let lidar = rtqmdp_map::LidarConfig::default().check("lidar").unwrap();
-        MapWorld::new(map, space, lidar, LidarFilterConfig::default()).unwrap()
+        MapWorld::new(map, space, lidar)
     }
 
     #[test]
     fn the_likelihood_field_holds_the_model_at_known_distances() {
         let w = wall_world();
-        let m = LidarLikelihood::new(&w);
-        let p = &w.localisation;
+        let p = &LidarFilterConfig::default();
+        let m = LidarLikelihood::new(&w, p);
         let floor = p.z_rand / w.lidar.max_range();
         let expect = |d: f64| {
             let d = d.min(p.max_distance);
@@ -805,7 +835,7 @@ mod tests {
     #[test]
     fn the_avx2_and_portable_kernels_agree_bit_for_bit() {
         let w = wall_world();
-        let mut m = LidarLikelihood::new(&w);
+        let mut m = LidarLikelihood::new(&w, &LidarFilterConfig::default());
         let n = w.lidar.beams();
         let ranges: Vec<f64> = (0..n).map(|k| 0.3 + (k % 37) as f64 * 0.11).collect();
         m.prepare(&Scan { ranges });
@@ -836,7 +866,7 @@ mod tests {
     #[test]
     fn the_gate_tolerates_the_binomial_outlier_count() {
         let w = wall_world();
-        let mut g = LidarGate::new(&w);
+        let mut g = LidarGate::new(&w, &LidarFilterConfig::default());
         // a robot at x = 2.05 facing −x (θ = π): the wall's near face is at x = 1.1
         let lidar = &w.lidar;
         let mut ranges: Vec<f64> = lidar

@@ -9,6 +9,7 @@ use crate::core::{
     ParticleFilter, Postprocess, Predict, Rejection, Reweight, Screening, Support, Systematic,
 };
 use crate::fastmath::{normals, sin_cos};
+use crate::settings::{FilterParams, JitterParams};
 use rand::RngExt;
 use rtqmdp_world::{
     Detection, Field, Motion, MotionNoise, Odometry, Pose, Target, World, wrap_angle,
@@ -101,14 +102,15 @@ pub struct LandmarkSensor {
 }
 
 impl LandmarkSensor {
-    /// From the world's landmarks and camera.
-    pub fn from_world(world: &World) -> Self {
+    /// From the world's landmarks and camera, gated at `gate_sigmas` (the filter's
+    /// `filter.gate_sigmas`).
+    pub fn from_world(world: &World, gate_sigmas: f64) -> Self {
         LandmarkSensor {
             landmarks: world.landmarks.iter().map(|l| (l.x, l.y)).collect(),
             bearing_sigma: world.camera.bearing_sigma,
             distance_sigma_ratio: world.camera.distance_sigma_ratio,
             max_distance: world.camera.far_range
-                * (1.0 + world.filter.gate_sigmas * world.camera.distance_sigma_ratio),
+                * (1.0 + gate_sigmas * world.camera.distance_sigma_ratio),
         }
     }
 
@@ -407,7 +409,7 @@ pub struct Jitter {
     /// When > 0: σ per axis = this factor × the cloud's standard deviation.
     pub spread_factor: f64,
     /// Expansion resetting's radii (mm, rad; zero: off): see [`Jitter::with_expansion`].
-    pub expansion: rtqmdp_world::Expansion,
+    pub expansion: crate::settings::Expansion,
     /// The σ in force (x mm, y mm, θ rad): the fixed ones, or the last prepared kernel.
     current: [f64; 3],
 }
@@ -420,7 +422,7 @@ impl Jitter {
             sigma_theta,
             duplicates_only,
             spread_factor: 0.0,
-            expansion: rtqmdp_world::Expansion::default(),
+            expansion: crate::settings::Expansion::default(),
             current: [sigma_xy, sigma_xy, sigma_theta],
         }
     }
@@ -432,7 +434,7 @@ impl Jitter {
             sigma_theta: 0.0,
             duplicates_only,
             spread_factor: factor,
-            expansion: rtqmdp_world::Expansion::default(),
+            expansion: crate::settings::Expansion::default(),
             current: [0.0; 3],
         }
     }
@@ -442,7 +444,7 @@ impl Jitter {
     /// \[mm\] in a uniform direction and turned by a uniform ±`expansion.theta` \[rad\]
     /// (a displaced pose that is not valid is drawn again, up to 8 times, then left where it
     /// was), and the observation is applied again.
-    pub fn with_expansion(mut self, expansion: rtqmdp_world::Expansion) -> Self {
+    pub fn with_expansion(mut self, expansion: crate::settings::Expansion) -> Self {
         self.expansion = expansion;
         self
     }
@@ -453,8 +455,8 @@ impl Jitter {
     }
 }
 
-impl From<rtqmdp_world::Jitter> for Jitter {
-    fn from(j: rtqmdp_world::Jitter) -> Self {
+impl From<JitterParams> for Jitter {
+    fn from(j: JitterParams) -> Self {
         if j.spread_factor > 0.0 {
             Jitter::scaled_to_spread(j.spread_factor, j.duplicates_only)
         } else {
@@ -535,21 +537,26 @@ impl Postprocess<Pose> for Jitter {
 pub type PoseFilter =
     ParticleFilter<Pose, PoseMotion, LandmarkModel, Systematic, Jitter, FreeSpace>;
 
-/// Uniform MCL of `n` particles (uniform over the free poses) with the world's filter
-/// parameters: [`LandmarkGate`] with `filter.gate_sigmas`, resampling after any elimination
+/// Uniform MCL of `n` particles (uniform over the free poses) with the filter
+/// parameters `p` ([`FilterParams::of`] the world): [`LandmarkGate`] with `filter.gate_sigmas`, resampling after any elimination
 /// (ESS threshold 1), motion noise ×`filter.motion_noise_inflation`, `filter.uniform_jitter`
 /// after resampling; when a detection eliminates every particle, expansion resetting with
 /// `filter.uniform_expansion` and, if that finds no consistent pose either, a reset from the
 /// detection.
-pub fn uniform_mcl<R: rand::Rng + ?Sized>(world: &World, n: usize, rng: &mut R) -> PoseFilter {
-    let p = &world.filter;
+pub fn uniform_mcl<R: rand::Rng + ?Sized>(
+    world: &World,
+    p: &FilterParams,
+    n: usize,
+    rng: &mut R,
+) -> PoseFilter {
     let gate = LandmarkGate::new(
-        LandmarkSensor::from_world(world),
+        LandmarkSensor::from_world(world, p.gate_sigmas),
         p.gate_sigmas,
         p.reset_tries,
     );
     let mut f = assemble(
         world,
+        p,
         LandmarkModel::Gate(gate),
         1.0,
         p.uniform_jitter,
@@ -560,26 +567,31 @@ pub fn uniform_mcl<R: rand::Rng + ?Sized>(world: &World, n: usize, rng: &mut R) 
     f
 }
 
-/// Standard MCL of `n` particles (uniform over the free poses) with the world's filter
-/// parameters: [`LandmarkGaussian`] weights, resampling below `filter.ess_threshold × N`,
+/// Standard MCL of `n` particles (uniform over the free poses) with the filter
+/// parameters `p` ([`FilterParams::of`] the world): [`LandmarkGaussian`] weights, resampling below `filter.ess_threshold × N`,
 /// motion noise ×`filter.motion_noise_inflation`, `filter.standard_jitter` after resampling,
 /// resets (gated at `filter.gate_sigmas`) from the detection that left no weight.
-pub fn standard_mcl<R: rand::Rng + ?Sized>(world: &World, n: usize, rng: &mut R) -> PoseFilter {
-    let p = &world.filter;
+pub fn standard_mcl<R: rand::Rng + ?Sized>(
+    world: &World,
+    p: &FilterParams,
+    n: usize,
+    rng: &mut R,
+) -> PoseFilter {
     let gaussian = LandmarkGaussian {
-        sensor: LandmarkSensor::from_world(world),
+        sensor: LandmarkSensor::from_world(world, p.gate_sigmas),
         reset_gate: p.gate_sigmas,
         reset_tries: p.reset_tries,
     };
     let model = LandmarkModel::Gaussian(gaussian);
-    assemble(world, model, p.ess_threshold, p.standard_jitter, n, rng)
+    assemble(world, p, model, p.ess_threshold, p.standard_jitter, n, rng)
 }
 
 fn assemble<R: rand::Rng + ?Sized>(
     world: &World,
+    p: &FilterParams,
     measurement: LandmarkModel,
     ess_threshold: f64,
-    jitter: rtqmdp_world::Jitter,
+    jitter: JitterParams,
     n: usize,
     rng: &mut R,
 ) -> PoseFilter {
@@ -587,7 +599,7 @@ fn assemble<R: rand::Rng + ?Sized>(
         n,
         PoseMotion {
             noise: world.noise,
-            inflation: world.filter.motion_noise_inflation,
+            inflation: p.motion_noise_inflation,
             max_step: 2.0
                 * (world.field.half_length() + world.field.goal_depth())
                     .hypot(world.field.half_width()),

@@ -76,7 +76,7 @@ fn estimate_uses_a_circular_mean() {
 #[test]
 fn gate_eliminates_exactly_the_inconsistent_particles() {
     let world = World::default();
-    let gate = LandmarkGate::new(LandmarkSensor::from_world(&world), 3.0, 50);
+    let gate = LandmarkGate::new(LandmarkSensor::from_world(&world, 3.0), 3.0, 50);
     let truth = Pose::from_degrees(1000.0, 0.0, 0.0);
     let o = detection(&world, &truth, 6); // own goal, 1100 mm ahead
     assert_eq!(gate.factor(&truth, &o), 1.0);
@@ -128,14 +128,14 @@ fn gate_eliminates_exactly_the_inconsistent_particles() {
 fn reset_when_every_particle_is_inconsistent() {
     let world = World::default();
     let mut rng = rng_from_seed(3, 0);
-    let mut f = uniform_mcl(&world, 300, &mut rng);
+    let mut f = uniform_mcl(&world, &FilterParams::default(), 300, &mut rng);
     f.set_particles(&[Pose::from_degrees(-1500.0, 0.0, 0.0)], &mut rng);
     let truth = Pose::from_degrees(1200.0, 300.0, 20.0);
     let o = detection(&world, &truth, 6);
     f.update(None, &[o], &mut rng);
     assert_eq!(f.stats().resets, 1);
     assert_eq!(f.particles().len(), 300);
-    let gate = LandmarkGate::new(LandmarkSensor::from_world(&world), 3.0, 50);
+    let gate = LandmarkGate::new(LandmarkSensor::from_world(&world, 3.0), 3.0, 50);
     let consistent = f
         .particles()
         .iter()
@@ -147,11 +147,14 @@ fn reset_when_every_particle_is_inconsistent() {
 #[test]
 fn expansion_resetting_widens_a_cloud_that_is_a_little_off_before_it_resets() {
     let world = World::default();
-    assert!(world.filter.uniform_expansion.is_on(), "on by default");
+    assert!(
+        FilterParams::of(&world).unwrap().uniform_expansion.is_on(),
+        "on by default"
+    );
     let truth = Pose::from_degrees(1200.0, 300.0, 20.0);
     // find a landmark and a pose within the expansion radii of the truth (≤ 90 mm, ≤ 11°)
     // that the gate refuses: a one-pose cloud that is a little off
-    let gate = LandmarkGate::new(LandmarkSensor::from_world(&world), 3.0, 50);
+    let gate = LandmarkGate::new(LandmarkSensor::from_world(&world, 3.0), 3.0, 50);
     let (off, i) = (0..world.landmarks.len())
         .flat_map(|i| {
             [(90.0, 0.0), (0.0, 90.0), (-90.0, 0.0), (0.0, -90.0)]
@@ -168,13 +171,13 @@ fn expansion_resetting_widens_a_cloud_that_is_a_little_off_before_it_resets() {
         .expect("a landmark that refuses a pose a little off");
     let o = detection(&world, &truth, i);
     let mut rng = rng_from_seed(3, 0);
-    let mut f = uniform_mcl(&world, 300, &mut rng);
+    let mut f = uniform_mcl(&world, &FilterParams::default(), 300, &mut rng);
     f.set_particles(&vec![off; 300], &mut rng);
     f.update(None, &[o], &mut rng);
     let st = f.stats();
     assert_eq!((st.expansions, st.resets), (1, 0), "{st:?}");
     // every particle is consistent and within the radii of where the cloud was
-    let e = world.filter.uniform_expansion;
+    let e = FilterParams::default().uniform_expansion;
     for p in f.particles() {
         assert_eq!(gate.factor(p, &o), 1.0);
         assert!((p.x - off.x).hypot(p.y - off.y) <= e.xy + 1e-9, "{p:?}");
@@ -185,11 +188,13 @@ fn expansion_resetting_widens_a_cloud_that_is_a_little_off_before_it_resets() {
     }
     // without it, the same update resets from the detection: the cloud spreads along it
     let mut c = rtqmdp_world::WorldConfig::default();
-    c.filter.uniform_expansion.xy = 0.0;
-    c.filter.uniform_expansion.theta = 0.0;
+    let mut s = FilterSettings::default();
+    s.uniform_expansion.xy = 0.0;
+    s.uniform_expansion.theta = 0.0;
+    s.store(&mut c);
     let plain = c.check().unwrap();
     let mut rng = rng_from_seed(3, 0);
-    let mut f = uniform_mcl(&plain, 300, &mut rng);
+    let mut f = uniform_mcl(&plain, &FilterParams::of(&plain).unwrap(), 300, &mut rng);
     f.set_particles(&vec![off; 300], &mut rng);
     f.update(None, &[o], &mut rng);
     assert_eq!((f.stats().expansions, f.stats().resets), (0, 1));
@@ -205,7 +210,7 @@ fn expansion_resetting_widens_a_cloud_that_is_a_little_off_before_it_resets() {
 fn particles_in_walls_are_replaced() {
     let world = World::default();
     let mut rng = rng_from_seed(4, 0);
-    let mut f = uniform_mcl(&world, 200, &mut rng);
+    let mut f = uniform_mcl(&world, &FilterParams::default(), 200, &mut rng);
     let near_wall: Vec<Pose> = (0..200)
         .map(|i| Pose::from_degrees(-1000.0 + i as f64, 1200.0, 90.0))
         .collect();
@@ -289,7 +294,7 @@ fn fig6_square_belief() {
         &mut out,
     );
     assert_eq!(out.len(), 1000);
-    let mut f = uniform_mcl(&world, 1000, &mut rng);
+    let mut f = uniform_mcl(&world, &FilterParams::default(), 1000, &mut rng);
     assert_eq!(f.set_particles(&out, &mut rng), 1000);
     assert!((f.estimate().mean.x - 2200.0).abs() < 1e-9);
 }
@@ -307,7 +312,7 @@ fn malformed_inputs_are_screened_out_and_counted_by_reason() {
         f.set_particles(&start, &mut rng);
         let before = f.particles().to_vec();
         let good = detection(&world, &truth, 6);
-        let max_d = LandmarkSensor::from_world(&world).max_distance;
+        let max_d = LandmarkSensor::from_world(&world, 3.0).max_distance;
         let bad = [
             Detection {
                 bearing: f64::NAN,
@@ -473,4 +478,98 @@ fn spread_scaled_jitter_follows_the_cloud() {
         "std {} against sigma {sy}",
         var.sqrt()
     );
+}
+
+/// The filter's section reads where users write it (`[filter]` of a world file,
+/// `[world.filter]` of a task configuration), and its errors name the key.
+#[test]
+fn the_filter_section_reads_from_the_world_and_names_bad_keys() {
+    let c: rtqmdp_world::WorldConfig = toml::from_str(
+        "[filter]\nkind = \"standard\"\nparticles = 300\ngate_sigmas = 2.5\n\
+         [filter.uniform_jitter]\nxy = 80.0\ntheta = 8.0\nduplicates_only = true\n",
+    )
+    .unwrap();
+    let world = c.check().unwrap();
+    let p = FilterParams::of(&world).unwrap();
+    assert_eq!((p.kind, p.particles, p.gate_sigmas), ("standard", 300, 2.5));
+    assert!((p.uniform_jitter.sigma_theta - 8f64.to_radians()).abs() < 1e-15);
+    assert_eq!(p.standard_jitter, FilterParams::default().standard_jitter);
+    // an empty section is every default; storing the defaults reads them back
+    assert_eq!(
+        FilterParams::of(&World::default()).unwrap(),
+        FilterParams::default()
+    );
+    let mut c = rtqmdp_world::WorldConfig::default();
+    FilterSettings::default().store(&mut c);
+    assert_eq!(
+        FilterSettings::of_config(&c).unwrap(),
+        FilterSettings::default()
+    );
+
+    let path = |s: FilterSettings| match s.check().unwrap_err() {
+        FilterError::Invalid { path, .. } => path,
+        e => panic!("{e}"),
+    };
+    let bad = |f: fn(&mut FilterSettings)| {
+        let mut s = FilterSettings::default();
+        f(&mut s);
+        path(s)
+    };
+    assert_eq!(bad(|s| s.particles = 0), "filter.particles");
+    assert_eq!(bad(|s| s.particles = MAX_PARTICLES + 1), "filter.particles");
+    assert_eq!(bad(|s| s.ess_threshold = 2.0), "filter.ess_threshold");
+    assert_eq!(bad(|s| s.gate_sigmas = f64::NAN), "filter.gate_sigmas");
+    assert_eq!(bad(|s| s.kind = "kalman".into()), "filter.kind");
+    assert_eq!(bad(|s| s.lidar.z_rand = 0.0), "filter.lidar.z_rand");
+    assert_eq!(
+        bad(|s| s.uniform_expansion.theta = -1.0),
+        "filter.uniform_expansion.theta"
+    );
+    // an unknown key is refused when the section is read, naming it
+    let c: rtqmdp_world::WorldConfig = toml::from_str("[filter]\ngate_sigma = 2.0\n").unwrap();
+    let e = FilterSettings::of_config(&c).unwrap_err().to_string();
+    assert!(e.contains("gate_sigma"), "{e}");
+    // a bad section is an error of the build, not a panic
+    let world = c.check().unwrap();
+    let mut rng = rng_from_seed(1, 0);
+    assert!(matches!(
+        FilterKind::UNIFORM.build(&world, 10, &mut rng),
+        Err(FilterError::Section { .. })
+    ));
+}
+
+/// A registry value takes one more kind by one line; names stay unique.
+#[test]
+fn a_registry_takes_one_more_kind_and_refuses_a_second_of_a_name() {
+    fn build(
+        world: &World,
+        p: &FilterParams,
+        n: usize,
+        rng: &mut rtqmdp_world::Rng64,
+    ) -> Result<Box<dyn Localiser>, FilterError> {
+        Ok(Box::new(uniform_mcl(world, p, n, rng)))
+    }
+    const AGAIN: FilterKind = FilterKind::new(&FilterSpec {
+        name: "uniform-again",
+        about: "uniform MCL under another name",
+        on_map: false,
+        build,
+    });
+    let mut filters = Filters::builtin();
+    filters.register(AGAIN).unwrap();
+    assert_eq!(filters.named("uniform-again").unwrap(), AGAIN);
+    assert_eq!(filters.iter().count(), FilterKind::ALL.len() + 1);
+    assert!(matches!(
+        filters.register(AGAIN),
+        Err(FilterError::Duplicate {
+            name: "uniform-again"
+        })
+    ));
+    assert!(
+        FilterKind::named("uniform-again").is_err(),
+        "the built-in list is unchanged"
+    );
+    let mut rng = rng_from_seed(2, 0);
+    let f = AGAIN.build(&World::default(), 50, &mut rng).unwrap();
+    assert_eq!(f.particles().len(), 50);
 }

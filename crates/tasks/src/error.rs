@@ -49,8 +49,10 @@ pub(crate) fn invalid(
 }
 
 /// The world section as a task checks it: [`WorldConfig::check`](rtqmdp_world::WorldConfig::check),
-/// and the default filter named in `world.filter.kind` must be a registered filter of the
-/// keeper field (`rtqmdp_filter::FilterKind::for_world(false)`; the lidar kinds need a map).
+/// and its filter section (`world.filter`, the filter crate's
+/// [`FilterSettings`](rtqmdp_filter::FilterSettings)) must read and check, its default `kind`
+/// being a registered filter of the keeper field (`rtqmdp_filter::FilterKind::for_world(false)`;
+/// the lidar kinds need a map). Errors name `world.filter.KEY`.
 pub(crate) fn check_world(
     world: &rtqmdp_world::WorldConfig,
 ) -> Result<rtqmdp_world::World, TaskError> {
@@ -61,17 +63,38 @@ pub(crate) fn check_world(
             .collect::<Vec<_>>()
             .join(", ")
     };
-    match rtqmdp_filter::FilterKind::named(&world.filter.kind) {
-        Ok(k) if !k.on_map() => Ok(checked),
-        Ok(k) => Err(invalid(
-            "world.filter.kind",
-            format!("a registered filter of the keeper field ({})", known()),
-            format!("{:?} (a filter for maps)", k.name()),
-        )),
-        Err(e) => Err(invalid(
-            "world.filter.kind",
-            format!("a registered filter of the keeper field ({})", known()),
-            format!("{:?}", e.name),
-        )),
+    let settings = rtqmdp_filter::FilterSettings::of_config(world).map_err(|e| match e {
+        rtqmdp_filter::FilterError::Section { message } => invalid(
+            "world.filter",
+            "the filter's keys (docs/world.md, \"Filter parameters\")",
+            message,
+        ),
+        other => invalid("world.filter", "a filter section", other),
+    })?;
+    match rtqmdp_filter::FilterKind::named(&settings.kind) {
+        Ok(k) if !k.on_map() => {}
+        Ok(k) => {
+            return Err(invalid(
+                "world.filter.kind",
+                format!("a registered filter of the keeper field ({})", known()),
+                format!("{:?} (a filter for maps)", k.name()),
+            ));
+        }
+        Err(e) => {
+            return Err(invalid(
+                "world.filter.kind",
+                format!("a registered filter of the keeper field ({})", known()),
+                format!("{:?}", e.name),
+            ));
+        }
     }
+    settings.check().map_err(|e| match e {
+        rtqmdp_filter::FilterError::Invalid {
+            path,
+            expected,
+            found,
+        } => invalid(format!("world.{path}"), expected, found),
+        other => invalid("world.filter", "a filter section", other),
+    })?;
+    Ok(checked)
 }

@@ -20,12 +20,12 @@
 use crate::config::{TransitionConfig, check_discount, check_positive, check_reward, config_hash};
 use crate::error::{TaskError, invalid};
 use crate::transitions::PoseStencils;
+use rtqmdp_filter::{FilterSettings, LidarFilterConfig};
 use rtqmdp_grid::{Axis, GridSpace, StateSpace};
 use rtqmdp_map::{FreeSpaceMap, LidarConfig, Occupancy, OccupancyMap, distance_transform};
 use rtqmdp_mdp::{ActionInfo, CellKind, Model, StencilBackup, StencilModel, Successor};
 use rtqmdp_world::{
-    ActionConfig, LidarFilterConfig, MapWorld, MotionNoiseConfig, Pose, World, WorldConfig,
-    wrap_angle,
+    ActionConfig, MapWorld, MotionNoiseConfig, Pose, World, WorldConfig, wrap_angle,
 };
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -139,7 +139,8 @@ pub struct NavigateConfig {
     pub transitions: TransitionConfig,
     /// The simulated lidar of `rtqmdp navigate` (not part of the MDP: not in the hash).
     pub lidar: LidarConfig,
-    /// The lidar localisers' parameters (not part of the MDP: not in the hash).
+    /// The lidar localisers' parameters (the filter crate's; not part of the MDP: not in the
+    /// hash). The world's filter section carries them as its `lidar` part.
     pub localisation: LidarFilterConfig,
 }
 
@@ -380,12 +381,7 @@ impl NavigateTask {
         };
         let dt = distance_transform(&map, obstacle);
         let space = FreeSpaceMap::new(&map, obstacle, covering.clone());
-        let world = world.on_map(MapWorld::new(
-            map.clone(),
-            space,
-            lidar,
-            c.localisation.clone(),
-        )?);
+        let world = world.on_map(MapWorld::new(map.clone(), space, lidar));
         let r = map.resolution();
         // The obstacle cell's half-width, and the disc centre's distance from its cell centre.
         let margin = r / 2.0;
@@ -707,7 +703,15 @@ fn world_config(c: &NavigateConfig) -> Result<WorldConfig, TaskError> {
             }
         }
     }
-    Ok(WorldConfig {
+    c.localisation.check("localisation").map_err(|e| match e {
+        rtqmdp_filter::FilterError::Invalid {
+            path,
+            expected,
+            found,
+        } => invalid(path, expected, found),
+        other => invalid("localisation", "the lidar localisers' parameters", other),
+    })?;
+    let mut world = WorldConfig {
         actions: c
             .actions
             .iter()
@@ -724,7 +728,13 @@ fn world_config(c: &NavigateConfig) -> Result<WorldConfig, TaskError> {
             add_sigma_theta: n.add_sigma_theta.to_degrees(),
         },
         ..WorldConfig::default()
-    })
+    };
+    FilterSettings {
+        lidar: c.localisation.clone(),
+        ..FilterSettings::default()
+    }
+    .store(&mut world);
+    Ok(world)
 }
 
 impl Model for NavigateTask {

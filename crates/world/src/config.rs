@@ -2,9 +2,7 @@
 
 use crate::field::Field;
 use crate::geometry::Motion;
-use crate::model::{
-    Action, ActionSet, Ball, Camera, Expansion, FilterParams, Jitter, Landmark, MotionNoise, World,
-};
+use crate::model::{Action, ActionSet, Ball, Camera, Landmark, MotionNoise, World};
 use serde::{Deserialize, Serialize};
 
 /// Why a [`WorldConfig`] was rejected. Every variant names the offending field path.
@@ -224,114 +222,6 @@ pub enum CollisionModel {
     Slide,
 }
 
-/// Gaussian jitter added to particles after resampling (sections `[filter.uniform_jitter]`,
-/// `[filter.standard_jitter]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JitterConfig {
-    /// σ in x and y \[mm\].
-    pub xy: f64,
-    /// σ in θ \[deg\].
-    pub theta: f64,
-    /// Jitter only the duplicates drawn by resampling, leaving the first copy of each particle
-    /// where it was (false: jitter every resampled particle).
-    pub duplicates_only: bool,
-    /// When > 0, a regularised particle filter's kernel instead of the fixed σ: the jitter's σ
-    /// in x, y and θ is this factor times the cloud's own weighted standard deviation in that
-    /// axis, measured before each resampling (0.36 is Silverman's factor for 3 dimensions and
-    /// 1000 particles). Optional; 0 (the default) uses `xy` and `theta`.
-    #[serde(default)]
-    pub spread_factor: f64,
-}
-
-impl JitterConfig {
-    fn check(&self, path: &str) -> Result<Jitter, WorldError> {
-        Ok(Jitter {
-            sigma_xy: non_negative(&format!("{path}.xy"), self.xy)?,
-            sigma_theta: non_negative(&format!("{path}.theta"), self.theta)?.to_radians(),
-            duplicates_only: self.duplicates_only,
-            spread_factor: non_negative(&format!("{path}.spread_factor"), self.spread_factor)?,
-        })
-    }
-}
-
-/// Expansion resetting of uniform MCL (section `[filter.uniform_expansion]`,
-/// `docs/world.md`): when a detection leaves no particle consistent, every particle is
-/// displaced by a length uniform in ±`xy` in a uniform direction and a turn uniform in
-/// ±`theta`, and the detection is applied again before the filter resets from it. Zero radii
-/// switch it off.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ExpansionConfig {
-    /// Largest displacement \[mm\] (100: emcl's default 0.1 m).
-    pub xy: f64,
-    /// Largest turn \[deg\] (11.5: emcl's default 0.2 rad).
-    pub theta: f64,
-}
-
-impl Default for ExpansionConfig {
-    fn default() -> Self {
-        ExpansionConfig {
-            xy: 100.0,
-            theta: 11.5,
-        }
-    }
-}
-
-/// Particle-filter defaults (section `[filter]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FilterConfig {
-    /// The tools' default filter, by its registered name (`rtqmdp_filter::FilterKind::ALL`:
-    /// `uniform`, the default, or `standard`); checked where a filter is built.
-    pub kind: String,
-    /// Particle count N (1000).
-    pub particles: usize,
-    /// Consistency gate half-width in σ (3).
-    pub gate_sigmas: f64,
-    /// Factor on the motion-noise σ in the filter's motion update (1.5; a project choice).
-    pub motion_noise_inflation: f64,
-    /// Standard MCL resamples when ESS < this × N (0.5).
-    pub ess_threshold: f64,
-    /// Jitter after resampling in uniform MCL (none: 0 mm, 0°; uniform MCL's definition widens
-    /// the consistent region only by the motion noise, `docs/world.md`. The first default was
-    /// 80 mm / 8° on duplicates, tuned for global localisation; it is a sensitivity variant).
-    pub uniform_jitter: JitterConfig,
-    /// Jitter after resampling in standard MCL (20 mm, 2°, every particle; a project choice).
-    pub standard_jitter: JitterConfig,
-    /// Tries per reset particle before falling back to a uniform free pose (50).
-    pub reset_tries: usize,
-    /// Uniform MCL's expansion resetting before a reset from a detection (100 mm, 11.5°:
-    /// emcl's defaults; `docs/world.md`). Optional.
-    pub uniform_expansion: ExpansionConfig,
-}
-
-impl Default for FilterConfig {
-    fn default() -> Self {
-        FilterConfig {
-            kind: "uniform".into(),
-            particles: 1000,
-            gate_sigmas: 3.0,
-            motion_noise_inflation: 1.5,
-            ess_threshold: 0.5,
-            uniform_jitter: JitterConfig {
-                xy: 0.0,
-                theta: 0.0,
-                duplicates_only: true,
-                spread_factor: 0.0,
-            },
-            standard_jitter: JitterConfig {
-                xy: 20.0,
-                theta: 2.0,
-                duplicates_only: false,
-                spread_factor: 0.0,
-            },
-            reset_tries: 50,
-            uniform_expansion: ExpansionConfig::default(),
-        }
-    }
-}
-
 /// The whole world as an editable, serialisable configuration (TOML). Lengths in mm, angles in
 /// degrees, times in seconds. `Default` is `docs/world.md`. Turn it into a [`World`] with
 /// [`WorldConfig::check`].
@@ -353,8 +243,11 @@ pub struct WorldConfig {
     pub camera: CameraConfig,
     /// Ball.
     pub ball: BallConfig,
-    /// Particle filter.
-    pub filter: FilterConfig,
+    /// The localisers' section (`[filter]`; `[world.filter]` in a task configuration),
+    /// carried unread: the filter crate owns its keys and checks them
+    /// (`rtqmdp_filter::FilterSettings`, documented in `docs/world.md`). Empty: every default.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub filter: toml::Table,
     /// The match: ball physics, attacker, the keeper's ball tracker. Optional, so
     /// configurations written before it existed still load.
     #[serde(default)]
@@ -430,7 +323,7 @@ impl Default for WorldConfig {
             motion_noise: MotionNoiseConfig::default(),
             camera: CameraConfig::default(),
             ball: BallConfig::default(),
-            filter: FilterConfig::default(),
+            filter: toml::Table::new(),
             play: crate::PlayConfig::default(),
             landmarks: DEFAULT_LANDMARKS
                 .iter()
@@ -634,36 +527,6 @@ impl WorldConfig {
             ));
         }
 
-        // filter
-        let p = &self.filter;
-        if p.particles == 0 || p.particles > MAX_PARTICLES {
-            return Err(invalid(
-                "filter.particles",
-                &format!("at least 1 and at most {MAX_PARTICLES}"),
-                p.particles,
-            ));
-        }
-        if p.reset_tries == 0 {
-            return Err(invalid("filter.reset_tries", "at least 1", p.reset_tries));
-        }
-        let filter = FilterParams {
-            particles: p.particles,
-            gate_sigmas: positive("filter.gate_sigmas", p.gate_sigmas)?,
-            motion_noise_inflation: non_negative(
-                "filter.motion_noise_inflation",
-                p.motion_noise_inflation,
-            )?,
-            ess_threshold: probability("filter.ess_threshold", p.ess_threshold)?,
-            uniform_jitter: p.uniform_jitter.check("filter.uniform_jitter")?,
-            standard_jitter: p.standard_jitter.check("filter.standard_jitter")?,
-            reset_tries: p.reset_tries,
-            uniform_expansion: Expansion {
-                xy: non_negative("filter.uniform_expansion.xy", p.uniform_expansion.xy)?,
-                theta: non_negative("filter.uniform_expansion.theta", p.uniform_expansion.theta)?
-                    .to_radians(),
-            },
-        };
-
         // landmarks
         if self.landmarks.is_empty() {
             return Err(WorldError::Empty {
@@ -764,7 +627,6 @@ impl WorldConfig {
             action_duration,
             camera,
             ball,
-            filter,
             collision: self.collision,
             play: self.play,
             map: None,

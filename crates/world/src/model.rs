@@ -1,4 +1,4 @@
-//! The checked world: actions, motion noise, camera, landmarks, ball and filter parameters.
+//! The checked world: actions, motion noise, camera, landmarks and ball.
 
 use crate::config::{CollisionModel, WorldConfig};
 use crate::field::Field;
@@ -167,58 +167,6 @@ pub struct Ball {
     pub invisible_bearing: f64,
 }
 
-/// Gaussian jitter after resampling (checked).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Jitter {
-    /// σ in x and y \[mm\].
-    pub sigma_xy: f64,
-    /// σ in θ \[rad\].
-    pub sigma_theta: f64,
-    /// Jitter only duplicates (further copies of a resampled particle).
-    pub duplicates_only: bool,
-    /// When > 0: σ = this factor × the cloud's standard deviation per axis (a regularised
-    /// particle filter's kernel) instead of the fixed σ.
-    pub spread_factor: f64,
-}
-
-/// The checked expansion radii of [`ExpansionConfig`](crate::ExpansionConfig) (mm, rad).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Expansion {
-    /// Largest displacement \[mm\].
-    pub xy: f64,
-    /// Largest turn \[rad\].
-    pub theta: f64,
-}
-
-impl Expansion {
-    /// Whether it expands at all.
-    pub fn is_on(&self) -> bool {
-        self.xy > 0.0 || self.theta > 0.0
-    }
-}
-
-/// Particle-filter defaults.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FilterParams {
-    /// Particle count N.
-    pub particles: usize,
-    /// Half-width of the consistency gate in standard deviations (uniform MCL).
-    pub gate_sigmas: f64,
-    /// Factor on the motion-noise standard deviations used by the filter's motion update.
-    pub motion_noise_inflation: f64,
-    /// Standard MCL resamples when the effective sample size falls below this fraction of N.
-    pub ess_threshold: f64,
-    /// Jitter after resampling in uniform MCL.
-    pub uniform_jitter: Jitter,
-    /// Jitter after resampling in standard MCL.
-    pub standard_jitter: Jitter,
-    /// Tries per particle when drawing reset particles consistent with a detection before
-    /// falling back to a uniform free pose.
-    pub reset_tries: usize,
-    /// Uniform MCL's expansion resetting (mm, rad; zero: off).
-    pub uniform_expansion: Expansion,
-}
-
 /// The checked world. Build it with [`WorldConfig::check`]; every part is valid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct World {
@@ -236,8 +184,6 @@ pub struct World {
     pub camera: Camera,
     /// Ball geometry and visibility limits.
     pub ball: Ball,
-    /// Particle-filter defaults.
-    pub filter: FilterParams,
     /// What the simulated robot does at a wall: stop for the rest of the action (default) or
     /// slide along it (the motion into the wall is blocked, the rest continues).
     pub collision: CollisionModel,

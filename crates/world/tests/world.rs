@@ -17,7 +17,10 @@ fn default_world_matches_the_spec_counts() {
     assert!((w.actions.get(8).motion.dtheta - 30f64.to_radians()).abs() < 1e-12);
     assert_eq!(w.camera.frames_per_action, 12);
     assert!((w.noise.add_sigma_theta - 2f64.to_radians()).abs() < 1e-12);
-    assert_eq!(w.filter.particles, 1000);
+    assert!(
+        w.config().filter.is_empty(),
+        "the filter section is the filter crate's"
+    );
 }
 
 /// The geometry tests below were worked out by hand for a 100 mm disc; they check the geometry,
@@ -379,15 +382,10 @@ fn validation_errors_name_the_field() {
     c.ball.invisible_distance = 100.0;
     assert_eq!(err_path(c), "ball.invisible_distance");
 
-    let mut c = WorldConfig::default();
-    c.filter.particles = 0;
-    assert_eq!(err_path(c), "filter.particles");
-    let mut c = WorldConfig::default();
-    c.filter.ess_threshold = 2.0;
-    assert_eq!(err_path(c), "filter.ess_threshold");
-    let mut c = WorldConfig::default();
-    c.filter.gate_sigmas = f64::NAN;
-    assert_eq!(err_path(c), "filter.gate_sigmas");
+    // the filter section is carried unread (rtqmdp_filter::FilterSettings checks it)
+    let c: WorldConfig = toml::from_str("[filter]\nparticles = 0\n").unwrap();
+    assert!(c.check().is_ok());
+    assert_eq!(c.filter["particles"].as_integer(), Some(0));
 
     let mut c = WorldConfig::default();
     c.landmarks[4].name = c.landmarks[1].name.clone();

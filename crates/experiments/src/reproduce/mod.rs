@@ -798,6 +798,7 @@ fn report(
     times: [f64; 3],
 ) -> Result<String> {
     let mut r = String::new();
+    let kfilter = rtqmdp_filter::FilterParams::of(kworld)?;
     // the x beyond which panel (a) counts as in the goal (the same for every panel-a run)
     let fig6_goal_x = runs
         .iter()
@@ -864,8 +865,8 @@ fn report(
          default; the protocols are in `docs/experiments.md` and the discretisation in `docs/keeper-model.md`. Robot footprint: a disc of {:.0} mm; \
          uniform MCL's jitter after resampling: {:.0} mm / {:.0}°.\n",
         kworld.field.robot_radius(),
-        kworld.filter.uniform_jitter.sigma_xy,
-        kworld.filter.uniform_jitter.sigma_theta.to_degrees()
+        kfilter.uniform_jitter.sigma_xy,
+        kfilter.uniform_jitter.sigma_theta.to_degrees()
     )?;
 
     // Verdicts

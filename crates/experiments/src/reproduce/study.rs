@@ -179,8 +179,8 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
     let t0 = Instant::now();
     let rbase = inp.host.return_config(inp.return_config)?;
     let kbase = inp.host.keeper_config(inp.keeper_config)?;
-    let rvariants = sensitivity::variants(&rbase.world);
-    let kvariants = sensitivity::variants(&kbase.world);
+    let rvariants = sensitivity::variants(&rbase.world)?;
+    let kvariants = sensitivity::variants(&kbase.world)?;
     let root = inp.out.join("sensitivity");
     std::fs::create_dir_all(&root).map_err(io_error(&root))?;
     let mut shared_r = BTreeMap::new();
