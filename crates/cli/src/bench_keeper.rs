@@ -28,8 +28,8 @@ pub(crate) fn match_bench(
     use rtqmdp_experiments::keeper_match;
     let p = crate::matchcmd::prepare(
         minutes,
-        particles,
-        rtqmdp_filter::FilterKind::UNIFORM,
+        Some(particles),
+        Some(rtqmdp_filter::FilterKind::UNIFORM),
         policy,
         None,
         threads,

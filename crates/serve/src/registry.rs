@@ -51,6 +51,12 @@ pub trait ServedTask: ParticleTask + Model + Send + Sync + Sized + 'static {
         false
     }
 
+    /// `config` with every default written out (`rtqmdp config show`): the sections the
+    /// task carries unread, such as the world's `[filter]`, filled in by their owners.
+    fn completed(config: Self::Config) -> Result<Self::Config, ServeError> {
+        Ok(config)
+    }
+
     /// Why `config` cannot be checked as it stands (a map task without its map), if it cannot.
     fn unchecked_note(_config: &Self::Config) -> Option<&'static str> {
         None
@@ -116,12 +122,24 @@ pub trait ServedTask: ParticleTask + Model + Send + Sync + Sized + 'static {
     }
 }
 
+/// The world's `[filter]` section completed with the filter crate's defaults.
+fn with_filter_defaults(world: &mut rtqmdp_world::WorldConfig) -> Result<(), ServeError> {
+    rtqmdp_filter::FilterSettings::of_config(world)
+        .map_err(|e| crate::error::bad("world.filter", e.to_string()))?
+        .store(world);
+    Ok(())
+}
+
 impl ServedTask for KeeperTask {
     type Config = KeeperConfig;
     const HAS_BALL: bool = true;
     const ABOUT: &'static str = "The goalkeeper of the paper's Table 1 (2,980,152 states).";
     fn discount_mut(config: &mut KeeperConfig) -> &mut f64 {
         &mut config.discount
+    }
+    fn completed(mut config: KeeperConfig) -> Result<KeeperConfig, ServeError> {
+        with_filter_defaults(&mut config.world)?;
+        Ok(config)
     }
     fn state_count(config: &KeeperConfig) -> Result<u64, TaskError> {
         config.state_count()
@@ -160,6 +178,10 @@ impl ServedTask for ReturnTask {
     const ABOUT: &'static str = "Return to the goal from anywhere on the field (21,870 states).";
     fn discount_mut(config: &mut ReturnConfig) -> &mut f64 {
         &mut config.discount
+    }
+    fn completed(mut config: ReturnConfig) -> Result<ReturnConfig, ServeError> {
+        with_filter_defaults(&mut config.world)?;
+        Ok(config)
     }
     fn state_count(config: &ReturnConfig) -> Result<u64, TaskError> {
         config.state_count()

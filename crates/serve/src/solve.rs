@@ -596,8 +596,8 @@ pub(crate) fn show_task<T: ServedTask>(
 ) -> Result<ShownConfig, ServeError> {
     let place = place_of(file, toml_text);
     let config = parse_config::<T>(toml_text, &place)?;
-    let text =
-        toml::to_string_pretty(&config).map_err(|e| crate::error::bad("config", e.to_string()))?;
+    let text = toml::to_string_pretty(&T::completed(config.clone())?)
+        .map_err(|e| crate::error::bad("config", e.to_string()))?;
     let unchecked = T::unchecked_note(&config);
     if unchecked.is_none() {
         // the same checks as a solve, so that what is printed is accepted

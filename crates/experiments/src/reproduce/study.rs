@@ -180,8 +180,8 @@ pub fn run(inp: &StudyInputs<'_>) -> Result<Study> {
     let t0 = Instant::now();
     let rbase = inp.return_config.clone();
     let kbase = inp.keeper_config.clone();
-    let rvariants = sensitivity::variants(&rbase.world);
-    let kvariants = sensitivity::variants(&kbase.world);
+    let rvariants = sensitivity::variants(&rbase.world)?;
+    let kvariants = sensitivity::variants(&kbase.world)?;
     let root = inp.out.join("sensitivity");
     std::fs::create_dir_all(&root).map_err(io_error(&root))?;
     let mut shared_r = BTreeMap::new();
