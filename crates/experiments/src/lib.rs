@@ -9,6 +9,7 @@ mod error;
 pub mod fig4;
 pub mod fig6;
 pub mod keeper_match;
+pub mod lidar_bench;
 pub mod localize;
 pub mod match_sensitivity;
 pub mod mechanism;
