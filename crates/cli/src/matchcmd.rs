@@ -3,9 +3,9 @@
 
 use anyhow::{Context, Result};
 use rtqmdp_experiments::keeper_match::{self, MatchConfig, MatchMethod};
+use rtqmdp_experiments::match_report;
 use rtqmdp_experiments::reproduce::Progress;
 use rtqmdp_filter::FilterKind;
-use rtqmdp_policy::write_atomically;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -55,39 +55,6 @@ pub struct MatchArgs {
     /// What to do with a policy folder holding something else.
     #[command(flatten)]
     pub reuse: crate::solve::ReuseFlags,
-}
-
-/// Particles kept per step in a match replay.
-const REPLAY_PARTICLES: usize = 200;
-
-/// Writes the replays of `--replays` into `out/replays/`; returns the files.
-fn write_replays(
-    solved: rtqmdp_decide::Solved<'_, rtqmdp_tasks::KeeperTask>,
-    world: &rtqmdp_world::World,
-    methods: &[MatchMethod],
-    seed: u64,
-    cfg: &MatchConfig,
-    out: &Path,
-) -> Result<Vec<PathBuf>> {
-    let dir = out.join("replays");
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut files = Vec::new();
-    for &m in methods {
-        let log = keeper_match::record_replay(
-            solved,
-            world,
-            m,
-            seed,
-            cfg,
-            |min| format!("match, {}, seed {seed}: the first {min} min", m.as_str()),
-            REPLAY_PARTICLES,
-        )?;
-        let page = rtqmdp_experiments::replay::html(&log)?;
-        let file = dir.join(format!("match-{}-seed{seed}.html", m.as_str()));
-        rtqmdp_policy::write_bytes_atomically(&file, page.as_bytes())?;
-        files.push(file);
-    }
-    Ok(files)
 }
 
 /// Parses a keeper's name: a method of the registry or one of the match's extras (clap
@@ -205,58 +172,29 @@ pub fn run(args: MatchArgs) -> Result<ExitCode> {
     bar.finish();
     let wall_s = t0.elapsed().as_secs_f64();
     let out = &args.out;
-    let write = |name: &str, text: &str| -> Result<()> {
-        write_atomically(&out.join(name), |w| w.write_all(text.as_bytes()))?;
-        Ok(())
-    };
-    write("match.csv", &keeper_match::to_csv(&results))?;
-    write("match_shots.csv", &keeper_match::shots_csv(&results))?;
-    let summary = keeper_match::summarize(&results);
-    let maps = keeper_match::draw_shot_maps(&results, keeper.world(), out)?;
-    let json = serde_json::json!({
-        "config": p.cfg,
-        "seeds": seeds,
-        "wall_s": wall_s,
-        "threads": p.pool.current_num_threads(),
-        "policy": p.reused.manifest.describe(),
-        "policy_warning": p.reused.unconverged_warning(),
-        "summary": summary,
-        "shot_maps": maps,
-    });
-    write("match.json", &serde_json::to_string_pretty(&json)?)?;
-    println!(
-        "{:<10} {:>7} {:>6} {:>6} {:>6} {:>8} {:>10} {:>10} {:>8} {:>7}  goals/20 min [95 % interval]",
-        "method",
-        "minutes",
-        "shots",
-        "goals",
-        "saves",
-        "secures",
-        "collisions",
-        "goals/shot",
-        "max gap",
-        "stalls"
-    );
-    for s in &summary {
-        println!(
-            "{:<10} {:>7.1} {:>6} {:>6} {:>6} {:>8} {:>10} {:>10.3} {:>6.0} s {:>7}  {:.2} [{:.2}, {:.2}]",
-            s.method.as_str(),
-            s.minutes,
-            s.shots,
-            s.goals,
-            s.saves,
-            s.secures,
-            s.collisions,
-            s.goals_per_shot,
-            s.longest_shot_gap_s,
-            s.stalls,
-            s.goals_per_20,
-            s.goals_per_20_lo,
-            s.goals_per_20_hi
-        );
-    }
+    let summary = match_report::write_outputs(
+        out,
+        &results,
+        keeper.world(),
+        &match_report::RunFacts {
+            config: &p.cfg,
+            seeds: &seeds,
+            wall_s,
+            threads: p.pool.current_num_threads(),
+            policy: &p.reused.manifest.describe(),
+            policy_warning: p.reused.unconverged_warning(),
+        },
+    )?;
+    print!("{}", match_report::summary_table(&summary));
     if args.replays {
-        for f in write_replays(solved, keeper.world(), &args.methods, seeds[0], &p.cfg, out)? {
+        for f in match_report::write_replays(
+            solved,
+            keeper.world(),
+            &args.methods,
+            seeds[0],
+            &p.cfg,
+            out,
+        )? {
             eprintln!("wrote {}", f.display());
         }
     }

@@ -11,6 +11,7 @@ pub mod fig6;
 pub mod keeper_match;
 pub mod lidar_bench;
 pub mod localize;
+pub mod match_report;
 pub mod match_sensitivity;
 pub mod mechanism;
 pub mod model_error;
