@@ -76,35 +76,7 @@ fn keeper_policy(
     command: &'static str,
     flags: crate::solve::ReuseFlags,
 ) -> Result<(rtqmdp_tasks::KeeperTask, rtqmdp_policy::Reused)> {
-    keeper_policy_with(policy, None, 0, command, flags)
-}
-
-/// [`keeper_policy`] with a configuration file and the solver's threads (for `match`).
-pub(crate) fn keeper_policy_with(
-    policy: Option<std::path::PathBuf>,
-    config: Option<&std::path::Path>,
-    threads: usize,
-    command: &'static str,
-    flags: crate::solve::ReuseFlags,
-) -> Result<(rtqmdp_tasks::KeeperTask, rtqmdp_policy::Reused)> {
-    let explicit = policy.is_some();
-    let dir = policy.unwrap_or_else(|| "results/keeper".into());
-    let reuse = crate::solve::Reuse {
-        command,
-        explicit,
-        flags,
-    };
-    crate::solve::ensure_policy::<rtqmdp_tasks::KeeperTask>(&dir, config, threads, &reuse)
-}
-
-/// `particles`, checked: at least 1, at most the filter's cap.
-pub(crate) fn check_particles(particles: usize) -> Result<()> {
-    let max = rtqmdp_world::MAX_PARTICLES;
-    anyhow::ensure!(
-        (1..=max).contains(&particles),
-        "--particles: expected 1 to {max}, got {particles}"
-    );
-    Ok(())
+    crate::solve::keeper_policy(policy, None, 0, command, flags)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -123,7 +95,7 @@ pub(crate) fn soak(
     use std::io::IsTerminal;
     anyhow::ensure!(steps > 0, "--steps: expected at least 1, got 0");
     anyhow::ensure!(window > 0, "--window: expected at least 1, got 0");
-    check_particles(particles)?;
+    crate::limits::check_particles(particles)?;
     let (task, reused) = keeper_policy(policy, "bench soak", flags)?;
     let keeper = &task;
     let solved = rtqmdp_decide::Solved::from_file(keeper, &reused.file)?;
@@ -201,7 +173,7 @@ pub(crate) fn decide(
     seed: u64,
     flags: crate::solve::ReuseFlags,
 ) -> Result<ExitCode> {
-    check_particles(particles)?;
+    crate::limits::check_particles(particles)?;
     let (task, reused) = keeper_policy(policy, "bench decide", flags)?;
     let keeper = &task;
     let solved = rtqmdp_decide::Solved::from_file(keeper, &reused.file)?;

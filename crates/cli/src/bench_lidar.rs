@@ -29,7 +29,7 @@ pub struct LidarBenchArgs {
 
 /// `rtqmdp bench lidar`.
 pub fn run(args: LidarBenchArgs) -> Result<std::process::ExitCode> {
-    crate::bench_keeper::check_particles(args.particles)?;
+    crate::limits::check_particles(args.particles)?;
     anyhow::ensure!(
         (1..=4096).contains(&args.beams),
         "--beams: expected 1 to 4096"

@@ -43,7 +43,7 @@ pub struct ServeBenchArgs {
 pub fn run(args: ServeBenchArgs) -> Result<ExitCode> {
     anyhow::ensure!(args.rounds >= 1, "--rounds: expected at least 1");
     anyhow::ensure!(args.requests >= 1, "--requests: expected at least 1");
-    crate::bench_keeper::check_particles(args.particles)?;
+    crate::limits::check_particles(args.particles)?;
     let report = bench_serve(
         &ServeBench {
             policy: args.policy,

@@ -116,6 +116,16 @@ pub fn read_input_file_sized(what: &str, path: &Path, max_bytes: u64) -> Result<
     })
 }
 
+/// `particles`, checked: at least 1, at most the filter's cap.
+pub fn check_particles(particles: usize) -> Result<()> {
+    let max = rtqmdp_world::MAX_PARTICLES;
+    anyhow::ensure!(
+        (1..=max).contains(&particles),
+        "--particles: expected 1 to {max}, got {particles}"
+    );
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

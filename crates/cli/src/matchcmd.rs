@@ -100,11 +100,10 @@ pub fn prepare(
         crate::limits::short_number(minutes)
     );
     if let Some(n) = particles {
-        crate::bench_keeper::check_particles(n)?;
+        crate::limits::check_particles(n)?;
     }
     crate::limits::check_threads("--threads", threads)?;
-    let (task, reused) =
-        crate::bench_keeper::keeper_policy_with(policy, config, threads, command, flags)?;
+    let (task, reused) = crate::solve::keeper_policy(policy, config, threads, command, flags)?;
     let settings = rtqmdp_filter::FilterParams::of(task.world())?;
     let particles = particles.unwrap_or(settings.particles);
     let filter = match filter {
@@ -164,7 +163,7 @@ pub fn run(args: MatchArgs) -> Result<ExitCode> {
         p.cfg.filter.name()
     );
     let t0 = std::time::Instant::now();
-    let bar = crate::reproduce::Bar::new((args.methods.len() * seeds.len()) as u64, "matches");
+    let bar = crate::progress::Bar::new((args.methods.len() * seeds.len()) as u64, "matches");
     let tick = || bar.inc();
     let results = p.pool.install(|| {
         keeper_match::run_all(solved, keeper.world(), &args.methods, &seeds, &p.cfg, &tick)

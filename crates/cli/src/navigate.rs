@@ -86,7 +86,7 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
     if !(1..=100_000).contains(&args.trials) {
         bail!("--trials: expected 1 to 100000, got {}", args.trials);
     }
-    crate::bench_keeper::check_particles(args.particles)?;
+    crate::limits::check_particles(args.particles)?;
     crate::limits::check_threads("--threads", args.threads)?;
     if !(args.max_time.is_finite() && args.max_time > 0.0 && args.max_time <= 86_400.0) {
         bail!(
@@ -166,7 +166,7 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
         cfg.particles
     );
     let t0 = std::time::Instant::now();
-    let bar = crate::reproduce::Bar::new(n, "trials");
+    let bar = crate::progress::Bar::new(n, "trials");
     let tick = || bar.inc();
     let rows = pool.install(|| navigate_trials::run_all(solved, &cfg, &tick))?;
     bar.finish();

@@ -2,6 +2,7 @@
 //! CLI as the library's [`SolveSink`].
 
 use indicatif::{ProgressBar, ProgressStyle};
+use rtqmdp_experiments::reproduce::Progress;
 use rtqmdp_mdp::{LogObserver, MdpError, Observer, Solution, SweepReport};
 use rtqmdp_serve::SolveSink;
 use std::io::IsTerminal;
@@ -55,5 +56,51 @@ impl Observer for SolveProgress {
             "{} after {} sweeps, max change {:.4}, {:.1} s",
             s.stop_reason, s.sweeps, s.max_change, s.seconds
         ));
+    }
+}
+
+/// A progress bar; when standard error is not a terminal (the bar hides itself), a plain
+/// line every tenth of the work instead.
+pub struct Bar {
+    bar: ProgressBar,
+    what: String,
+}
+
+impl Bar {
+    pub fn new(len: u64, what: &str) -> Self {
+        use std::io::IsTerminal;
+        let bar = ProgressBar::new(len);
+        if !std::io::stderr().is_terminal() {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+        }
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>12} [{bar:40}] {pos}/{len} ({elapsed_precise}, eta {eta})",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(what.to_string());
+        Self {
+            bar,
+            what: what.to_string(),
+        }
+    }
+}
+
+impl Progress for Bar {
+    fn inc(&self) {
+        self.bar.inc(1);
+        let (k, n) = (self.bar.position(), self.bar.length().unwrap_or(0).max(1));
+        if self.bar.is_hidden() && (k * 10 / n) != ((k - 1) * 10 / n) {
+            eprintln!(
+                "  {} {k}/{n} ({:.0} s)",
+                self.what,
+                self.bar.elapsed().as_secs_f64()
+            );
+        }
+    }
+    fn finish(&self) {
+        self.bar.finish();
     }
 }

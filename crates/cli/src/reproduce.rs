@@ -2,9 +2,9 @@
 //! itself lives in `rtqmdp_experiments::reproduce`; this file parses the flags, reads the
 //! configuration files and supplies the progress bars.
 
+use crate::progress::Bar;
 use crate::solve::ReuseFlags;
 use anyhow::Result;
-use indicatif::{ProgressBar, ProgressStyle};
 use rtqmdp_experiments::reproduce::{self, Options, Progress, ProgressSink};
 use rtqmdp_tasks::{KeeperTask, ReturnTask};
 use std::path::PathBuf;
@@ -53,52 +53,6 @@ impl ProgressSink for CliProgress {
     }
     fn solves(&self) -> Box<dyn rtqmdp_serve::SolveSink + '_> {
         Box::new(crate::progress::CliSink)
-    }
-}
-
-/// A progress bar; when standard error is not a terminal (the bar hides itself), a plain
-/// line every tenth of the work instead.
-pub(crate) struct Bar {
-    bar: ProgressBar,
-    what: String,
-}
-
-impl Bar {
-    pub(crate) fn new(len: u64, what: &str) -> Self {
-        use std::io::IsTerminal;
-        let bar = ProgressBar::new(len);
-        if !std::io::stderr().is_terminal() {
-            bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-        }
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{prefix:>12} [{bar:40}] {pos}/{len} ({elapsed_precise}, eta {eta})",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
-        bar.set_prefix(what.to_string());
-        Self {
-            bar,
-            what: what.to_string(),
-        }
-    }
-}
-
-impl Progress for Bar {
-    fn inc(&self) {
-        self.bar.inc(1);
-        let (k, n) = (self.bar.position(), self.bar.length().unwrap_or(0).max(1));
-        if self.bar.is_hidden() && (k * 10 / n) != ((k - 1) * 10 / n) {
-            eprintln!(
-                "  {} {k}/{n} ({:.0} s)",
-                self.what,
-                self.bar.elapsed().as_secs_f64()
-            );
-        }
-    }
-    fn finish(&self) {
-        self.bar.finish();
     }
 }
 

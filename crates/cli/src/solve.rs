@@ -213,3 +213,23 @@ pub fn ensure_policy<T: ServedTask>(
         &mut CliSink,
     )?)
 }
+
+/// The keeper policy of `match` and the keeper benchmarks: `--policy DIR` (explicit) or
+/// `results/keeper`, checked and reused or solved ([`ensure_policy`]), with a configuration
+/// file and the solver's threads.
+pub(crate) fn keeper_policy(
+    policy: Option<std::path::PathBuf>,
+    config: Option<&std::path::Path>,
+    threads: usize,
+    command: &'static str,
+    flags: ReuseFlags,
+) -> Result<(rtqmdp_tasks::KeeperTask, rtqmdp_policy::Reused)> {
+    let explicit = policy.is_some();
+    let dir = policy.unwrap_or_else(|| "results/keeper".into());
+    let reuse = Reuse {
+        command,
+        explicit,
+        flags,
+    };
+    ensure_policy::<rtqmdp_tasks::KeeperTask>(&dir, config, threads, &reuse)
+}
