@@ -27,7 +27,7 @@ pub enum ExperimentError {
     Json(#[from] serde_json::Error),
     /// A policy could not be solved, reused or opened, or a configuration was refused.
     #[error(transparent)]
-    Serve(#[from] rtqmdp_serve::ServeError),
+    Serve(Box<rtqmdp_serve::ServeError>),
     /// A task's configuration is invalid.
     #[error(transparent)]
     Task(#[from] rtqmdp_tasks::TaskError),
@@ -56,4 +56,10 @@ pub enum ExperimentError {
 pub(crate) fn io_error(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> ExperimentError {
     let path = path.to_path_buf();
     move |source| ExperimentError::Io { path, source }
+}
+
+impl From<rtqmdp_serve::ServeError> for ExperimentError {
+    fn from(e: rtqmdp_serve::ServeError) -> Self {
+        ExperimentError::Serve(Box::new(e))
+    }
 }

@@ -758,19 +758,6 @@ pub fn localisation_run(
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn wilson_intervals() {
-        let (lo, hi) = wilson95(50, 50);
-        assert!((lo - 0.9287).abs() < 1e-3 && hi == 1.0, "{lo} {hi}");
-        let (lo, hi) = wilson95(0, 10);
-        assert!(lo == 0.0 && (hi - 0.2775).abs() < 1e-3, "{hi}");
-    }
-}
-
 /// What a run of navigation trials was, for its report ([`write_report`]).
 pub struct RunFacts<'a> {
     /// The task (map, goal).
@@ -850,4 +837,17 @@ pub fn write_report(out: &std::path::Path, f: &RunFacts<'_>) -> Result<String, E
     });
     write("navigate.json", &serde_json::to_string_pretty(&json)?)?;
     Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_intervals() {
+        let (lo, hi) = wilson95(50, 50);
+        assert!((lo - 0.9287).abs() < 1e-3 && hi == 1.0, "{lo} {hi}");
+        let (lo, hi) = wilson95(0, 10);
+        assert!(lo == 0.0 && (hi - 0.2775).abs() < 1e-3, "{hi}");
+    }
 }

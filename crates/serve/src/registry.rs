@@ -302,18 +302,28 @@ pub struct TaskEntry {
     /// Whether its requests may carry a ball.
     pub has_ball: bool,
     pub(crate) open: OpenFn,
-    pub(crate) solve: fn(
-        &crate::solve::NamedSolve<'_>,
-        &mut dyn crate::solve::SolveSink,
-    ) -> Result<rtqmdp_mdp::Solution, ServeError>,
-    pub(crate) show:
-        fn(Option<&str>, Option<&std::path::Path>) -> Result<crate::solve::ShownConfig, ServeError>,
-    pub(crate) build: fn(
-        Option<&str>,
-        Option<&std::path::Path>,
-        Option<f64>,
-    ) -> Result<Box<dyn crate::solve::BuiltTask>, ServeError>,
+    pub(crate) solve: SolveFn,
+    pub(crate) show: ShowFn,
+    pub(crate) build: BuildFn,
 }
+
+/// Solves a task by name ([`crate::solve::solve_named`]).
+pub(crate) type SolveFn = fn(
+    &crate::solve::NamedSolve<'_>,
+    &mut dyn crate::solve::SolveSink,
+) -> Result<rtqmdp_mdp::Solution, ServeError>;
+
+/// Shows a task's configuration ([`crate::solve::show_config`]) from its TOML and source file.
+pub(crate) type ShowFn =
+    fn(Option<&str>, Option<&std::path::Path>) -> Result<crate::solve::ShownConfig, ServeError>;
+
+/// Builds a task from its TOML, source file and discount override
+/// ([`crate::solve::build_named`]).
+pub(crate) type BuildFn = fn(
+    Option<&str>,
+    Option<&std::path::Path>,
+    Option<f64>,
+) -> Result<Box<dyn crate::solve::BuiltTask>, ServeError>;
 
 impl TaskEntry {
     /// Whether `name` names this task (its name or an alias).
