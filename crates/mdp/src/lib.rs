@@ -43,6 +43,7 @@
 
 mod backup;
 mod checkpoint;
+mod csr;
 mod error;
 pub mod limits;
 mod model;
@@ -53,10 +54,11 @@ pub mod synthetic;
 
 pub use backup::{Backup, ExplicitBackup, SweepMode};
 pub use checkpoint::{Checkpoint, Checkpointer};
+pub use csr::CsrBackup;
 pub use error::MdpError;
 pub use model::{
     ActionInfo, CellKind, FINAL_CODE, MAX_ACTIONS, Model, OUT_OF_DOMAIN_CODE, Successor,
 };
 pub use observe::{LogObserver, Observer, SweepReport};
 pub use solver::{Solution, StopReason, ValueIteration};
-pub use stencil::{CsrBackup, StencilBackup, StencilModel, StencilStep};
+pub use stencil::{StencilBackup, StencilModel, StencilStep};
