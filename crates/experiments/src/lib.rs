@@ -3,6 +3,7 @@
 //! of uncertainty of §3.5 (Fig. 6). Every trial is seeded; trials run in parallel and their
 //! results come back in a fixed order, so a run does not depend on the thread count.
 
+pub mod ball_tracker;
 pub mod decide_bench;
 pub mod episode;
 mod error;
