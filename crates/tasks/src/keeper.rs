@@ -8,20 +8,22 @@
 //! P: for each pose row it first sums the pose stencil over whole ball rows (vectorised), then
 //! applies the ball transition to that sum.
 
-use crate::config::{
-    KeeperConfig, check_angle, check_discount, check_finite, check_positive, check_reward,
-    check_reward_structure, check_theta, config_hash,
-};
-use crate::error::{TaskError, invalid};
+use crate::config::{KeeperConfig, config_hash};
+use crate::error::TaskError;
 use crate::transitions::{BallTable, PoseStencils};
-use rand::RngExt;
 use rayon::prelude::*;
 use rtqmdp_grid::{GridSpace, StateSpace};
 use rtqmdp_mdp::{
     ActionInfo, Backup, CellKind, FINAL_CODE, Model, OUT_OF_DOMAIN_CODE, Successor, SweepMode,
 };
-use rtqmdp_world::{Pose, World, ball_after_motion, goal_bearing, rng_from_seed};
+use rtqmdp_world::{Pose, World, goal_bearing};
 use std::sync::OnceLock;
+
+mod build;
+mod model_error;
+mod rollout;
+
+pub use rollout::{Rollout, RolloutEnd};
 
 /// Which kind of final state (Table 1(c)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -44,29 +46,6 @@ pub enum KeeperClass {
     Final(FinalCase, f64),
     /// An ordinary state.
     Regular,
-}
-
-/// How a [`KeeperTask::rollout`] ended.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RolloutEnd {
-    /// A final state was reached.
-    Final(FinalCase),
-    /// The state left the domain (a wall, the grid's box, or the ball touched).
-    OutOfDomain,
-    /// The step limit was reached first.
-    StepLimit,
-}
-
-/// A trajectory of π\* with the state known (the paper's Fig. 4).
-#[derive(Debug, Clone)]
-pub struct Rollout {
-    /// Poses from the start to the last one, one per step.
-    pub poses: Vec<Pose>,
-    /// Action index taken at each pose but the last.
-    pub actions: Vec<u8>,
-    /// How it ended.
-    pub end: RolloutEnd,
 }
 
 /// Where the ball is, as the keeper task sees it.
@@ -135,264 +114,11 @@ impl KeeperTask {
     /// or [`ball_table`](Self::ball_table)), exactly as `new` samples them, so such a task is
     /// still a complete MDP.
     pub fn for_decisions(config: KeeperConfig) -> Result<Self, TaskError> {
-        let world = crate::error::check_world(&config.world)?;
-        let discount = check_discount(config.discount)? as f32;
-        let g = &config.grid;
-        check_theta(&g.theta, "grid.theta")?;
-        let ax = g.x.to_axis("x", "grid.x", false)?;
-        let ay = g.y.to_axis("y", "grid.y", false)?;
-        let at = g.theta.to_axis("theta", "grid.theta", true)?;
-        let ar = g.r.to_axis("r", "grid.r", false)?;
-        let ap = g.phi.to_axis("phi", "grid.phi", false)?;
-        if ar.lo <= 0.0 {
-            return Err(invalid(
-                "grid.r.lo",
-                "a positive distance (closer is touching the ball)",
-                ar.lo,
-            ));
-        }
-        if ap.lo < -180.0 || ap.hi > 180.0 {
-            return Err(invalid(
-                "grid.phi",
-                "a bearing range inside [-180, 180]",
-                format!("[{}, {})", ap.lo, ap.hi),
-            ));
-        }
-        // The ball table indexes ball cells with u16, `u16::MAX` being reserved (invisible).
-        if ar.count * ap.count >= u16::MAX as usize {
-            return Err(invalid(
-                "grid.phi",
-                format!(
-                    "at most {} ball cells (grid.r cells × grid.phi cells)",
-                    u16::MAX - 1
-                ),
-                format!("{} × {} = {}", ar.count, ap.count, ar.count * ap.count),
-            ));
-        }
-        let rw = &config.rewards;
-        for (k, v) in [
-            ("rewards.step", rw.step),
-            ("rewards.ball_lost", rw.ball_lost),
-            ("rewards.ball_unseen_off_goal", rw.ball_unseen_off_goal),
-            ("rewards.out_of_domain", rw.out_of_domain),
-        ] {
-            check_reward(k, v)?;
-        }
-        check_angle("rewards.unseen_goal_bearing", rw.unseen_goal_bearing)?;
-        check_finite("rewards.unseen_x_below", rw.unseen_x_below)?;
-        let f = &config.finals;
-        for (k, v) in [
-            ("finals.wait_in_goal.value", f.wait_in_goal.value),
-            ("finals.close_post.value", f.close_post.value),
-            ("finals.secure_ball.value", f.secure_ball.value),
-        ] {
-            check_reward(k, v)?;
-        }
-        for (k, v) in [
-            ("finals.wait_in_goal.x", f.wait_in_goal.x),
-            ("finals.close_post.x_min", f.close_post.x_min),
-            ("finals.close_post.x_max", f.close_post.x_max),
-            ("finals.close_post.y_offset", f.close_post.y_offset),
-        ] {
-            check_finite(k, v)?;
-        }
-        for (k, v) in [
-            ("finals.wait_in_goal.half_x", f.wait_in_goal.half_x),
-            ("finals.wait_in_goal.half_y", f.wait_in_goal.half_y),
-            ("finals.close_post.max_abs_phi", f.close_post.max_abs_phi),
-            ("finals.secure_ball.max_abs_phi", f.secure_ball.max_abs_phi),
-            ("finals.secure_ball.max_r", f.secure_ball.max_r),
-        ] {
-            check_positive(k, v)?;
-        }
-        for (k, v) in [
-            (
-                "finals.wait_in_goal.min_abs_theta",
-                f.wait_in_goal.min_abs_theta,
-            ),
-            (
-                "finals.close_post.min_abs_theta",
-                f.close_post.min_abs_theta,
-            ),
-            ("finals.close_post.max_abs_phi", f.close_post.max_abs_phi),
-            ("finals.secure_ball.max_abs_phi", f.secure_ball.max_abs_phi),
-            (
-                "finals.secure_ball.min_abs_theta",
-                f.secure_ball.min_abs_theta,
-            ),
-            (
-                "finals.secure_ball.min_abs_goal_bearing",
-                f.secure_ball.min_abs_goal_bearing,
-            ),
-        ] {
-            check_angle(k, v)?;
-        }
-        if f.close_post.x_max <= f.close_post.x_min {
-            return Err(invalid(
-                "finals.close_post.x_max",
-                format!(
-                    "a number greater than finals.close_post.x_min = {}",
-                    f.close_post.x_min
-                ),
-                f.close_post.x_max,
-            ));
-        }
-        check_reward_structure(
-            config.discount,
-            ("rewards.step", rw.step),
-            &[
-                ("rewards.ball_lost", rw.ball_lost),
-                ("rewards.ball_unseen_off_goal", rw.ball_unseen_off_goal),
-            ],
-            &[
-                ("finals.wait_in_goal.value", f.wait_in_goal.value),
-                ("finals.close_post.value", f.close_post.value),
-                ("finals.secure_ball.value", f.secure_ball.value),
-            ],
-            ("rewards.out_of_domain", rw.out_of_domain),
-        )?;
-        config.transitions.check("transitions")?;
-        if world.actions.len() > rtqmdp_mdp::MAX_ACTIONS {
-            return Err(invalid(
-                "world.actions",
-                format!("at most {} actions", rtqmdp_mdp::MAX_ACTIONS),
-                world.actions.len(),
-            ));
-        }
-
-        let pose = GridSpace::new("invisible", vec![ax.clone(), ay.clone(), at.clone()])?;
-        let visible = GridSpace::new(
-            "visible",
-            vec![ax.clone(), ay.clone(), at.clone(), ar.clone(), ap.clone()],
-        )?;
-        let space = StateSpace::new(vec![visible, pose.clone()])?;
-        let dims = [ax.count, ay.count, at.count];
-        let n_pose = pose.len();
-        let n_ball = ar.count * ap.count;
-
-        let hash = Self::config_hash_for(&config);
-        let mut task = Self {
-            final_values: [
-                0.0,
-                f.wait_in_goal.value as f32,
-                f.close_post.value as f32,
-                f.secure_ball.value as f32,
-            ],
-            step: rw.step as f32,
-            ball_lost: rw.ball_lost as f32,
-            out_reward: rw.out_of_domain as f32,
-            config,
-            world,
-            space,
-            pose,
-            dims,
-            n_ball,
-            n_pose,
-            pose_free: Vec::new(),
-            r3: Vec::new(),
-            kinds: Vec::new(),
-            // sampled on first use (`new` samples them at once)
-            stencils: OnceLock::new(),
-            ball: OnceLock::new(),
-            discount,
-            hash,
-        };
+        let checked = build::check_config(&config)?;
+        let mut task = Self::with_grids(config, checked)?;
         task.classify_cells();
-        if !task.kinds.iter().any(|&k| (1..=3).contains(&k)) {
-            return Err(invalid(
-                "finals",
-                "final regions that contain at least one cell centre of the grid (value iteration needs a final state to reach)",
-                "none",
-            ));
-        }
+        task.require_a_final_cell()?;
         Ok(task)
-    }
-
-    fn classify_cells(&mut self) {
-        let mut c = [0.0; 5];
-        self.pose_free = (0..self.n_pose)
-            .map(|p| {
-                self.pose.centre(p, &mut c[..3]);
-                self.world.field.is_free(c[0], c[1])
-            })
-            .collect();
-        let rw = self.config.rewards;
-        self.r3 = (0..self.n_pose)
-            .map(|p| {
-                self.pose.centre(p, &mut c[..3]);
-                let pose = Pose::from_degrees(c[0], c[1], c[2]);
-                let phi_g = goal_bearing(&pose, &self.world).to_degrees().abs();
-                if phi_g > rw.unseen_goal_bearing + BOUNDARY_EPS
-                    && c[0] < rw.unseen_x_below - BOUNDARY_EPS
-                {
-                    rw.ball_unseen_off_goal as f32
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let vis = self.space.subspace(0).clone();
-        let n_vis = vis.len();
-        // The ball cells meeting the ball conditions of final case (iii) (at their centres).
-        let s = &self.config.finals.secure_ball;
-        let secure_ball_cells: Vec<bool> = (0..self.n_ball)
-            .map(|b| {
-                let mut c = [0.0; 5];
-                vis.centre(b, &mut c);
-                c[4].abs() < s.max_abs_phi - BOUNDARY_EPS && c[3] < s.max_r - BOUNDARY_EPS
-            })
-            .collect();
-        let mut kinds = vec![0u8; self.space.len()];
-        let (kv, ki) = kinds.split_at_mut(n_vis);
-        kv.par_chunks_mut(self.n_ball)
-            .enumerate()
-            .for_each(|(p, row)| {
-                let mut c = [0.0; 5];
-                // `classify_deg` per cell, with the domain test (which depends on the pose
-                // only, and is the expensive part) done once per pose row
-                vis.centre(p * self.n_ball, &mut c);
-                if !self.in_free_domain(c[0], c[1]) {
-                    row.fill(self.kind_code(KeeperClass::OutOfDomain));
-                    return;
-                }
-                // Where the pose conditions of case (ii) fail, only case (iii) can hold, and
-                // only in the ball cells that meet its ball conditions: the others are regular.
-                let cp = &self.config.finals.close_post;
-                let close = c[0] > cp.x_min + BOUNDARY_EPS
-                    && c[0] < cp.x_max - BOUNDARY_EPS
-                    && c[2].abs() > cp.min_abs_theta + BOUNDARY_EPS;
-                if !close {
-                    row.fill(REGULAR);
-                }
-                for (b, k) in row.iter_mut().enumerate() {
-                    if !close && !secure_ball_cells[b] {
-                        continue;
-                    }
-                    vis.centre(p * self.n_ball + b, &mut c);
-                    *k = self.kind_code(self.finals_deg(
-                        c[0],
-                        c[1],
-                        c[2],
-                        BallView::Visible { r: c[3], phi: c[4] },
-                    ));
-                }
-            });
-        for (p, k) in ki.iter_mut().enumerate() {
-            let mut c = [0.0; 3];
-            self.pose.centre(p, &mut c);
-            *k = self.kind_code(self.classify_deg(c[0], c[1], c[2], BallView::Invisible));
-        }
-        self.kinds = kinds;
-    }
-
-    fn kind_code(&self, c: KeeperClass) -> u8 {
-        match c {
-            KeeperClass::Regular => REGULAR,
-            KeeperClass::Final(FinalCase::WaitInGoal, _) => 1,
-            KeeperClass::Final(FinalCase::ClosePost, _) => 2,
-            KeeperClass::Final(FinalCase::SecureBall, _) => 3,
-            KeeperClass::OutOfDomain => OUT,
-        }
     }
 
     /// The configuration the task was built from.
@@ -626,62 +352,6 @@ impl KeeperTask {
         }
     }
 
-    /// Follows π\* (`policy`, indexed by global cell) with the state known, from `start` with
-    /// the ball static at field position `ball` (or invisible), drawing the motion noise from
-    /// `rng`, until a final state, leaving the domain, or `max_steps`.
-    pub fn rollout<R: rand::Rng + ?Sized>(
-        &self,
-        policy: &[u8],
-        start: Pose,
-        ball: Option<(f64, f64)>,
-        max_steps: usize,
-        rng: &mut R,
-    ) -> Rollout {
-        let mut poses = vec![start];
-        let mut actions = Vec::new();
-        let mut pose = start;
-        let end = loop {
-            let view = self.ball_from_field(&pose, ball);
-            match self.classify(&pose, view) {
-                KeeperClass::Final(case, _) => break RolloutEnd::Final(case),
-                KeeperClass::OutOfDomain => break RolloutEnd::OutOfDomain,
-                KeeperClass::Regular => {}
-            }
-            if actions.len() >= max_steps {
-                break RolloutEnd::StepLimit;
-            }
-            let Some(cell) = self.cell_of(&pose, view) else {
-                break RolloutEnd::OutOfDomain;
-            };
-            let a = policy[cell];
-            match a {
-                FINAL_CODE => {
-                    // The cell's centre is final although this point is not: stop as the MDP does.
-                    let case = match self.kinds[cell] {
-                        1 => FinalCase::WaitInGoal,
-                        2 => FinalCase::ClosePost,
-                        _ => FinalCase::SecureBall,
-                    };
-                    break RolloutEnd::Final(case);
-                }
-                OUT_OF_DOMAIN_CODE => break RolloutEnd::OutOfDomain,
-                _ => {}
-            }
-            let m = self
-                .world
-                .noise
-                .sample(&self.world.actions.get(a as usize).motion, rng);
-            pose = pose.compose(&m);
-            actions.push(a);
-            poses.push(pose);
-        };
-        Rollout {
-            poses,
-            actions,
-            end,
-        }
-    }
-
     /// Global index of the invisible cell of pose cell `p`.
     #[inline]
     fn inv(&self, p: usize) -> usize {
@@ -754,69 +424,6 @@ impl KeeperTask {
             }
         }
         q
-    }
-
-    /// Brute-force estimate of Q(s, a) for regular visible cell `s` from the continuous model
-    /// with *joint* noise (pose and ball moved by the same realised motion), `samples` draws
-    /// spread uniformly over the 5-D cell, successor cells valued with `v`. Returns (mean,
-    /// standard error). This is the reference the factorised P is measured against.
-    pub fn brute_force_q(
-        &self,
-        s: usize,
-        a: usize,
-        v: &[f32],
-        samples: usize,
-        seed: u64,
-    ) -> (f64, f64) {
-        let vis = self.space.subspace(0);
-        let mut rng = rng_from_seed(seed, s as u64 * 64 + a as u64);
-        let nominal = self.world.actions.get(a).motion;
-        let axes = vis.axes();
-        let mut idx = [0usize; 5];
-        vis.unflat(s, &mut idx);
-        let (mut sum, mut sum2) = (0.0f64, 0.0f64);
-        for _ in 0..samples {
-            let mut x = [0.0; 5];
-            for k in 0..5 {
-                let lo = axes[k].lower(idx[k]);
-                x[k] = rng.random_range(lo..lo + axes[k].width);
-            }
-            let m = self.world.noise.sample(&nominal, &mut rng);
-            let pose2 = Pose::from_degrees(x[0], x[1], x[2]).compose(&m);
-            let (r2, phi2) = ball_after_motion(x[3], x[4].to_radians(), &m);
-            let ret =
-                self.step as f64 + self.value_of_entering(&pose2, self.ball_view(r2, phi2), v);
-            sum += ret;
-            sum2 += ret * ret;
-        }
-        let n = samples as f64;
-        let mean = sum / n;
-        (mean, ((sum2 / n - mean * mean).max(0.0) / n).sqrt())
-    }
-
-    /// Reward after the step cost plus discounted value of entering the continuous state
-    /// (`pose`, `ball`) from a ball-visible state, with the successor valued at its cell as
-    /// the discrete model does (a pose cell that is not free is out of the domain).
-    fn value_of_entering(&self, pose: &Pose, ball: BallView, v: &[f32]) -> f64 {
-        let g = self.discount as f64;
-        let Some(p) = self
-            .pose
-            .locate(&[pose.x, pose.y, pose.theta.to_degrees()])
-            .cell()
-        else {
-            return self.out_reward as f64;
-        };
-        if !self.pose_free[p] {
-            return self.out_reward as f64;
-        }
-        match ball {
-            BallView::Touched => self.out_reward as f64,
-            BallView::Invisible => (self.ball_lost + self.r3[p]) as f64 + g * v[self.inv(p)] as f64,
-            BallView::Visible { .. } => match self.cell_of(pose, ball) {
-                Some(c) => g * v[c] as f64,
-                None => self.out_reward as f64,
-            },
-        }
     }
 
     /// One sweep over the invisible sub-space (Jacobi, or full Gauss–Seidel in one block).
