@@ -12,6 +12,11 @@ use rtqmdp_tasks::KeeperTask;
 use serde::Serialize;
 
 /// Mean, median, 95th percentile and maximum (nearest rank).
+///
+/// The percentiles are [`nearest_rank`]'s, as in every latency summary of the workspace; the
+/// median alone is [`median`]'s (the mean of the two middle samples of an even count), on
+/// purpose: it summarises an error, not a latency, and `rtqmdp bench model-error` has always
+/// reported it so.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Spread {
     /// Mean.

@@ -40,6 +40,11 @@ fn t975(df: usize) -> f64 {
 /// The nearest-rank `q`-quantile of samples sorted ascending: the ⌈q·n⌉-th smallest
 /// (1-based; at least the first). `q = 1` is the maximum.
 ///
+/// The workspace's one percentile rule: the latency summaries ([`crate::soak::Latency`],
+/// [`crate::decide_bench::Percentiles`]), the model-error spread
+/// ([`crate::model_error::Spread`]) and the CLI's `bench lidar` and `bench serve` timings all
+/// take their percentiles here.
+///
 /// # Panics
 /// When `sorted` is empty.
 ///

@@ -22,6 +22,11 @@ pub struct Checkpoint {
 
 impl Checkpoint {
     /// Writes the checkpoint to `path` atomically (a temporary file renamed into place).
+    ///
+    /// This is the workspace's one atomic write outside `rtqmdp_policy::write_atomically`:
+    /// `rtqmdp-policy` depends on this crate, so this crate cannot call it (a dependency
+    /// cycle); a checkpoint is only a resume point, so it does without that writer's `fsync`
+    /// of the folder and its fault injection.
     pub fn save(&self, path: &Path) -> Result<(), MdpError> {
         let err = |what: String| MdpError::Checkpoint {
             path: path.display().to_string(),
