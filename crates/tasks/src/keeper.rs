@@ -136,7 +136,8 @@ impl KeeperTask {
     /// refused before anything large is allocated). Only the parts that change the MDP count.
     pub fn config_hash_for(config: &KeeperConfig) -> String {
         config_hash(
-            "keeper",
+            // the task's one spelling of its name
+            <KeeperTask as rtqmdp_decide::ParticleTask>::NAME,
             &(
                 &config.discount,
                 &config.grid,

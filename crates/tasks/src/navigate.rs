@@ -612,7 +612,8 @@ impl NavigateTask {
             fingerprint = rtqmdp_world::fnv1a64_step(fingerprint, o as u8);
         }
         Ok(config_hash(
-            "navigate",
+            // the task's one spelling of its name
+            <NavigateTask as rtqmdp_decide::ParticleTask>::NAME,
             &(
                 (
                     map.width(),

@@ -107,7 +107,8 @@ impl ReturnTask {
     /// computed without building it. Only the parts that change the MDP count.
     pub fn config_hash_for(config: &ReturnConfig) -> String {
         config_hash(
-            "return",
+            // the task's one spelling of its name
+            <ReturnTask as rtqmdp_decide::ParticleTask>::NAME,
             &(
                 &config.discount,
                 &config.grid,
