@@ -218,7 +218,7 @@ pub enum SoakEvent<'a> {
     Window(&'a SoakWindow),
 }
 
-pub use rtqmdp_mdp::limits::proc_status_mib;
+use rtqmdp_mdp::limits::proc_status_mib;
 
 /// Writes a soak's `soak.csv` (per window) and `soak.json` (the report, with `warning` as its
 /// `policy_warning` when the policy did not converge) into `out` (created); returns their

@@ -71,6 +71,11 @@ impl Default for SolveSettings {
 pub trait SolveSink {
     /// A line for the user (the command line prints it on standard error).
     fn note(&mut self, line: &str);
+    /// A warning for the user (the goal unreachable from part of a map, an unconverged
+    /// policy reused); by default a note that starts with `warning: `.
+    fn warning(&mut self, text: &str) {
+        self.note(&format!("warning: {text}"));
+    }
     /// Observers of a solve of the task named `task` about to start (progress displays).
     fn observers(&mut self, task: &str) -> Vec<Box<dyn Observer>>;
 }
@@ -337,7 +342,7 @@ impl<T: ServedTask> Job<'_, T> {
             sink.note(&format!("wrote {}", f.display()));
         }
         if let Some(w) = warning {
-            sink.note(&format!("warning: {w}"));
+            sink.warning(&w);
         }
         if solution.stop_reason == StopReason::Converged {
             let _ = std::fs::remove_file(&ckpt);
@@ -395,7 +400,7 @@ pub fn ensure_policy<T: ServedTask>(
     };
     let reused = reused?;
     if let Some(w) = reused.unconverged_warning() {
-        sink.into_inner().note(&format!("warning: {w}"));
+        sink.into_inner().warning(&w);
     }
     Ok((built, reused))
 }
@@ -494,10 +499,9 @@ pub struct SolveRequest<'a> {
 struct Warnings(Vec<String>);
 
 impl SolveSink for Warnings {
-    fn note(&mut self, line: &str) {
-        if let Some(w) = line.strip_prefix("warning: ") {
-            self.0.push(w.to_string());
-        }
+    fn note(&mut self, _line: &str) {}
+    fn warning(&mut self, text: &str) {
+        self.0.push(text.to_string());
     }
     fn observers(&mut self, _task: &str) -> Vec<Box<dyn Observer>> {
         Vec::new()

@@ -239,7 +239,7 @@ pub(super) fn report(
             ", sensitivity study {:.0} s",
             s.seconds
         )),
-        fmt(crate::soak::proc_status_mib("VmHWM")),
+        fmt(rtqmdp_mdp::limits::peak_rss_mib()),
         if args.quick {
             format!(
                 " **This is the --quick smoke test: a coarse keeper grid, {} start poses, {} seed(s), {} particles and runs of at most {} actions; its numbers are not the paper's experiment.**",
