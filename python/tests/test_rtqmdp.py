@@ -328,11 +328,14 @@ def test_a_navigate_folder_opens_from_anywhere_and_warns_of_an_unreachable_goal(
     # the map typed relative to another folder, and then gone: the folder keeps its copy
     (maps / "split.yaml").unlink()
     (maps / "split.pgm").unlink()
-    p = rtqmdp.Policy.open(out)
+    # opening the folder repeats the solve's warning (the server's `decide` prints it too)
+    with pytest.warns(UserWarning, match="cannot be reached"):
+        p = rtqmdp.Policy.open(out)
     assert p.task == "navigate"
     assert (out / "map.yaml").exists() and (out / "map.pgm").exists()
     facts = json.loads((out / "solve.json").read_text())["task_facts"]["reachability"]
     assert 0 < facts["unreachable_states"] < facts["regular_states"], facts
+    assert facts["collision_preferring_states"] == 0, facts
     d = p.decide(np.array([[2.4, 0.5, 0.0]]), units="m-rad")
     assert d.action
 

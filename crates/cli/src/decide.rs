@@ -78,6 +78,9 @@ fn open(args: &DecideArgs) -> Result<DecisionPolicy> {
     if let Some(note) = m.unconverged_note() {
         eprintln!("{note}");
     }
+    for w in policy.warnings() {
+        eprintln!("warning: {w}");
+    }
     Ok(policy)
 }
 

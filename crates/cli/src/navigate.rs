@@ -50,6 +50,10 @@ pub struct NavigateArgs {
     /// Simulated seconds before a trial is given up.
     #[arg(long, default_value_t = 300.0)]
     pub max_time: f64,
+    /// Start every trial from this pose `X,Y,THETA` (metres, metres, radians) instead of a
+    /// seeded random free pose per seed (with `--methods oracle`: a rollout of π\*).
+    #[arg(long, allow_hyphen_values = true, value_parser = rtqmdp_tasks::navigate::parse_pose)]
+    pub from: Option<[f64; 3]>,
     /// Worker threads (0: one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -65,6 +69,7 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
         filters: args.filters.clone(),
         starts: args.start.clone(),
         max_time_s: args.max_time,
+        from: args.from.map(|[x, y, t]| [x * 1000.0, y * 1000.0, t]),
         ..NavigateConfig::default()
     };
     cfg.check()?;

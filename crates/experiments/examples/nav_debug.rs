@@ -1,6 +1,9 @@
 //! Trace one navigation trial of real-time Q_MDP on the office map: every decision's true
 //! pose, the belief's mean and spread, the chosen action and the best Q values.
 //! `cargo run --release -p rtqmdp-experiments --example nav_debug -- SEED lidar|lidar-uniform known|unknown [FIRST_STEP] [STEPS]`.
+//! Another map: `NAV_MAP=M.yaml NAV_GOAL=X,Y,THETA` (metres, radians), optionally
+//! `NAV_POLICY=DIR` (a solve folder of that map and goal, instead of solving) and
+//! `NAV_FROM=X,Y,THETA` (the start, instead of the seed's random one).
 
 use rtqmdp_decide::Solved;
 use rtqmdp_experiments::navigate_trials::{
@@ -67,21 +70,42 @@ fn main() {
     };
     let from: u64 = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(0);
     let steps: u64 = a.get(5).and_then(|s| s.parse().ok()).unwrap_or(30);
-    let root =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/maps/office.yaml");
+    let env_pose = |k: &str| {
+        std::env::var(k)
+            .ok()
+            .map(|t| rtqmdp_tasks::navigate::parse_pose(&t).unwrap())
+    };
+    let root = std::env::var("NAV_MAP")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/maps/office.yaml")
+        });
     let task = NavigateTask::new(
         NavigateConfig {
-            goal: Some([8.0, 3.75, 0.0]),
+            goal: Some(env_pose("NAV_GOAL").unwrap_or([8.0, 3.75, 0.0])),
             ..NavigateConfig::default()
         }
         .with_map(&root),
     )
     .unwrap();
-    let sol = ValueIteration::default()
-        .tolerance(0.01)
-        .solve(task.backup())
-        .unwrap();
-    let solved = Solved::new(&task, &sol.values, &sol.policy).unwrap();
+    let file;
+    let sol;
+    let solved = match std::env::var("NAV_POLICY") {
+        Ok(dir) => {
+            file = rtqmdp_policy::SolveFolder::new(std::path::Path::new(&dir))
+                .open_verified()
+                .unwrap()
+                .1;
+            Solved::from_file(&task, &file).unwrap()
+        }
+        Err(_) => {
+            sol = ValueIteration::default()
+                .tolerance(0.01)
+                .solve(task.backup())
+                .unwrap();
+            Solved::new(&task, &sol.values, &sol.policy).unwrap()
+        }
+    };
     let mut trace = Trace {
         from,
         steps,
@@ -98,7 +122,10 @@ fn main() {
         kind,
         start,
         seed,
-        &Trials::default(),
+        &Trials {
+            from: env_pose("NAV_FROM").map(|[x, y, t]| [x * 1000.0, y * 1000.0, t]),
+            ..Trials::default()
+        },
         &mut [&mut trace],
     )
     .unwrap();

@@ -150,6 +150,9 @@ pub struct NavigateConfig {
     pub known_spread: f64,
     /// Least straight-line distance of a start from the goal \[mm\].
     pub min_start_distance: f64,
+    /// One start pose for every trial (mm, mm, rad) instead of a seeded random one per seed
+    /// (`rtqmdp navigate --from`): e.g. a rollout of π\* from where your robot stands.
+    pub from: Option<[f64; 3]>,
 }
 
 impl Default for NavigateConfig {
@@ -164,6 +167,7 @@ impl Default for NavigateConfig {
             max_time_s: 300.0,
             known_spread: 100.0,
             min_start_distance: 2000.0,
+            from: None,
         }
     }
 }
@@ -238,6 +242,11 @@ pub struct NavigateRow {
     pub time_s: f64,
     /// Whether the goal was reached.
     pub reached: bool,
+    /// Whether the trial ended unreached with the robot stalled: in the last
+    /// [`STALL_WINDOW_S`] seconds its true position stayed within [`STALL_RADIUS_M`] of where
+    /// it was at their start (standing still, dithering in place or pushing against a wall).
+    /// A protocol invariant: a stuck run is reported as such, never read as a slow one.
+    pub stalled: bool,
     /// Collisions.
     pub collisions: u64,
     /// True positions after every step \[m\] (for the pictures).
@@ -245,8 +254,8 @@ pub struct NavigateRow {
 }
 
 /// A seeded random start: a uniform free pose of a regular state (not final, not out of the
-/// domain) whose V\* beats colliding at once (`−time_per_step − collision_cost`: the goal is
-/// reachable from it), at least `min_distance` \[mm\] from the goal.
+/// domain; the task's reachability pass has classified the states that cannot reach the goal
+/// out of the domain), at least `min_distance` \[mm\] from the goal.
 pub fn start_pose(
     solved: &Solved<'_, NavigateTask>,
     seed: u64,
@@ -257,8 +266,6 @@ pub fn start_pose(
     let model = task.backup().model();
     let grid = task.grid();
     let [gx, gy, _] = task.goal();
-    let c = task.config();
-    let crash = -(c.time_per_step + c.collision_cost) + 1e-6;
     let mut rng = rng_from_seed(seed, 11);
     for _ in 0..100_000 {
         let p = world.sample_free_pose(&mut rng);
@@ -271,7 +278,7 @@ pub fn start_pose(
         else {
             continue;
         };
-        if model.cell_kind(cell) == CellKind::Regular && f64::from(solved.values()[cell]) > crash {
+        if model.cell_kind(cell) == CellKind::Regular {
             return Ok(p);
         }
     }
@@ -280,6 +287,32 @@ pub fn start_pose(
         expected: "a free pose from which the goal is reachable",
         got: format!("none found for seed {seed}"),
     })
+}
+
+/// The start `p` (mm, mm, rad) of `--from`, checked: a free pose of a regular state (one from
+/// which the goal can be reached).
+fn given_start(task: &NavigateTask, p: [f64; 3]) -> Result<Pose, ExperimentError> {
+    let pose = Pose::new(p[0], p[1], p[2]);
+    let cell = task
+        .grid()
+        .locate(&[p[0], p[1], rtqmdp_world::wrap_angle(p[2]).to_degrees()])
+        .cell();
+    let ok = task.world().is_pose_free(&pose)
+        && cell.is_some_and(|c| task.backup().model().cell_kind(c) == CellKind::Regular);
+    if ok {
+        Ok(pose)
+    } else {
+        Err(ExperimentError::Invalid {
+            field: "--from",
+            expected: "a free pose on the map, not in the goal, from which the goal can be reached",
+            got: format!(
+                "({:.3}, {:.3}, {:.3}) (m, m, rad)",
+                p[0] / 1000.0,
+                p[1] / 1000.0,
+                p[2]
+            ),
+        })
+    }
 }
 
 /// Whether `pose` lies in the goal as the solved MDP defines it: a final state's cell (cell
@@ -335,6 +368,23 @@ impl LoopObserver<()> for PathRecorder {
         let p = sim.pose();
         self.0.push((p.x / 1000.0, p.y / 1000.0));
     }
+}
+
+/// The window of [`NavigateRow::stalled`] \[s\].
+pub const STALL_WINDOW_S: f64 = 60.0;
+/// The radius of [`NavigateRow::stalled`] \[m\] (two 0.25 m steps).
+pub const STALL_RADIUS_M: f64 = 0.5;
+
+/// Whether the last `window` points of `path` (m) stay within [`STALL_RADIUS_M`] of the first
+/// of them (false for a path shorter than the window).
+fn stalled(path: &[(f64, f64)], window: usize) -> bool {
+    if window == 0 || path.len() <= window {
+        return false;
+    }
+    let tail = &path[path.len() - 1 - window..];
+    let (x0, y0) = tail[0];
+    tail.iter()
+        .all(|&(x, y)| (x - x0).hypot(y - y0) <= STALL_RADIUS_M)
 }
 
 /// One trial.
@@ -396,7 +446,10 @@ pub fn run_trial_in(
 ) -> Result<NavigateRow, ExperimentError> {
     let task = solved.task();
     let world = task.world();
-    let start_pose = start_pose(&solved, seed, cfg.min_start_distance)?;
+    let start_pose = match cfg.from {
+        Some(p) => given_start(task, p)?,
+        None => start_pose(&solved, seed, cfg.min_start_distance)?,
+    };
     let mut sim = Simulator::new(world, start_pose, seed)?;
     let mut rng = rng_from_seed(seed, 3);
     let mut localiser: Box<dyn Localiser>;
@@ -460,6 +513,11 @@ pub fn run_trial_in(
         start_pose,
         time_s: sim.time(),
         reached: end.stopped,
+        stalled: !end.stopped
+            && stalled(
+                &path.0,
+                (STALL_WINDOW_S / world.action_duration).round() as usize,
+            ),
         collisions: sim.collisions(),
         path: path.0,
     })
@@ -517,15 +575,16 @@ pub fn trial_count(cfg: &NavigateConfig) -> u64 {
 }
 
 /// `navigate.csv`: `method, filter, seed, start_x, start_y, start_theta, time_s, reached,
-/// collisions, start` (the start pose in m, m, rad; `start` is `unknown` or `known`).
+/// collisions, start, stalled` (the start pose in m, m, rad; `start` is `unknown` or `known`;
+/// `stalled` see [`NavigateRow::stalled`]).
 pub fn to_csv(rows: &[NavigateRow]) -> String {
     let mut s = String::from(
-        "method,filter,seed,start_x,start_y,start_theta,time_s,reached,collisions,start\n",
+        "method,filter,seed,start_x,start_y,start_theta,time_s,reached,collisions,start,stalled\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{:.4},{:.4},{:.4},{:.2},{},{},{}",
+            "{},{},{},{:.4},{:.4},{:.4},{:.2},{},{},{},{}",
             r.method.as_str(),
             r.filter,
             r.seed,
@@ -535,7 +594,8 @@ pub fn to_csv(rows: &[NavigateRow]) -> String {
             r.time_s,
             r.reached,
             r.collisions,
-            r.start.as_str()
+            r.start.as_str(),
+            r.stalled
         );
     }
     s
@@ -574,6 +634,8 @@ pub struct NavigateSummary {
     pub median_time_s: f64,
     /// Mean collisions per trial.
     pub mean_collisions: f64,
+    /// Trials that ended stalled ([`NavigateRow::stalled`]).
+    pub stalled: u64,
 }
 
 /// The summary per (method, filter, start), in the rows' order.
@@ -609,6 +671,7 @@ pub fn summarize(rows: &[NavigateRow]) -> Vec<NavigateSummary> {
                 median_time_s: median,
                 mean_collisions: sel.iter().map(|r| r.collisions as f64).sum::<f64>()
                     / n.max(1) as f64,
+                stalled: sel.iter().filter(|r| r.stalled).count() as u64,
             }
         })
         .collect()
@@ -617,12 +680,12 @@ pub fn summarize(rows: &[NavigateRow]) -> Vec<NavigateSummary> {
 /// The summary as a Markdown table.
 pub fn summary_table(summary: &[NavigateSummary]) -> String {
     let mut s = String::from(
-        "| method | filter | start | trials | reached | rate [95 % Wilson] | median time to goal (s) | collisions / trial |\n|---|---|---|---|---|---|---|---|\n",
+        "| method | filter | start | trials | reached | rate [95 % Wilson] | median time to goal (s) | collisions / trial | stalled |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in summary {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {:.0} % [{:.0}, {:.0}] | {} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {:.0} % [{:.0}, {:.0}] | {} | {:.2} | {} |",
             r.method.as_str(),
             r.filter,
             if r.method == NavMethod::Oracle {
@@ -640,7 +703,8 @@ pub fn summary_table(summary: &[NavigateSummary]) -> String {
             } else {
                 "—".into()
             },
-            r.mean_collisions
+            r.mean_collisions,
+            r.stalled
         );
     }
     s
@@ -877,18 +941,28 @@ pub fn write_report(out: &std::path::Path, f: &RunFacts<'_>) -> Result<String, E
     }
     let map_name = task.config().map.display().to_string();
     let mut report = format!(
-        "# Navigation trials on {map_name}\n\nGoal ({:.2} m, {:.2} m, {:.2} rad); {} trials per row from seeded random free starts at least {:.1} m from the goal; {} particles; given up after {} s. Policy: {}.\n\n",
+        "# Navigation trials on {map_name}\n\nGoal ({:.2} m, {:.2} m, {:.2} rad); {} trials per row from {}; {} particles; given up after {} s. Policy: {}.\n\n",
         gx / 1000.0,
         gy / 1000.0,
         gt,
         cfg.trials,
-        cfg.min_start_distance / 1000.0,
+        match cfg.from {
+            Some([x, y, t]) => format!(
+                "the start ({:.2} m, {:.2} m, {t:.2} rad)",
+                x / 1000.0,
+                y / 1000.0
+            ),
+            None => format!(
+                "seeded random free starts at least {:.1} m from the goal",
+                cfg.min_start_distance / 1000.0
+            ),
+        },
         cfg.particles,
         cfg.max_time_s,
         f.policy
     );
     report.push_str(&table);
-    report.push_str("\nThe oracle decides with π\\* of the true pose and has no localiser. Rates are the share of trials that reached the goal, with Wilson 95 % intervals.\n\n");
+    report.push_str("\nThe oracle decides with π\\* of the true pose and has no localiser. Rates are the share of trials that reached the goal, with Wilson 95 % intervals. *Stalled*: trials that ended unreached with the robot within 0.5 m of one place for their last 60 s (standing, dithering or pushing against a wall).\n\n");
     for p in &pictures {
         let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
         report.push_str(&format!("![{name}]({name})\n\n"));
@@ -917,5 +991,19 @@ mod tests {
         assert!((lo - 0.9287).abs() < 1e-3 && hi == 1.0, "{lo} {hi}");
         let (lo, hi) = wilson95(0, 10);
         assert!(lo == 0.0 && (hi - 0.2775).abs() < 1e-3, "{hi}");
+    }
+
+    #[test]
+    fn a_path_that_stays_in_one_place_for_the_window_is_stalled() {
+        // 120 steps dithering within 0.3 m after driving 10 m: stalled over a 120-step window.
+        let mut path: Vec<(f64, f64)> = (0..40).map(|i| (0.25 * i as f64, 0.0)).collect();
+        let here = *path.last().unwrap();
+        path.extend((0..120).map(|i| (here.0 + 0.3 * ((i % 3) as f64 / 2.0), here.1)));
+        assert!(stalled(&path, 120));
+        // still moving within the window, or a path shorter than it: not stalled
+        assert!(!stalled(&path, 150));
+        assert!(!stalled(&path[..50], 120));
+        let moving: Vec<(f64, f64)> = (0..200).map(|i| (0.1 * i as f64, 0.0)).collect();
+        assert!(!stalled(&moving, 120));
     }
 }

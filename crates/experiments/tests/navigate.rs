@@ -172,7 +172,7 @@ fn trials_reach_the_goal_and_write_the_columns() {
     assert_eq!(rows[0].start_pose, rows[1].start_pose);
     let csv = to_csv(&rows);
     assert!(csv.starts_with(
-        "method,filter,seed,start_x,start_y,start_theta,time_s,reached,collisions,start\n"
+        "method,filter,seed,start_x,start_y,start_theta,time_s,reached,collisions,start,stalled\n"
     ));
     assert_eq!(csv.lines().count(), 10);
     // the same seed gives the same trial

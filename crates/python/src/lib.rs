@@ -207,6 +207,8 @@ impl Policy {
                 )
             })
             .map_err(to_py)?;
+        // the warnings the solve printed (the map task's reachability check)
+        warn_all(py, policy.warnings())?;
         Ok(Self {
             inner: Mutex::new(policy),
         })
@@ -564,12 +566,18 @@ fn solve(
             to_py(e)
         })?;
     // the warnings the CLI prints: the goal unreachable from part of the map
+    warn_all(py, warnings)?;
+    Ok(out)
+}
+
+/// Issues each of `warnings` as a Python `UserWarning`.
+fn warn_all(py: Python<'_>, warnings: Vec<String>) -> PyResult<()> {
     for w in warnings {
         let msg = std::ffi::CString::new(w).unwrap_or_default();
         let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
         PyErr::warn(py, &category, &msg, 1)?;
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The native module.

@@ -327,6 +327,19 @@ impl DecisionPolicy {
         &self.dir
     }
 
+    /// Warnings about the solve this folder holds, as the solve printed them (the map task:
+    /// the goal unreachable from, or a collision preferred by, more than 2 % of the states;
+    /// read from `task_facts` in the policy file's header). Empty when there is nothing to
+    /// warn about; the server and Python print them when they open the folder.
+    pub fn warnings(&self) -> Vec<String> {
+        let facts = &self.decider.file().header().solve["task_facts"];
+        if facts.is_null() {
+            Vec::new()
+        } else {
+            (self.entry.facts_warnings)(facts)
+        }
+    }
+
     /// The folder's verified manifest (its `stop_reason` says whether the solve converged).
     pub fn manifest(&self) -> &Manifest {
         &self.manifest

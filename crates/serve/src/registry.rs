@@ -88,10 +88,19 @@ pub trait ServedTask: ParticleTask + Model + Send + Sync + Sized + 'static {
         serde_json::Value::Null
     }
 
-    /// Facts about the task a solve records in `solve.json` under `task_facts` (null: none),
-    /// with a warning for the user when there is one: the map task's reachability of the goal.
-    fn solve_facts(&self) -> (serde_json::Value, Option<String>) {
-        (serde_json::Value::Null, None)
+    /// Facts about the task and its solved policy (π\* codes by state) that a solve records in
+    /// `solve.json` under `task_facts` (null: none), with warnings for the user: the map task's
+    /// reachability of the goal and its collision-preferring states.
+    fn solve_facts(&self, _policy: &[u8]) -> (serde_json::Value, Vec<String>) {
+        (serde_json::Value::Null, Vec::new())
+    }
+
+    /// The warnings of the `task_facts` a solve recorded (what [`solve_facts`] warned about),
+    /// for the tools that open the folder later: the server and Python repeat them.
+    ///
+    /// [`solve_facts`]: ServedTask::solve_facts
+    fn facts_warnings(_facts: &serde_json::Value) -> Vec<String> {
+        Vec::new()
     }
 
     /// The configuration a solve folder records for this task, built from `config` (a map
@@ -251,9 +260,16 @@ impl ServedTask for NavigateTask {
     fn with_backup<R>(&self, f: impl FnOnce(&dyn Backup) -> R) -> Result<R, TaskError> {
         Ok(f(self.backup()))
     }
-    fn solve_facts(&self) -> (serde_json::Value, Option<String>) {
-        let r = self.reachability();
-        (serde_json::json!({ "reachability": r }), r.warning())
+    fn solve_facts(&self, policy: &[u8]) -> (serde_json::Value, Vec<String>) {
+        let r = self.checked_policy(policy);
+        (serde_json::json!({ "reachability": r }), r.warnings())
+    }
+    fn facts_warnings(facts: &serde_json::Value) -> Vec<String> {
+        serde_json::from_value::<rtqmdp_tasks::navigate::Reachability>(
+            facts["reachability"].clone(),
+        )
+        .map(|r| r.warnings())
+        .unwrap_or_default()
     }
     fn figures(
         &self,
@@ -305,6 +321,7 @@ pub struct TaskEntry {
     pub(crate) solve: SolveFn,
     pub(crate) show: ShowFn,
     pub(crate) build: BuildFn,
+    pub(crate) facts_warnings: fn(&serde_json::Value) -> Vec<String>,
 }
 
 /// Solves a task by name ([`crate::solve::solve_named`]).
@@ -351,6 +368,7 @@ pub const fn entry<T: ServedTask>() -> TaskEntry {
         solve: crate::solve::solve_named_task::<T>,
         show: crate::solve::show_task::<T>,
         build: crate::solve::build_task::<T>,
+        facts_warnings: T::facts_warnings,
     }
 }
 

@@ -311,7 +311,7 @@ impl<T: ServedTask> Job<'_, T> {
         }
         let toml = toml::to_string(&task.recorded_config(self.config))
             .map_err(|e| crate::error::bad("config", e.to_string()))?;
-        let (facts, warning) = task.solve_facts();
+        let (facts, warnings) = task.solve_facts(&solution.policy);
         let mut extra = serde_json::json!({
             "peak_rss_mib": rtqmdp_mdp::limits::peak_rss_mib(),
             "transition_tables": task.table_stats(),
@@ -353,8 +353,8 @@ impl<T: ServedTask> Job<'_, T> {
         for f in task.figures(folder.dir(), &solution.values)? {
             sink.note(&format!("wrote {}", f.display()));
         }
-        if let Some(w) = warning {
-            sink.warning(&w);
+        for w in &warnings {
+            sink.warning(w);
         }
         if solution.stop_reason == StopReason::Converged {
             let _ = std::fs::remove_file(&ckpt);

@@ -279,7 +279,8 @@ fn weights_of_any_magnitude_decide_as_their_normalised_form() {
 /// Cases 8 and 9: a navigation folder keeps its map (it recorded the map path as typed, so
 /// it did not open from another folder, or opened against another map of that name), and a
 /// goal unreachable from part of the map is reported (it "converged" silently, with π\*
-/// driving into the wall there).
+/// driving into the wall there; now those states are blocked, counted and warned about when
+/// the folder is solved and when it is opened).
 #[test]
 fn a_navigate_folder_keeps_its_map_and_reports_an_unreachable_goal() {
     use rtqmdp_map::{Occupancy, OccupancyMap};
@@ -326,6 +327,11 @@ fn a_navigate_folder_keeps_its_map_and_reports_an_unreachable_goal() {
     std::fs::remove_file(tmp.path().join("split.pgm")).unwrap();
     let mut p = DecisionPolicy::open(&out).unwrap();
     assert_eq!(p.task(), "navigate");
+    // opening it repeats the solve's warning (for the server and Python)
+    let warnings = p.warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].contains("cannot be reached"), "{warnings:?}");
+    assert_eq!(r["collision_preferring_states"].as_u64(), Some(0), "{r}");
     let manifest = rtqmdp_policy::SolveFolder::new(&out).verify().unwrap();
     assert!(manifest.files.iter().any(|f| f.name == "map.pgm"));
     let reply = p

@@ -23,7 +23,7 @@ use crate::transitions::PoseStencils;
 use rtqmdp_filter::{FilterSettings, LidarFilterConfig};
 use rtqmdp_grid::{Axis, GridSpace, StateSpace};
 use rtqmdp_map::{FreeSpaceMap, LidarConfig, Occupancy, OccupancyMap, distance_transform};
-use rtqmdp_mdp::{ActionInfo, CellKind, Model, StencilBackup, StencilModel, Successor};
+use rtqmdp_mdp::{ActionInfo, CellKind, Collision, Model, StencilBackup, StencilModel, Successor};
 use rtqmdp_world::{
     ActionConfig, MapWorld, MotionNoiseConfig, Pose, World, WorldConfig, wrap_angle,
 };
@@ -250,8 +250,17 @@ fn check_lidar(l: &LidarConfig) -> Result<rtqmdp_map::Lidar, TaskError> {
     })
 }
 
-/// Parses `X,Y,THETA` (m, m, rad).
+/// Parses the goal `X,Y,THETA` (m, m, rad).
 pub fn parse_goal(text: &str) -> Result<[f64; 3], TaskError> {
+    parse_xyt("goal", text)
+}
+
+/// Parses a pose `X,Y,THETA` (m, m, rad), e.g. a start.
+pub fn parse_pose(text: &str) -> Result<[f64; 3], TaskError> {
+    parse_xyt("pose", text)
+}
+
+fn parse_xyt(field: &str, text: &str) -> Result<[f64; 3], TaskError> {
     let parts: Vec<Option<f64>> = text
         .split(',')
         .map(|p| p.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
@@ -259,43 +268,79 @@ pub fn parse_goal(text: &str) -> Result<[f64; 3], TaskError> {
     match parts.as_slice() {
         &[Some(x), Some(y), Some(t)] => Ok([x, y, t]),
         _ => Err(invalid(
-            "goal",
+            field,
             "three finite numbers X,Y,THETA (metres, metres, radians)",
             format!("{text:?}"),
         )),
     }
 }
 
-/// What [`NavigateTask::reachability`] found.
+/// The share of a map's states that cannot reach the goal, found before the solve by the
+/// reachability pass over the stencils ([`StencilModel::block_unreachable`]), and, after it,
+/// the share whose best action is more likely than not to collide: the check every solve of
+/// the map task records (`solve.json` → `task_facts.reachability`) and warns about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Reachability {
-    /// Regular (non-final, in-domain) states.
+    /// Free, non-goal states (regular before the reachability pass).
     pub regular_states: u64,
-    /// Regular states whose x-y cell is not connected to the goal through free cells: the
-    /// goal cannot be reached from them.
+    /// Of those, the states from which no policy reaches the goal (the free space is split by
+    /// a wall, or a gap narrower than the footprint): classified out of the domain.
     pub unreachable_states: u64,
+    /// Regular states (after the pass) whose best action collides with probability ≥ ½
+    /// (`None` before a solve).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collision_preferring_states: Option<u64>,
 }
 
+/// The share of states above which [`Reachability::warnings`] warns (2 %; `docs/world.md`,
+/// "What a collision costs on a map").
+pub const REACHABILITY_WARNING_SHARE: f64 = 0.02;
+
 impl Reachability {
-    /// The share of regular states that cannot reach the goal (0 when there are none).
+    /// The share of free, non-goal states that cannot reach the goal (0 when there are none).
     pub fn unreachable_share(&self) -> f64 {
-        if self.regular_states == 0 {
-            0.0
-        } else {
-            self.unreachable_states as f64 / self.regular_states as f64
-        }
+        share(self.unreachable_states, self.regular_states)
     }
 
-    /// A warning for the user when some states cannot reach the goal.
-    pub fn warning(&self) -> Option<String> {
-        (self.unreachable_states > 0).then(|| {
-            format!(
-                "the goal cannot be reached from {} of the {} regular states ({:.1} %): the free space is split (by a wall, or a gap narrower than the footprint); there V* is about the collision cost and the optimal policy drives into the nearest obstacle",
+    /// The share of the remaining regular states whose best action more likely than not
+    /// collides (`None` before a solve).
+    pub fn collision_preferring_share(&self) -> Option<f64> {
+        self.collision_preferring_states
+            .map(|c| share(c, self.regular_states - self.unreachable_states))
+    }
+
+    /// Warnings for the user: when more than [`REACHABILITY_WARNING_SHARE`] of the states
+    /// cannot reach the goal, or prefer a collision.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.unreachable_share() > REACHABILITY_WARNING_SHARE {
+            out.push(format!(
+                "the goal cannot be reached from {} of the {} free states ({:.1} %): the free space is split (by a wall, or a gap narrower than the footprint); those states are treated as blocked (out of the domain)",
                 self.unreachable_states,
                 self.regular_states,
                 100.0 * self.unreachable_share()
-            )
-        })
+            ));
+        }
+        if let (Some(c), Some(f)) = (
+            self.collision_preferring_states,
+            self.collision_preferring_share(),
+        ) && f > REACHABILITY_WARNING_SHARE
+        {
+            out.push(format!(
+                "the best action of {c} of the {} reachable states ({:.1} %) collides with probability >= 1/2: check the footprint, the actions and collision_cost",
+                self.regular_states - self.unreachable_states,
+                100.0 * f
+            ));
+        }
+        out
+    }
+}
+
+fn share(part: u64, whole: u64) -> f64 {
+    if whole == 0 {
+        0.0
+    } else {
+        part as f64 / whole as f64
     }
 }
 
@@ -324,9 +369,14 @@ pub struct NavigateTask {
     /// Goal in mm, mm, rad.
     goal: [f64; 3],
     hash: String,
+    /// What the reachability pass found (before any solve).
+    reachability: Reachability,
 }
 
 const MM: f64 = 1000.0;
+
+/// What a collision does in the navigation task's MDP, as its configuration hash records it.
+const COLLISION_SEMANTICS: &str = "collision keeps the robot in place";
 
 impl NavigateTask {
     /// Checks `config`, loads its map, classifies the cells and samples the stencils.
@@ -477,7 +527,8 @@ impl NavigateTask {
             c.transitions.pose_samples,
             c.transitions.seed,
         );
-        let model = StencilModel::new(
+        let regular_states = kinds.iter().filter(|k| **k == CellKind::Regular).count() as u64;
+        let mut model = StencilModel::new(
             grid,
             world.actions.len(),
             stencils.to_lists(),
@@ -486,7 +537,13 @@ impl NavigateTask {
             (-step - collision) as f32,
             c.discount,
             0.0,
-        )?;
+        )?
+        .with_collision(Collision::Stay);
+        let reachability = Reachability {
+            regular_states,
+            unreachable_states: model.block_unreachable(),
+            collision_preferring_states: None,
+        };
         let backup = StencilBackup::new(model)?;
         let hash = Self::config_hash_with_map(&config, &map)?;
         Ok(Self {
@@ -496,6 +553,7 @@ impl NavigateTask {
             world,
             backup,
             hash,
+            reachability,
         })
     }
 
@@ -524,69 +582,29 @@ impl NavigateTask {
         self.backup.model().space().subspace(0)
     }
 
-    /// How much of the free space can reach the goal at all: a flood fill from the goal's
-    /// cells over the x-y cells where some heading is in the domain, 8-connected. A regular
-    /// state whose x-y cell is not reached has no path to the goal (a map split by a wall):
-    /// value iteration still "converges" there, to a V\* of about the collision cost, and π\*
-    /// drives into the wall. Connectivity of x-y cells is necessary for a path, not
-    /// sufficient (a gap may be passable only at some headings), so the share is a lower
-    /// bound of the states that cannot reach the goal.
+    /// What the reachability pass found when the task was built: how many free, non-goal
+    /// states cannot reach the goal (classified out of the domain). See [`Reachability`].
     pub fn reachability(&self) -> Reachability {
-        let [nx, ny, nt] = self.backup.model().dims();
+        self.reachability
+    }
+
+    /// [`reachability`](Self::reachability) with the count of regular states whose action in
+    /// `policy` (π\* codes by state, as a solve writes them) collides with probability ≥ ½.
+    pub fn checked_policy(&self, policy: &[u8]) -> Reachability {
         let model = self.backup.model();
-        let kind = |ix: usize, iy: usize, it: usize| model.cell_kind((ix * ny + iy) * nt + it);
-        let mut open = vec![false; nx * ny];
-        let mut reached = vec![false; nx * ny];
-        let mut stack = Vec::new();
-        for ix in 0..nx {
-            for iy in 0..ny {
-                let c = ix * ny + iy;
-                for it in 0..nt {
-                    match kind(ix, iy, it) {
-                        CellKind::OutOfDomain => {}
-                        CellKind::Final(_) => {
-                            open[c] = true;
-                            if !reached[c] {
-                                reached[c] = true;
-                                stack.push((ix, iy));
-                            }
-                        }
-                        CellKind::Regular => open[c] = true,
-                    }
-                }
-            }
-        }
-        while let Some((ix, iy)) = stack.pop() {
-            for dx in -1i64..=1 {
-                for dy in -1i64..=1 {
-                    let (jx, jy) = (ix as i64 + dx, iy as i64 + dy);
-                    if jx < 0 || jy < 0 || jx >= nx as i64 || jy >= ny as i64 {
-                        continue;
-                    }
-                    let c = jx as usize * ny + jy as usize;
-                    if open[c] && !reached[c] {
-                        reached[c] = true;
-                        stack.push((jx as usize, jy as usize));
-                    }
-                }
-            }
-        }
-        let (mut regular, mut unreachable) = (0u64, 0u64);
-        for ix in 0..nx {
-            for iy in 0..ny {
-                for it in 0..nt {
-                    if kind(ix, iy, it) == CellKind::Regular {
-                        regular += 1;
-                        if !reached[ix * ny + iy] {
-                            unreachable += 1;
-                        }
-                    }
-                }
-            }
-        }
+        let m = model.n_actions();
+        let preferring = policy
+            .iter()
+            .enumerate()
+            .filter(|&(s, &a)| {
+                (a as usize) < m
+                    && model.cell_kind(s) == CellKind::Regular
+                    && model.collision_probability(s, a as usize) >= 0.5
+            })
+            .count() as u64;
         Reachability {
-            regular_states: regular,
-            unreachable_states: unreachable,
+            collision_preferring_states: Some(preferring),
+            ..self.reachability
         }
     }
 
@@ -655,6 +673,9 @@ impl NavigateTask {
                 &c.actions,
                 &c.motion_noise,
                 &c.transitions,
+                // what a collision does (issue #31): a solve with terminal collisions, made
+                // before it, has another hash and is never reused
+                COLLISION_SEMANTICS,
             ),
         ))
     }

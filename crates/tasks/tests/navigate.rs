@@ -262,8 +262,11 @@ fn the_shipped_office_map_builds_and_bad_configurations_are_refused() {
     assert!(parse_goal("1,nan,2").is_err());
 
     // A rectangle footprint blocks by heading: a 1.3 m x 0.2 m robot fits along the 1.4 m
-    // corridor (east) but not across it (north) in its middle.
+    // corridor (east) but not across it (north) in its middle. (Its goal lies along the
+    // corridor: from the office's goal it could not be reached, and the reachability pass
+    // would block the corridor too.)
     let mut r = c;
+    r.goal = Some([4.5, 3.75, 0.0]);
     r.footprint = Footprint::Rectangle {
         length: 1.3,
         width: 0.2,
@@ -277,4 +280,85 @@ fn the_shipped_office_map_builds_and_bad_configurations_are_refused() {
     };
     assert_ne!(t.cell_kind(cell(4.0, 3.75, 0.0)), CellKind::OutOfDomain);
     assert_eq!(t.cell_kind(cell(4.0, 3.75, 90.0)), CellKind::OutOfDomain);
+}
+
+/// A corridor `length_m` long and 1.2 m wide at 0.1 m, walls around, goal at its east end
+/// (x = length − 0.6 m); with `split`, a wall across it at x = 3 m.
+fn long_corridor(length_m: f64, split: bool) -> (OccupancyMap, NavigateConfig) {
+    let nx = (length_m / 0.1).round() as usize;
+    let map = OccupancyMap::from_fn(nx, 12, 0.1, [0.0, 0.0], |ix, iy| {
+        if ix == 0 || iy == 0 || ix == nx - 1 || iy == 11 || (split && ix == 30) {
+            Occupancy::Occupied
+        } else {
+            Occupancy::Free
+        }
+    });
+    let mut c = NavigateConfig {
+        goal: Some([length_m - 0.6, 0.6, 0.0]),
+        heading_cells: 12,
+        ..NavigateConfig::default()
+    };
+    c.transitions.pose_samples = 1000;
+    (map, c)
+}
+
+#[test]
+fn on_a_corridor_longer_than_the_collision_cost_no_state_prefers_a_collision() {
+    // 60 m: about 240 steps of 0.25 m from the far end, more than `collision_cost` = 100.
+    // With terminal collisions (before issue #31) every cell more than ~100 steps from the
+    // goal drove into the nearest wall; now a collision keeps the robot where it was.
+    let (map, config) = long_corridor(60.0, false);
+    let task = NavigateTask::with_map(config, map).unwrap();
+    let sol = ValueIteration::default()
+        .tolerance(1e-3)
+        .max_sweeps(5000)
+        .mode(SweepMode::Jacobi)
+        .solve(task.backup())
+        .unwrap();
+    assert_eq!(sol.stop_reason, rtqmdp_mdp::StopReason::Converged);
+    let r = task.checked_policy(&sol.policy);
+    assert_eq!(r.unreachable_states, 0);
+    assert_eq!(r.collision_preferring_states, Some(0), "{r:?}");
+    assert!(r.warnings().is_empty(), "{:?}", r.warnings());
+    // V* along the corridor's centre line, heading east: decreasing away from the goal, and
+    // at the far end lower than an immediate collision was worth (−101).
+    let [_, ny, nt] = task.backup().model().dims();
+    let v = |ix: usize| sol.values[(ix * ny + 6) * nt + nt / 2];
+    for ix in 6..560 {
+        assert!(
+            v(ix) < v(ix + 1),
+            "V* at x cell {ix} {} >= {}",
+            v(ix),
+            v(ix + 1)
+        );
+    }
+    assert!(v(5) < -200.0, "V* at the far end {}", v(5));
+}
+
+#[test]
+fn states_cut_off_from_the_goal_are_blocked_and_reported() {
+    let (map, config) = long_corridor(12.0, true);
+    let task = NavigateTask::with_map(config, map).unwrap();
+    let r = task.reachability();
+    // x cells 1..30 (of 1..119 free) lie behind the wall: about a quarter of the free states.
+    let share = r.unreachable_share();
+    assert!((0.2..0.3).contains(&share), "{r:?}");
+    assert_eq!(r.warnings().len(), 1, "{:?}", r.warnings());
+    let [_, ny, nt] = task.backup().model().dims();
+    for it in 0..nt {
+        assert_eq!(
+            task.cell_kind((10 * ny + 6) * nt + it),
+            CellKind::OutOfDomain,
+            "behind the wall"
+        );
+        assert_eq!(task.cell_kind((60 * ny + 6) * nt + it), CellKind::Regular);
+    }
+    // With those blocked, discount 1 and stay collisions converge.
+    let sol = ValueIteration::default()
+        .tolerance(1e-3)
+        .max_sweeps(2000)
+        .mode(SweepMode::Jacobi)
+        .solve(task.backup())
+        .unwrap();
+    assert_eq!(sol.stop_reason, rtqmdp_mdp::StopReason::Converged);
 }

@@ -2,7 +2,7 @@
 //! [`stencil`](super) module docs): the padded value array, the scalar Gauss–Seidel kernel and
 //! the [`Backup`] impl. The vectorised Jacobi kernel is in [`simd`](super::simd).
 
-use super::model::StencilModel;
+use super::model::{Collision, StencilModel};
 use super::simd::{Lanes, Simd};
 use crate::model::{CellKind, FINAL_CODE, OUT_OF_DOMAIN_CODE};
 use crate::{Backup, MdpError, SweepMode};
@@ -23,8 +23,12 @@ pub struct StencilBackup {
     /// 0 regular, 1 final, 2 out of the domain.
     pub(super) kinds: Vec<u8>,
     pub(super) fixed: Vec<f32>,
-    /// `r + γ V` of any out-of-domain landing.
-    u_out: f64,
+    /// `r + γ V` of any out-of-domain landing with [`Collision::Terminal`]; with
+    /// [`Collision::Stay`] the sentinel NaN, which the kernels replace by the source state's
+    /// own [`u_stay`](Self::u_stay) (no `u` of a state is NaN: rewards and values are finite).
+    pub(super) u_out: f64,
+    /// Whether a landing out of the domain stays in the source state ([`Collision::Stay`]).
+    pub(super) stay: bool,
     /// The previous sweep's padded `u`, and the Gauss–Seidel blocks' working copies.
     buffers: Mutex<(Vec<f64>, GsBlocks)>,
     /// The heading-major layout of the Jacobi kernel (see [`Lanes`]).
@@ -104,7 +108,12 @@ impl StencilBackup {
                 CellKind::Regular => 0.0,
             })
             .collect();
-        let u_out = model.out_reward as f64 + model.discount * model.out_value as f64;
+        let stay = model.collision == Collision::Stay;
+        let u_out = if stay {
+            f64::NAN
+        } else {
+            model.out_reward as f64 + model.discount * model.out_value as f64
+        };
         let lanes = Lanes::new(&model, &kinds, pad, u_out)?;
         Ok(Self {
             pad,
@@ -115,6 +124,7 @@ impl StencilBackup {
             kinds,
             fixed,
             u_out,
+            stay,
             buffers: Mutex::new((
                 vec![u_out; len],
                 GsBlocks {
@@ -157,6 +167,14 @@ impl StencilBackup {
         } else {
             self.model.landing_reward[xy] as f64 + self.model.discount * v as f64
         }
+    }
+
+    /// `u` of a landing out of the domain from state `s` whose value is `v` with
+    /// [`Collision::Stay`]: the collision's reward, then the state's own value (the term
+    /// [`ExplicitBackup`](crate::ExplicitBackup) computes for the self-transition).
+    #[inline(always)]
+    pub(super) fn u_stay(&self, v: f32) -> f64 {
+        self.model.out_reward as f64 + self.model.discount * v as f64
     }
 
     /// Writes `u` of every state into the padded `prev` (padding cells stay constant).
@@ -238,7 +256,7 @@ impl StencilBackup {
     /// Backs up the states of x-slices `ix0..` (as many as `vn` holds) in place in `copy`, the
     /// block's working copy of the padded `u` from padded index `lo` on (see [`GsBlocks`]),
     /// state by state in index order (Gauss–Seidel).
-    fn run_block(
+    fn run_block<const STAY: bool>(
         &self,
         ix0: usize,
         v: &[f32],
@@ -265,12 +283,14 @@ impl StencilBackup {
             let xy = s / nt;
             let base = self.base(xy / ny, xy % ny) - lo;
             let c: &[f64] = copy;
+            let stay = self.u_stay(v[s]);
             let (val, a) = self.best(it, base, |j| {
                 debug_assert!(j < c.len());
                 // SAFETY: `base` is the state's x-y cell in the copy, which spans the block's
                 // slices and `pad` slices either side; every stencil offset moves at most `pad`
                 // cells in x and y (the padding) to a heading cell < nt, so `j` lies inside it.
-                unsafe { *c.get_unchecked(j) }
+                let u = unsafe { *c.get_unchecked(j) };
+                if STAY && u.is_nan() { stay } else { u }
             });
             copy[base + it] = self.u_of(s, xy, val);
             *vo = val;
@@ -330,7 +350,11 @@ impl Backup for StencilBackup {
                         let lo = c * slices * sl;
                         let len = copy.len();
                         copy.copy_from_slice(&prev[lo..lo + len]);
-                        self.run_block(c * slices, v, copy, lo, vn, pn)
+                        if self.stay {
+                            self.run_block::<true>(c * slices, v, copy, lo, vn, pn)
+                        } else {
+                            self.run_block::<false>(c * slices, v, copy, lo, vn, pn)
+                        }
                     })
                     .reduce(|| 0.0, f32::max)
             }
@@ -344,6 +368,7 @@ impl Backup for StencilBackup {
             for e in self.model.stencil(s % nt, a) {
                 let u = match self.model.target(s, e) {
                     Some(j) => self.u_of(j, j / (ny * nt) * ny + (j / nt) % ny, v[j]),
+                    None if self.stay => self.u_stay(v[s]),
                     None => self.u_out,
                 };
                 q += e.p as f64 * u;

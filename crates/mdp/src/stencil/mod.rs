@@ -20,7 +20,11 @@
 //!
 //! Each sweep first writes `u(s') = r(s') + γ V(s')` into a value array **padded** by the
 //! stencil's reach on every x-y border, whose padding and out-of-domain cells hold the constant
-//! `r_out + γ V_out`. A stencil entry is then a (flat offset, weight) pair and
+//! `r_out + γ V_out` ([`Collision::Terminal`], the paper's tasks). With [`Collision::Stay`] (a
+//! collision keeps the robot in the state it left: the navigation task) they hold the sentinel
+//! NaN instead, and the kernels add `p · (r_out + γ V(s))` of the source state `s` for a lane
+//! that reads it — a compare and a select per lane, the same term in the same order as the
+//! explicit model's self-transition, so still bit for bit. A stencil entry is then a (flat offset, weight) pair and
 //! `Q(s, a) = Σ_e p_e · u(base(s) + offset_e)` runs with no bounds or domain checks. The padded
 //! buffers are allocated once in [`StencilBackup::new`] (the Gauss–Seidel blocks' working
 //! copies on the first sweep with a given block size); a sweep allocates nothing.
@@ -51,4 +55,4 @@ mod tests;
 
 pub use crate::csr::CsrBackup;
 pub use backup::StencilBackup;
-pub use model::{StencilModel, StencilStep};
+pub use model::{Collision, StencilModel, StencilStep};

@@ -19,6 +19,20 @@ pub struct StencilStep {
     pub p: f32,
 }
 
+/// What a transition that lands out of the domain (off the grid, or on a cell out of the
+/// domain) does: its reward is always [`StencilModel::out_reward`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Collision {
+    /// The episode ends there with [`StencilModel::out_value`](Model::out_of_domain_value)
+    /// (the paper's tasks: Table 1's cost (4), the return task's −250).
+    #[default]
+    Terminal,
+    /// The robot stays in the state it left (heading included) and the episode goes on: the
+    /// landing's value is that state's own value (a bump on a map; the navigation task, see
+    /// `docs/world.md`, "What a collision costs on a map").
+    Stay,
+}
+
 /// A translation-invariant MDP over a 3-axis pose grid (x, y, heading, heading fastest).
 ///
 /// It is a [`Model`] itself (successors visited with bounds checks, for checking and export);
@@ -35,6 +49,7 @@ pub struct StencilModel {
     pub(super) out_reward: f32,
     pub(super) discount: f64,
     pub(super) out_value: f32,
+    pub(super) collision: Collision,
 }
 
 /// The cell counts `[nx, ny, nt]` of a 3-axis grid.
@@ -152,7 +167,92 @@ impl StencilModel {
             out_reward,
             discount,
             out_value,
+            collision: Collision::Terminal,
         })
+    }
+
+    /// This model with `collision` as what a landing out of the domain does
+    /// ([`Collision::Terminal`] unless set).
+    pub fn with_collision(mut self, collision: Collision) -> Self {
+        self.collision = collision;
+        self
+    }
+
+    /// What a landing out of the domain does.
+    pub fn collision(&self) -> Collision {
+        self.collision
+    }
+
+    /// Classifies as out of the domain every regular state from which no final state can be
+    /// reached under any policy, and returns how many there were: a backward search from the
+    /// final states through every stencil entry of positive probability (a state is kept when
+    /// some action lands, with positive probability, in a kept or final state). A landing out
+    /// of the domain never helps: with [`Collision::Stay`] it returns to the state itself.
+    ///
+    /// With [`Collision::Stay`] and discount 1 this is what makes value iteration converge:
+    /// from every remaining regular state, the policy that always takes a step of positive
+    /// probability towards a final state reaches one with probability 1, and every other
+    /// policy that never reaches one costs forever (a stochastic shortest-path problem in the
+    /// sense of Bertsekas and Tsitsiklis, 1991).
+    pub fn block_unreachable(&mut self) -> u64 {
+        let [nx, ny, nt] = self.dims;
+        let m = self.n_actions;
+        // Per destination heading: the (source heading, dix, diy) of every entry of positive
+        // probability, without repeats.
+        let mut preds: Vec<Vec<(u32, i32, i32)>> = vec![Vec::new(); nt];
+        for it in 0..nt {
+            for a in 0..m {
+                for e in &self.stencils[it * m + a] {
+                    if e.p > 0.0 {
+                        preds[e.itheta as usize].push((it as u32, e.dix, e.diy));
+                    }
+                }
+            }
+        }
+        for p in &mut preds {
+            p.sort_unstable();
+            p.dedup();
+        }
+        let mut reached = vec![false; self.kinds.len()];
+        let mut stack: Vec<usize> = Vec::new();
+        for (s, k) in self.kinds.iter().enumerate() {
+            if matches!(k, CellKind::Final(_)) {
+                reached[s] = true;
+                stack.push(s);
+            }
+        }
+        while let Some(q) = stack.pop() {
+            let (jx, jy, jt) = ((q / (ny * nt)) as i64, ((q / nt) % ny) as i64, q % nt);
+            for &(it, dix, diy) in &preds[jt] {
+                let (ix, iy) = (jx - dix as i64, jy - diy as i64);
+                if ix < 0 || iy < 0 || ix >= nx as i64 || iy >= ny as i64 {
+                    continue;
+                }
+                let s = (ix as usize * ny + iy as usize) * nt + it as usize;
+                if !reached[s] && self.kinds[s] == CellKind::Regular {
+                    reached[s] = true;
+                    stack.push(s);
+                }
+            }
+        }
+        let mut blocked = 0u64;
+        for (k, &r) in self.kinds.iter_mut().zip(&reached) {
+            if *k == CellKind::Regular && !r {
+                *k = CellKind::OutOfDomain;
+                blocked += 1;
+            }
+        }
+        blocked
+    }
+
+    /// The probability that action `a` from state `s` lands out of the domain (a collision).
+    pub fn collision_probability(&self, s: usize, a: usize) -> f64 {
+        let nt = self.dims[2];
+        self.stencil(s % nt, a)
+            .iter()
+            .filter(|e| self.target(s, e).is_none())
+            .map(|e| e.p as f64)
+            .sum()
     }
 
     /// `[nx, ny, nt]`.
@@ -214,7 +314,10 @@ impl Model for StencilModel {
                     e.p,
                     self.landing_reward[q / (ny * nt) * ny + (q / nt) % ny],
                 ),
-                None => visit(Successor::OutOfDomain, e.p, self.out_reward),
+                None => match self.collision {
+                    Collision::Terminal => visit(Successor::OutOfDomain, e.p, self.out_reward),
+                    Collision::Stay => visit(Successor::State(s), e.p, self.out_reward),
+                },
             }
         }
     }

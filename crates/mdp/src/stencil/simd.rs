@@ -173,7 +173,11 @@ unsafe fn jacobi_avx2(
     vn: &mut [f32],
     pn: &mut [u8],
 ) -> f32 {
-    b.jacobi_lanes::<LANE>(ix0, lu, v, vn, pn)
+    if b.stay {
+        b.jacobi_lanes::<LANE, true>(ix0, lu, v, vn, pn)
+    } else {
+        b.jacobi_lanes::<LANE, false>(ix0, lu, v, vn, pn)
+    }
 }
 
 /// The Jacobi kernel compiled for AVX-512F (runs of [`WIDE`] y cells: four registers).
@@ -190,7 +194,11 @@ unsafe fn jacobi_avx512(
     vn: &mut [f32],
     pn: &mut [u8],
 ) -> f32 {
-    b.jacobi_lanes::<WIDE>(ix0, lu, v, vn, pn)
+    if b.stay {
+        b.jacobi_lanes::<WIDE, true>(ix0, lu, v, vn, pn)
+    } else {
+        b.jacobi_lanes::<WIDE, false>(ix0, lu, v, vn, pn)
+    }
 }
 
 impl StencilBackup {
@@ -226,7 +234,7 @@ impl StencilBackup {
     /// end; runs of [`LANE`] in a row shorter than `WIDE`), each lane summing its own Q in the entry order of the
     /// scalar kernel (so bit for bit the same values).
     #[inline(always)]
-    fn jacobi_lanes<const WIDE: usize>(
+    fn jacobi_lanes<const WIDE: usize, const STAY: bool>(
         &self,
         ix0: usize,
         lu: &[f64],
@@ -256,18 +264,18 @@ impl StencilBackup {
                     if !self.lanes.live[row_live + run] {
                         // No regular state: the terminal values only, and a wide run starts
                         // at the next live run.
-                        self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
+                        self.lane_run::<LANE, STAY>(ix, iy, it, lu, &mut out);
                         run += 1;
                     } else if run + wide <= runs {
-                        self.lane_run::<WIDE>(ix, iy, it, lu, &mut out);
+                        self.lane_run::<WIDE, STAY>(ix, iy, it, lu, &mut out);
                         run += wide;
                     } else if runs >= wide {
                         // The row's last wide run, moved back to end at the row's end: it
                         // backs up some states a second time, to the same values.
-                        self.lane_run::<WIDE>(ix, (runs - wide) * LANE, it, lu, &mut out);
+                        self.lane_run::<WIDE, STAY>(ix, (runs - wide) * LANE, it, lu, &mut out);
                         run = runs;
                     } else {
-                        self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
+                        self.lane_run::<LANE, STAY>(ix, iy, it, lu, &mut out);
                         run += 1;
                     }
                 }
@@ -276,9 +284,18 @@ impl StencilBackup {
         max_change
     }
 
-    /// `q[l] += p_e · u[base + offset_e + l]` for every lane `l` of entry `e`.
+    /// `q[l] += p_e · u[base + offset_e + l]` for every lane `l` of entry `e`; with `STAY`, a
+    /// lane reading the out-of-domain sentinel (NaN) adds `p_e · stay[l]` instead (the
+    /// collision keeps the robot in its own state; one compare and select per lane).
     #[inline(always)]
-    fn add_entry<const W: usize>(&self, q: &mut [f64; W], e: usize, base: usize, lu: &[f64]) {
+    fn add_entry<const W: usize, const STAY: bool>(
+        &self,
+        q: &mut [f64; W],
+        e: usize,
+        base: usize,
+        lu: &[f64],
+        stay: &[f64; W],
+    ) {
         debug_assert!(e < self.probs.len() && e < self.lanes.offsets.len());
         // SAFETY: every entry index comes from `starts`, built with `probs` and
         // `lanes.offsets` in `new` (so `e` < both lengths).
@@ -296,14 +313,15 @@ impl StencilBackup {
         // inside one row of `lu`.
         let src = unsafe { &*(lu.as_ptr().add(j) as *const [f64; W]) };
         for l in 0..W {
-            q[l] += p * src[l];
+            let u = src[l];
+            q[l] += p * if STAY && u.is_nan() { stay[l] } else { u };
         }
     }
 
     /// Backs up the `W` states `(ix, iy + l, it)`, `l < W` (those with `iy + l < ny`), all
     /// actions, reading the heading-major `lu`.
     #[inline(always)]
-    fn lane_run<const W: usize>(
+    fn lane_run<const W: usize, const STAY: bool>(
         &self,
         ix: usize,
         iy: usize,
@@ -319,6 +337,13 @@ impl StencilBackup {
         // The best action as a float lane (a select, like `best`), converted once at the end.
         let mut best_a = [0.0f64; W];
         if live {
+            // The collision's `u` of each lane's own state (lanes past `ny` are never written).
+            let mut stay = [0.0f64; W];
+            if STAY {
+                for (l, u) in stay.iter_mut().enumerate().take(ny - iy) {
+                    *u = self.u_stay(out.v[(ix * ny + iy + l) * nt + it]);
+                }
+            }
             let base = (ix + self.pad) * self.lanes.pny + iy + self.pad;
             let k0 = it * m;
             // Two actions in lockstep over their common entries (twice the independent
@@ -329,14 +354,14 @@ impl StencilBackup {
                 let common = (st[1] - st[0]).min(st[2] - st[1]);
                 let (mut q0, mut q1) = ([0.0f64; W], [0.0f64; W]);
                 for e in 0..common {
-                    self.add_entry(&mut q0, st[0] + e, base, lu);
-                    self.add_entry(&mut q1, st[1] + e, base, lu);
+                    self.add_entry::<W, STAY>(&mut q0, st[0] + e, base, lu, &stay);
+                    self.add_entry::<W, STAY>(&mut q1, st[1] + e, base, lu, &stay);
                 }
                 for e in st[0] + common..st[1] {
-                    self.add_entry(&mut q0, e, base, lu);
+                    self.add_entry::<W, STAY>(&mut q0, e, base, lu, &stay);
                 }
                 for e in st[1] + common..st[2] {
-                    self.add_entry(&mut q1, e, base, lu);
+                    self.add_entry::<W, STAY>(&mut q1, e, base, lu, &stay);
                 }
                 keep_best(&mut best, &mut best_a, &q0, a);
                 keep_best(&mut best, &mut best_a, &q1, a + 1);
@@ -345,7 +370,7 @@ impl StencilBackup {
             if a < m {
                 let mut q = [0.0f64; W];
                 for e in self.starts[k0 + a]..self.starts[k0 + a + 1] {
-                    self.add_entry(&mut q, e, base, lu);
+                    self.add_entry::<W, STAY>(&mut q, e, base, lu, &stay);
                 }
                 keep_best(&mut best, &mut best_a, &q, a);
             }
@@ -409,7 +434,8 @@ impl StencilBackup {
         pn: &mut [u8],
     ) -> f32 {
         match simd {
-            Simd::Portable => self.jacobi_lanes::<LANE>(ix0, lu, v, vn, pn),
+            Simd::Portable if self.stay => self.jacobi_lanes::<LANE, true>(ix0, lu, v, vn, pn),
+            Simd::Portable => self.jacobi_lanes::<LANE, false>(ix0, lu, v, vn, pn),
             // SAFETY: `Simd::detect` chose these only where the CPU has the feature.
             #[cfg(target_arch = "x86_64")]
             Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, lu, v, vn, pn) },

@@ -1,7 +1,8 @@
 //! The map-navigation task as a particle task (`rtqmdp_decide::ParticleTask`): poses in mm
 //! and radians (the project's units; the task's configuration is in metres), no observation
 //! besides the pose particles. A successor's reward is the MDP's landing reward of the cell
-//! it lands in (the step and the obstacle penalty), or the step and the collision cost.
+//! it lands in (the step and the obstacle penalty), or, for a collision, the step and the
+//! collision cost with the particle's own cell (a collision keeps the robot where it was).
 
 use crate::navigate::NavigateTask;
 use rtqmdp_decide::pose_grid::pose_cell_exact;
@@ -104,9 +105,14 @@ impl ParticleTask for NavigateTask {
                 reward: self.landing_reward(cell / c.slice, (cell / c.nt) % (c.slice / c.nt)),
                 cell: Some(cell),
             },
+            // A collision keeps the robot where it was (the MDP's `Collision::Stay`): the
+            // particle's own cell, valued as it is.
             _ => Landing {
                 reward: c.collide,
-                cell: None,
+                cell: c
+                    .pose
+                    .cell(p.x, p.y, p.theta)
+                    .filter(|&own| Model::cell_kind(self, own) != CellKind::OutOfDomain),
             },
         }
     }
