@@ -64,6 +64,15 @@ PY
 "$bin" replay "$work/hostile.json" --out "$work/hostile.html" 2>>"$work/replay.log"
 chrome --dump-dom "file://$work/hostile.html#step=1" >"$work/dom-hostile.html"
 
+# 4. a navigation replay on the shipped office map (the map drawn from its cells, the lidar's
+#    returns): no script error, the marker where the log puts it, a wall cell drawn dark
+"$bin" navigate --map assets/maps/office.yaml --goal 8.0,3.75,0 --trials 1 --methods rtqmdp \
+    --filters lidar-uniform --start known --replays --out "$work/nav" >"$work/nav.log" 2>&1
+nav_page=$(ls "$work"/nav/replays/navigate-rtqmdp-*.html)
+chrome --dump-dom "file://$nav_page#step=5" >"$work/dom-nav.html"
+chrome --screenshot="$work/nav-5.png" "file://$nav_page#step=5" >/dev/null
+cp "$nav_page" "$work/nav.html"
+
 python3 - "$work" "$k" "$steps" <<'PY'
 import json, re, struct, sys, zlib
 
@@ -145,6 +154,41 @@ rgb = pixel(int(round(ex)), int(round(ey)))
 print(f"screenshot step {k}: pixel ({round(ex)}, {round(ey)}) = rgb{rgb}")
 if not (rgb[0] > 200 and rgb[1] < 70 and rgb[2] < 70):
     failures.append(f"screenshot step {k}: pixel at the marker is {rgb}, not the marker's red")
+# 4. the navigation replay: its log is the page's embedded JSON
+page = open(f"{work}/nav.html").read()
+start = page.index('id="log">') + 9
+nav = json.loads(page[start:page.index("</script>", start)])
+nx0, nx1, ny0, ny1 = nav["field"]["bounds"]
+ns = (800 - 2 * pad) / (nx1 - nx0)
+npx = lambda x, y: (pad + (x - nx0) * ns, pad + (ny1 - y) * ns)
+dom = open(f"{work}/dom-nav.html").read()
+body = re.search(r"<body([^>]*)>", dom)
+attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body.group(1))) if body else {}
+ex, ey = npx(*nav["steps"][5]["truth"][:2])
+mx, my = float(attrs.get("marker-x", "nan")), float(attrs.get("marker-y", "nan"))
+if attrs.get("errors") != "0" or attrs.get("step") != "5":
+    failures.append(f"navigation replay: errors {attrs.get('errors')}, step {attrs.get('step')}")
+elif not (abs(mx - ex) < 0.6 and abs(my - ey) < 0.6):
+    failures.append(f"navigation replay: marker at ({mx}, {my}), the log puts it at ({ex:.1f}, {ey:.1f})")
+elif not nav["steps"][5].get("scan"):
+    failures.append("navigation replay: step 5 has no lidar returns")
+else:
+    # the first occupied cell of the top row (the outer wall), drawn at its centre
+    m, runs, k0 = nav["map"], nav["map"]["runs"], 0
+    for i in range(0, len(runs), 2):
+        if runs[i] == 1:
+            break
+        k0 += runs[i + 1]
+    cx = m["origin"][0] + ((k0 % m["width"]) + 0.5) * m["resolution"]
+    cy = m["origin"][1] + (m["height"] - 1 - k0 // m["width"] + 0.5) * m["resolution"]
+    wx, wy = npx(cx, cy)
+    shot = png_pixels(f"{work}/nav-5.png")
+    wall, red = shot(int(wx), int(wy)), shot(int(round(ex)), int(round(ey)))
+    print(f"navigation replay: marker ({mx}, {my}) = log ({ex:.1f}, {ey:.1f}); wall pixel rgb{wall}, marker rgb{red}")
+    if max(wall) > 90:
+        failures.append(f"navigation replay: the wall cell at ({wx:.0f}, {wy:.0f}) is drawn rgb{wall}, not dark")
+    if not (red[0] > 200 and red[1] < 70 and red[2] < 70):
+        failures.append(f"navigation replay: the marker pixel is rgb{red}, not red")
 if failures:
     print("FAILED:\n  " + "\n  ".join(failures))
     sys.exit(1)

@@ -54,6 +54,11 @@ pub struct NavigateArgs {
     /// seeded random free pose per seed (with `--methods oracle`: a rollout of π\*).
     #[arg(long, allow_hyphen_values = true, value_parser = rtqmdp_tasks::navigate::parse_pose)]
     pub from: Option<[f64; 3]>,
+    /// Also write `replays/navigate-<method>-<filter>-<start>-seed<S>.html`: each row's first
+    /// seed replayed over the map step by step (particles, lidar returns, estimate, truth,
+    /// the decision's options).
+    #[arg(long)]
+    pub replays: bool,
     /// Worker threads (0: one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -118,6 +123,11 @@ pub fn run(args: NavigateArgs) -> Result<ExitCode> {
         },
     )?;
     print!("{table}");
+    if args.replays {
+        for f in pool.install(|| navigate_trials::write_replays(solved, &cfg, out))? {
+            eprintln!("wrote {}", f.display());
+        }
+    }
     eprintln!(
         "wrote {} in {wall_s:.1} s",
         out.join("navigate.csv").display()

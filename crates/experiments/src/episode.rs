@@ -51,8 +51,30 @@ pub struct FieldLog {
 }
 
 impl FieldLog {
-    /// The field of `world`.
+    /// The field of `world`: on a map world, the map's box (no landmarks) and the footprint's
+    /// largest extent from the pose as the radius.
     pub fn of(world: &World) -> Self {
+        if let Some(m) = &world.map {
+            let (w, h, r) = (
+                m.map.width() as f64,
+                m.map.height() as f64,
+                m.map.resolution(),
+            );
+            let [ox, oy] = m.map.origin();
+            let (x0, y0, x1, y1) = (ox * 1e3, oy * 1e3, (ox + w * r) * 1e3, (oy + h * r) * 1e3);
+            let radius = m
+                .space
+                .discs()
+                .iter()
+                .map(|&(off, rho)| off.abs() + rho)
+                .fold(0.0, f64::max);
+            return Self {
+                outline: vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]],
+                bounds: [x0, x1, y0, y1],
+                robot_radius: radius * 1e3,
+                landmarks: Vec::new(),
+            };
+        }
         let f = &world.field;
         let (x0, x1, y0, y1) = f.bounds();
         Self {
@@ -70,6 +92,60 @@ impl FieldLog {
                 .collect(),
         }
     }
+}
+
+/// An occupancy-grid map as the replay draws it (runs on a map world only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapLog {
+    /// Cells along x.
+    pub width: usize,
+    /// Cells along y.
+    pub height: usize,
+    /// Cell size \[mm\].
+    pub resolution: f64,
+    /// The lower-left corner \[mm\].
+    pub origin: [f64; 2],
+    /// The cells row by row from the top row (largest y) down, x fastest within a row, as
+    /// run-length pairs `code, count` flattened: code 0 free, 1 occupied, 2 unknown.
+    pub runs: Vec<u32>,
+}
+
+impl MapLog {
+    /// The map of a map world (`None` on the keeper field).
+    pub fn of(world: &World) -> Option<Self> {
+        let m = &world.map.as_ref()?.map;
+        let (w, h) = (m.width(), m.height());
+        let mut runs: Vec<u32> = Vec::new();
+        for iy in (0..h).rev() {
+            for ix in 0..w {
+                let code = match m.get(ix, iy) {
+                    rtqmdp_map::Occupancy::Free => 0,
+                    rtqmdp_map::Occupancy::Occupied => 1,
+                    rtqmdp_map::Occupancy::Unknown => 2,
+                };
+                match runs.len() {
+                    n if n >= 2 && runs[n - 2] == code => runs[n - 1] += 1,
+                    _ => runs.extend([code, 1]),
+                }
+            }
+        }
+        let [ox, oy] = m.origin();
+        Some(Self {
+            width: w,
+            height: h,
+            resolution: m.resolution() * 1e3,
+            origin: [ox * 1e3, oy * 1e3],
+            runs,
+        })
+    }
+}
+
+/// What the recorder needs to draw a scan: the lidar's beam angles \[rad\], its mount
+/// `[x m, y m, yaw rad]` on the robot and its maximum range \[m\].
+struct ScanGeometry {
+    angles: Vec<f64>,
+    mount: [f64; 3],
+    max_range: f64,
 }
 
 /// One option of a decision: `[name, Q, standard error, votes]` ("stand" = standing still);
@@ -116,6 +192,10 @@ pub struct StepLog {
     pub action: String,
     /// Wall collisions after the action.
     pub collisions: u64,
+    /// On a map world: the endpoints of the latest lidar scan's returns (beams short of the
+    /// maximum range) from the true pose at that scan, as `[x, y]` pairs in mm, rounded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scan: Option<Vec<i32>>,
 }
 
 /// A whole episode.
@@ -127,8 +207,11 @@ pub struct EpisodeLog {
     pub version: u32,
     /// What the run was (shown as the page title).
     pub title: String,
-    /// The field.
+    /// The field (on a map world, the map's box).
     pub field: FieldLog,
+    /// The map, on a map world (drawn instead of the field's outline).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map: Option<MapLog>,
     /// Action names by index.
     pub actions: Vec<String>,
     /// Duration of one action \[s\].
@@ -257,6 +340,9 @@ pub struct EpisodeRecorder {
     log: EpisodeLog,
     max_particles: usize,
     ball: Option<[f64; 2]>,
+    /// The lidar of a map world, and the latest scan's endpoints.
+    lidar: Option<ScanGeometry>,
+    scan: Option<Vec<i32>>,
 }
 
 impl EpisodeRecorder {
@@ -270,6 +356,7 @@ impl EpisodeRecorder {
                 version: VERSION,
                 title: title.into(),
                 field: FieldLog::of(world),
+                map: MapLog::of(world),
                 actions: (0..world.actions.len())
                     .map(|a| world.actions.get(a).name.clone())
                     .collect(),
@@ -282,6 +369,12 @@ impl EpisodeRecorder {
             },
             max_particles,
             ball: None,
+            lidar: world.map.as_ref().map(|m| ScanGeometry {
+                angles: m.lidar.angles().to_vec(),
+                mount: m.lidar.config().offset,
+                max_range: m.lidar.max_range(),
+            }),
+            scan: None,
         }
     }
 
@@ -376,7 +469,33 @@ impl<O> LoopObserver<O> for EpisodeRecorder {
             decision,
             action: "stand".into(),
             collisions: v.collisions,
+            scan: self.scan.clone(),
         });
+    }
+
+    fn on_frame(
+        &mut self,
+        frame: &rtqmdp_sim::Frame<'_>,
+        _belief: &dyn BeliefSource,
+        _update_ns: u64,
+    ) {
+        let (Some(g), Some(scan)) = (&self.lidar, frame.scan) else {
+            return;
+        };
+        let p = frame.true_pose;
+        let (s, c) = p.theta.sin_cos();
+        // the laser's position in mm and its heading
+        let lx = p.x + 1e3 * (g.mount[0] * c - g.mount[1] * s);
+        let ly = p.y + 1e3 * (g.mount[0] * s + g.mount[1] * c);
+        let mut out = Vec::with_capacity(2 * scan.ranges.len());
+        for (&r, &a) in scan.ranges.iter().zip(&g.angles) {
+            if r.is_finite() && r > 0.0 && r < g.max_range {
+                let t = p.theta + g.mount[2] + a;
+                out.push((lx + 1e3 * r * t.cos()).round() as i32);
+                out.push((ly + 1e3 * r * t.sin()).round() as i32);
+            }
+        }
+        self.scan = Some(out);
     }
 
     fn after_step(

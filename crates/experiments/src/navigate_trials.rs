@@ -760,6 +760,64 @@ pub fn draw_trajectories(
     Ok(())
 }
 
+/// Particles kept per step in a navigation replay (as the §3.4 and match replays).
+pub const REPLAY_PARTICLES: usize = 300;
+
+/// Writes `OUT/replays/navigate-<method>-<filter>-<start>-seed<S>.html` for every (method,
+/// filter, start) of `cfg` (the oracle once): its first seed's trial run again (the same
+/// seeded run) with an [`EpisodeRecorder`](crate::episode::EpisodeRecorder), as a page that
+/// replays it over the map with the particles, the lidar's returns, the estimate and the truth.
+/// Returns the files written.
+///
+/// # Errors
+/// A trial that fails, or a page that cannot be written.
+pub fn write_replays(
+    solved: Solved<'_, NavigateTask>,
+    cfg: &NavigateConfig,
+    out: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, ExperimentError> {
+    let dir = out.join("replays");
+    std::fs::create_dir_all(&dir).map_err(crate::error::io_error(&dir))?;
+    let seed = cfg.first_seed;
+    let mut files = Vec::new();
+    for &m in &cfg.methods {
+        let combos: Vec<(FilterKind, StartKnowledge)> = if m == NavMethod::Oracle {
+            vec![(cfg.filters[0], cfg.starts[0])]
+        } else {
+            cfg.filters
+                .iter()
+                .flat_map(|&f| cfg.starts.iter().map(move |&s| (f, s)))
+                .collect()
+        };
+        for (f, s) in combos {
+            let (filter, start) = if m == NavMethod::Oracle {
+                ("none", "true-pose")
+            } else {
+                (f.name(), s.as_str())
+            };
+            let title = format!(
+                "navigation on {}: {}, {filter} localiser, {start} start, seed {seed}",
+                solved.task().config().map.display(),
+                m.as_str()
+            );
+            let mut rec = crate::episode::EpisodeRecorder::new(
+                solved.task().world(),
+                title,
+                REPLAY_PARTICLES,
+            );
+            run_trial_with(solved, m, f, s, seed, cfg, &mut [&mut rec])?;
+            let page = crate::replay::html(&rec.finish())?;
+            let file = dir.join(format!(
+                "navigate-{}-{filter}-{start}-seed{seed}.html",
+                m.as_str()
+            ));
+            rtqmdp_policy::write_bytes_atomically(&file, page.as_bytes())?;
+            files.push(file);
+        }
+    }
+    Ok(files)
+}
+
 /// A localisation run on a map: the robot driven by π\* of its true pose (the oracle) from a
 /// seeded random start, a localiser beside it fed every frame, from particles uniform over
 /// the free poses; optionally kidnapped to another random start at `kidnap_s`.

@@ -1,5 +1,6 @@
 //! `rtqmdp replay`: one self-contained HTML page that replays an [`EpisodeLog`] — the field
-//! from the run's own world, the particle cloud, the true and estimated poses, the ball, and
+//! from the run's own world (on a map world the occupancy grid, and each step's lidar returns),
+//! the particle cloud, the true and estimated poses, the ball, and
 //! per step a bar chart of the decision's options (Q with its standard error, and votes).
 //!
 //! The page needs no network and works from `file://`: the log is embedded as JSON, the
@@ -96,12 +97,38 @@ function pose(p, r, fill, stroke, width) {
   fc.strokeStyle = stroke || fill; fc.lineWidth = width || 2; fc.stroke();
 }
 
+// a map world's occupancy grid, decoded once into an image of one pixel per cell
+let mapImage = null;
+if (log.map) {
+  const m = log.map, c = document.createElement("canvas");
+  c.width = m.width; c.height = m.height;
+  const g = c.getContext("2d"), img = g.createImageData(m.width, m.height);
+  const colours = [[255, 255, 255], [40, 40, 40], [200, 200, 200]];
+  let k = 0;
+  for (let i = 0; i + 1 < m.runs.length; i += 2) {
+    const col = colours[m.runs[i]] || colours[2];
+    for (let j = 0; j < m.runs[i + 1] && k < m.width * m.height; j++, k++) {
+      img.data[4 * k] = col[0]; img.data[4 * k + 1] = col[1]; img.data[4 * k + 2] = col[2];
+      img.data[4 * k + 3] = 255;
+    }
+  }
+  g.putImageData(img, 0, 0);
+  mapImage = c;
+}
+
 function drawField(st) {
   fc.fillStyle = "#f4f9f1"; fc.fillRect(0, 0, field.width, field.height);
-  fc.beginPath();
-  log.field.outline.forEach((q, i) => i ? fc.lineTo(px(q[0]), py(q[1])) : fc.moveTo(px(q[0]), py(q[1])));
-  fc.closePath(); fc.fillStyle = "#e3f0dc"; fc.fill();
-  fc.strokeStyle = "#333"; fc.lineWidth = 2; fc.stroke();
+  if (mapImage) {
+    const m = log.map;
+    fc.imageSmoothingEnabled = false;
+    fc.drawImage(mapImage, px(m.origin[0]), py(m.origin[1] + m.height * m.resolution),
+      m.width * m.resolution * s, m.height * m.resolution * s);
+  } else {
+    fc.beginPath();
+    log.field.outline.forEach((q, i) => i ? fc.lineTo(px(q[0]), py(q[1])) : fc.moveTo(px(q[0]), py(q[1])));
+    fc.closePath(); fc.fillStyle = "#e3f0dc"; fc.fill();
+    fc.strokeStyle = "#333"; fc.lineWidth = 2; fc.stroke();
+  }
   fc.font = "11px sans-serif";
   for (const l of log.field.landmarks) {
     fc.fillStyle = "#6a3d9a"; fc.fillRect(px(l.x) - 5, py(l.y) - 5, 10, 10);
@@ -121,6 +148,10 @@ function draw() {
   fc.fillStyle = "rgba(60,60,60,0.55)";
   const p = st.particles;
   for (let i = 0; i + 2 < p.length; i += 3) fc.fillRect(px(p[i]) - 1, py(p[i + 1]) - 1, 2, 2);
+  if (st.scan) {
+    fc.fillStyle = "#1a9850";
+    for (let i = 0; i + 1 < st.scan.length; i += 2) fc.fillRect(px(st.scan[i]) - 1.5, py(st.scan[i + 1]) - 1.5, 3, 3);
+  }
   if (st.ball) {
     fc.beginPath(); fc.arc(px(st.ball[0]), py(st.ball[1]), Math.max(4, 40 * s), 0, 2 * Math.PI);
     fc.fillStyle = "#ff8c00"; fc.fill();
@@ -145,7 +176,8 @@ function draw() {
     "   action: " + st.action + "   collisions: " + st.collisions + "\n" +
     "particles: " + (p.length / 3) + " shown of " + st.n_particles + " (every k-th, k = " +
     st.stride + "); " + log.particles_note + "\n" +
-    "red: true pose and path   blue: estimate   grey: particles   orange: ball   purple: landmarks";
+    (log.map ? "red: true pose and path   blue: estimate   grey: particles   green: the latest scan's returns (from the true pose)"
+      : "red: true pose and path   blue: estimate   grey: particles   orange: ball   purple: landmarks");
 }
 
 function drawChart(st) {
@@ -290,6 +322,7 @@ mod tests {
             decision: None,
             action: action.to_string(),
             collisions: 0,
+            scan: None,
         });
         log
     }

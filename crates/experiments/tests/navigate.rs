@@ -73,6 +73,7 @@ fn both_lidar_filters_recover_from_a_kidnapping() {
 fn the_filters_converge_from_an_unknown_pose_in_90_percent_of_50_seeds() {
     for kind in [FilterKind::LIDAR, FilterKind::LIDAR_UNIFORM] {
         let k = converged(kind, 50, None);
+        println!("{}: {k}/50 converged", kind.name());
         assert!(k >= 45, "{}: {k}/50 converged", kind.name());
     }
 }
@@ -82,6 +83,7 @@ fn the_filters_converge_from_an_unknown_pose_in_90_percent_of_50_seeds() {
 fn the_filters_recover_from_a_kidnapping_in_90_percent_of_50_seeds() {
     for kind in [FilterKind::LIDAR, FilterKind::LIDAR_UNIFORM] {
         let k = converged(kind, 50, Some(30.0));
+        println!("{}: {k}/50 recovered", kind.name());
         assert!(k >= 45, "{}: {k}/50 recovered", kind.name());
     }
 }
@@ -187,4 +189,47 @@ fn trials_reach_the_goal_and_write_the_columns() {
     .unwrap();
     assert_eq!(again.time_s, rows[5].time_s);
     assert_eq!(again.path, rows[5].path);
+}
+
+/// A navigation replay: the log carries the map (run-length cells covering the grid) and the
+/// lidar's returns, and renders to a page.
+#[test]
+fn a_navigation_replay_carries_the_map_and_the_scans() {
+    use rtqmdp_experiments::episode::EpisodeRecorder;
+    let s = solved();
+    let cfg = Trials {
+        max_time_s: 10.0,
+        ..Trials::default()
+    };
+    let mut rec = EpisodeRecorder::new(s.task().world(), "replay", 100);
+    rtqmdp_experiments::navigate_trials::run_trial_with(
+        s,
+        NavMethod::RTQMDP,
+        FilterKind::LIDAR_UNIFORM,
+        StartKnowledge::Known,
+        3,
+        &cfg,
+        &mut [&mut rec],
+    )
+    .unwrap();
+    let log = rec.finish();
+    let map = log.map.as_ref().expect("a map world's log has its map");
+    let cells: u64 = map.runs.chunks(2).map(|r| r[1] as u64).sum();
+    assert_eq!(cells, (map.width * map.height) as u64);
+    assert!(map.runs.chunks(2).any(|r| r[0] == 1), "no occupied cell");
+    assert!(log.field.landmarks.is_empty());
+    let scans: Vec<&Vec<i32>> = log.steps.iter().filter_map(|st| st.scan.as_ref()).collect();
+    assert!(
+        scans.len() + 1 >= log.steps.len(),
+        "a scan every step but the first"
+    );
+    assert!(scans.iter().all(|sc| sc.len() % 2 == 0 && !sc.is_empty()));
+    let page = rtqmdp_experiments::replay::html(&log).unwrap();
+    let back = rtqmdp_experiments::episode::EpisodeLog::parse(
+        &serde_json::to_string(&log).unwrap(),
+        "log",
+    )
+    .unwrap();
+    assert_eq!(back, log);
+    assert!(page.len() < rtqmdp_experiments::replay::SIZE_TARGET_BYTES);
 }
