@@ -10,7 +10,9 @@
 #   1. at steps 0, K and the last (page.html#step=N): no script error, the page is at step N,
 #      and the true pose's marker pixel it reports equals the one computed here from the log;
 #   2. a screenshot at step K has the marker's red at that pixel;
-#   3. a hostile log (title and action names opening a comment and a script) still plays.
+#   3. a hostile log (title and action names opening a comment and a script) still plays;
+#   4. a navigation replay on the office map: the marker where the log puts it, a wall dark;
+#   5. a recording's replay (`localize --replay`) plays without a script error.
 # Exits 0 when every check passes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -72,6 +74,11 @@ nav_page=$(ls "$work"/nav/replays/navigate-rtqmdp-*.html)
 chrome --dump-dom "file://$nav_page#step=5" >"$work/dom-nav.html"
 chrome --screenshot="$work/nav-5.png" "file://$nav_page#step=5" >/dev/null
 cp "$nav_page" "$work/nav.html"
+# 5. a recording's replay (no decisions, the scans drawn from the estimate): no script error
+"$bin" simulate-recording --map assets/maps/office.yaml --seconds 20 --seed 3 --out "$work/sim" >"$work/sim.log" 2>&1
+"$bin" localize --map assets/maps/office.yaml --carmen "$work/sim/run.log" --truth "$work/sim/truth.csv" \
+    --replay --out "$work/loc" >"$work/loc.log" 2>&1
+chrome --dump-dom "file://$work/loc/replay.html#step=3" >"$work/dom-loc.html"
 
 python3 - "$work" "$k" "$steps" <<'PY'
 import json, re, struct, sys, zlib
@@ -154,6 +161,14 @@ rgb = pixel(int(round(ex)), int(round(ey)))
 print(f"screenshot step {k}: pixel ({round(ex)}, {round(ey)}) = rgb{rgb}")
 if not (rgb[0] > 200 and rgb[1] < 70 and rgb[2] < 70):
     failures.append(f"screenshot step {k}: pixel at the marker is {rgb}, not the marker's red")
+dom = open(f"{work}/dom-loc.html").read()
+body = re.search(r"<body([^>]*)>", dom)
+attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body.group(1))) if body else {}
+if attrs.get("errors") != "0" or attrs.get("step") != "3" or "no decisions (a recording)" not in dom:
+    failures.append(f"recording replay: errors {attrs.get('errors')}, step {attrs.get('step')}")
+else:
+    print("recording replay: the player runs (step 3, no script error)")
+
 # 4. the navigation replay: its log is the page's embedded JSON
 page = open(f"{work}/nav.html").read()
 start = page.index('id="log">') + 9

@@ -108,6 +108,14 @@ pub struct MapLog {
     /// The cells row by row from the top row (largest y) down, x fastest within a row, as
     /// run-length pairs `code, count` flattened: code 0 free, 1 occupied, 2 unknown.
     pub runs: Vec<u32>,
+    /// The pose the steps' `scan` endpoints are drawn from (`"the true pose"` in a simulated
+    /// run, `"the estimate"` for a recording).
+    #[serde(default = "true_pose")]
+    pub scan_from: String,
+}
+
+fn true_pose() -> String {
+    "the true pose".into()
 }
 
 impl MapLog {
@@ -136,16 +144,46 @@ impl MapLog {
             resolution: m.resolution() * 1e3,
             origin: [ox * 1e3, oy * 1e3],
             runs,
+            scan_from: true_pose(),
         })
     }
 }
 
-/// What the recorder needs to draw a scan: the lidar's beam angles \[rad\], its mount
+/// What a replay needs to draw a scan: the lidar's beam angles \[rad\], its mount
 /// `[x m, y m, yaw rad]` on the robot and its maximum range \[m\].
-struct ScanGeometry {
+pub(crate) struct ScanGeometry {
     angles: Vec<f64>,
     mount: [f64; 3],
     max_range: f64,
+}
+
+impl ScanGeometry {
+    /// The geometry of `lidar`.
+    pub(crate) fn of(lidar: &rtqmdp_map::Lidar) -> Self {
+        Self {
+            angles: lidar.angles().to_vec(),
+            mount: lidar.config().offset,
+            max_range: lidar.max_range(),
+        }
+    }
+
+    /// The endpoints of the returns of `ranges` \[m\] (beams short of the maximum range) seen
+    /// from `pose` (mm, rad), as `[x, y]` pairs in mm, rounded.
+    pub(crate) fn endpoints(&self, pose: &Pose, ranges: impl Iterator<Item = f64>) -> Vec<i32> {
+        let (s, c) = pose.theta.sin_cos();
+        // the laser's position in mm
+        let lx = pose.x + 1e3 * (self.mount[0] * c - self.mount[1] * s);
+        let ly = pose.y + 1e3 * (self.mount[0] * s + self.mount[1] * c);
+        let mut out = Vec::with_capacity(2 * self.angles.len());
+        for (r, &a) in ranges.zip(&self.angles) {
+            if r.is_finite() && r > 0.0 && r < self.max_range {
+                let t = pose.theta + self.mount[2] + a;
+                out.push((lx + 1e3 * r * t.cos()).round() as i32);
+                out.push((ly + 1e3 * r * t.sin()).round() as i32);
+            }
+        }
+        out
+    }
 }
 
 /// One option of a decision: `[name, Q, standard error, votes]` ("stand" = standing still);
@@ -369,11 +407,7 @@ impl EpisodeRecorder {
             },
             max_particles,
             ball: None,
-            lidar: world.map.as_ref().map(|m| ScanGeometry {
-                angles: m.lidar.angles().to_vec(),
-                mount: m.lidar.config().offset,
-                max_range: m.lidar.max_range(),
-            }),
+            lidar: world.map.as_ref().map(|m| ScanGeometry::of(&m.lidar)),
             scan: None,
         }
     }
@@ -482,20 +516,7 @@ impl<O> LoopObserver<O> for EpisodeRecorder {
         let (Some(g), Some(scan)) = (&self.lidar, frame.scan) else {
             return;
         };
-        let p = frame.true_pose;
-        let (s, c) = p.theta.sin_cos();
-        // the laser's position in mm and its heading
-        let lx = p.x + 1e3 * (g.mount[0] * c - g.mount[1] * s);
-        let ly = p.y + 1e3 * (g.mount[0] * s + g.mount[1] * c);
-        let mut out = Vec::with_capacity(2 * scan.ranges.len());
-        for (&r, &a) in scan.ranges.iter().zip(&g.angles) {
-            if r.is_finite() && r > 0.0 && r < g.max_range {
-                let t = p.theta + g.mount[2] + a;
-                out.push((lx + 1e3 * r * t.cos()).round() as i32);
-                out.push((ly + 1e3 * r * t.sin()).round() as i32);
-            }
-        }
-        self.scan = Some(out);
+        self.scan = Some(g.endpoints(&frame.true_pose, scan.ranges.iter().copied()));
     }
 
     fn after_step(

@@ -294,3 +294,116 @@ impl Decisions {
         t.finish()
     }
 }
+
+/// Particles kept per update in a recording's replay page.
+pub const REPLAY_PARTICLES: usize = 300;
+
+/// The replay page's log of a recording localised on the map of `world`: per update the
+/// estimate, up to [`REPLAY_PARTICLES`] of the particles, the scan's returns drawn from the
+/// estimate (so the page shows how the scan fits the map there), and as the red pose the
+/// reference of `truth` at the scan's time when given, else the estimate itself. There are no
+/// decisions. `title` heads the page.
+///
+/// # Errors
+/// A replay without its clouds and scans (`ReplayOptions::keep_cloud` = 0), a world that is
+/// not on a map, or a layout the lidar models refuse.
+pub fn replay_log(
+    replay: &Replay,
+    world: &rtqmdp_world::World,
+    truth: Option<&crate::recording::Truth>,
+    title: &str,
+) -> Result<crate::episode::EpisodeLog, ExperimentError> {
+    use crate::episode::{EpisodeLog, FORMAT, FieldLog, MapLog, ScanGeometry, StepLog, VERSION};
+    if replay.clouds.len() != replay.rows.len() || replay.scans.len() != replay.rows.len() {
+        return Err(ExperimentError::Invalid {
+            field: "replay",
+            expected: "the particles and the scan of every update (ReplayOptions::keep_cloud > 0)",
+            got: format!(
+                "{} clouds and {} scans for {} updates",
+                replay.clouds.len(),
+                replay.scans.len(),
+                replay.rows.len()
+            ),
+        });
+    }
+    let lidar = replay
+        .layout
+        .lidar
+        .check("laser")
+        .map_err(|e| ExperimentError::Invalid {
+            field: "recording",
+            expected: "a laser scan layout the lidar models accept",
+            got: e.to_string(),
+        })?;
+    let geometry = ScanGeometry::of(&lidar);
+    let mut map = MapLog::of(world).ok_or(ExperimentError::Invalid {
+        field: "map",
+        expected: "a world on a map",
+        got: "the keeper field".into(),
+    })?;
+    map.scan_from = "the estimate".into();
+    let deg = |p: [f64; 3]| [p[0] * 1e3, p[1] * 1e3, p[2].to_degrees()];
+    let mut steps = Vec::with_capacity(replay.rows.len());
+    for ((row, cloud), ranges) in replay.rows.iter().zip(&replay.clouds).zip(&replay.scans) {
+        let estimate = rtqmdp_world::Pose::new(row.pose[0] * 1e3, row.pose[1] * 1e3, row.pose[2]);
+        let stride = cloud.len().div_ceil(REPLAY_PARTICLES).max(1);
+        let particles: Vec<i32> = cloud
+            .iter()
+            .step_by(stride)
+            .flat_map(|p| {
+                [
+                    (f64::from(p[0]) * 1e3).round() as i32,
+                    (f64::from(p[1]) * 1e3).round() as i32,
+                    f64::from(p[2]).to_degrees().round() as i32,
+                ]
+            })
+            .collect();
+        steps.push(StepLog {
+            t: row.t,
+            truth: deg(truth.and_then(|t| t.at(row.t)).unwrap_or(row.pose)),
+            ball: None,
+            estimate: Some([
+                row.pose[0] * 1e3,
+                row.pose[1] * 1e3,
+                row.pose[2].to_degrees(),
+                row.std[0] * 1e3,
+                row.std[1] * 1e3,
+                row.std[2].to_degrees(),
+            ]),
+            n_particles: row.particles,
+            particles,
+            stride: stride * (row.particles.div_ceil(cloud.len().max(1))).max(1),
+            decision: None,
+            action: "—".into(),
+            collisions: 0,
+            scan: Some(geometry.endpoints(&estimate, ranges.iter().map(|&r| f64::from(r)))),
+        });
+    }
+    // the median time between updates as the player's step duration
+    let mut gaps: Vec<f64> = replay.rows.windows(2).map(|w| w[1].t - w[0].t).collect();
+    gaps.sort_by(f64::total_cmp);
+    let step_s = gaps
+        .get(gaps.len() / 2)
+        .copied()
+        .filter(|g| g.is_finite() && *g > 0.0)
+        .unwrap_or(0.1);
+    Ok(EpisodeLog {
+        format: FORMAT.into(),
+        version: VERSION,
+        title: title.into(),
+        field: FieldLog::of(world),
+        map: Some(map),
+        actions: Vec::new(),
+        action_duration_s: step_s,
+        particles_note: format!(
+            "at most {REPLAY_PARTICLES} particles per update (every k-th of the belief), positions rounded to 1 mm and headings to 1°; {}",
+            if truth.is_some() {
+                "red: the reference trajectory at the scan's time"
+            } else {
+                "no reference given: red is the estimate"
+            }
+        ),
+        steps,
+        final_truth: None,
+    })
+}

@@ -169,14 +169,14 @@ function draw() {
   const d = st.decision;
   document.getElementById("info").textContent =
     log.title + "\n" +
-    "true pose (" + st.truth.map((v) => fix(v, 0)).join(", ") + ")   " +
+    (log.actions.length ? "true pose (" : "reference pose (") + st.truth.map((v) => fix(v, 0)).join(", ") + ")   " +
     (st.estimate ? "estimate (" + st.estimate.slice(0, 3).map((v) => fix(v, 0)).join(", ") +
       ") std (" + st.estimate.slice(3).map((v) => fix(v, 0)).join(", ") + ")" : "no estimate") + "\n" +
-    "decision: " + (d ? d.choice + " (Q " + fix(d.value, 2) + ")" : "belief refused: stand") +
+    (log.actions.length ? "decision: " + (d ? d.choice + " (Q " + fix(d.value, 2) + ")" : "belief refused: stand") : "no decisions (a recording)") +
     "   action: " + st.action + "   collisions: " + st.collisions + "\n" +
     "particles: " + (p.length / 3) + " shown of " + st.n_particles + " (every k-th, k = " +
     st.stride + "); " + log.particles_note + "\n" +
-    (log.map ? "red: true pose and path   blue: estimate   grey: particles   green: the latest scan's returns (from the true pose)"
+    (log.map ? "red: " + (log.actions.length ? "true pose" : "reference pose") + " and path   blue: estimate   grey: particles   green: the latest scan's returns (from " + log.map.scan_from + ")"
       : "red: true pose and path   blue: estimate   grey: particles   orange: ball   purple: landmarks");
 }
 
@@ -184,7 +184,7 @@ function drawChart(st) {
   cc.fillStyle = "#fff"; cc.fillRect(0, 0, chart.width, chart.height);
   cc.fillStyle = "#222"; cc.font = "12px sans-serif";
   const d = st.decision;
-  if (!d || !d.options.length) { cc.fillText("no options (belief refused)", 10, 20); return; }
+  if (!d || !d.options.length) { cc.fillText(log.actions.length ? "no options (belief refused)" : "no decisions (a recording)", 10, 20); return; }
   const opts = d.options.slice(0, 15);
   const qs = opts.map((o) => o[1]).filter((v) => typeof v === "number");
   const lo = Math.min(...qs, 0), hi = Math.max(...qs, 0);

@@ -42,6 +42,7 @@ fn a_simulated_carmen_log_replays_deterministically_and_tracks_the_truth() {
         start: RecordingStart::Known(first),
         truth: Some(sim.out.join("truth.csv")),
         policy: None,
+        replay: true,
     };
     let options = ReplayOptions {
         start: input.start,
@@ -84,6 +85,22 @@ fn a_simulated_carmen_log_replays_deterministically_and_tracks_the_truth() {
     let acc = a.accuracy.expect("a truth was given");
     assert_eq!(acc.compared, a.updates);
     assert!(acc.median_xy_m <= 0.1 && acc.max_xy_m <= 0.5, "{a}");
+    // replay.html: one step per update, the map, the scan's returns, no decisions
+    let page = std::fs::read_to_string(dir.path().join("a/replay.html")).unwrap();
+    let start = page.find("id=\"log\">").unwrap() + 9;
+    let json = &page[start..start + page[start..].find("</script>").unwrap()];
+    let log = rtqmdp_experiments::episode::EpisodeLog::parse(json, "replay.html").unwrap();
+    assert_eq!(log.steps.len(), a.updates);
+    assert!(log.map.is_some() && log.actions.is_empty());
+    assert!(
+        log.steps
+            .iter()
+            .all(|st| st.decision.is_none() && st.scan.as_ref().is_some_and(|sc| sc.len() >= 20))
+    );
+    // the reference pose is the truth, not the estimate (within the replay's accuracy)
+    let st = &log.steps[log.steps.len() / 2];
+    let e = st.estimate.unwrap();
+    assert!((st.truth[0] - e[0]).hypot(st.truth[1] - e[1]) < 500.0);
 }
 
 /// `ScanLocaliser` (what `rtqmdp.Localiser` wraps) driven step by step from a simulated run:

@@ -45,6 +45,10 @@ pub struct RecordingInput {
     /// real-time Q_MDP and impl 1 decisions for the particles at every update.
     #[cfg_attr(feature = "clap", arg(long, requires = "map"))]
     pub policy: Option<std::path::PathBuf>,
+    /// Also write replay.html: every update over the map, step by step (the particles, the
+    /// scan's returns drawn from the estimate, the estimate, the reference of --truth).
+    #[cfg_attr(feature = "clap", arg(long, requires = "map"))]
+    pub replay: bool,
 }
 
 /// Parses `X,Y,YAW` (three finite numbers).
@@ -279,6 +283,23 @@ pub fn localize_recording(
         &out.join("estimate.mcap"),
         &crate::recording_outputs::estimate_mcap(&result)?,
     )?;
+    if input.replay {
+        let log = crate::recording_outputs::replay_log(
+            &result,
+            &world,
+            truth.as_ref(),
+            &format!(
+                "{} on {}: {} localiser",
+                file_name(path),
+                file_name(map_path),
+                options.filter.name()
+            ),
+        )?;
+        rtqmdp_policy::write_bytes_atomically(
+            &out.join("replay.html"),
+            crate::replay::html(&log)?.as_bytes(),
+        )?;
+    }
     let decisions = match &mut makers {
         Some(m) => {
             let d = m.decide_along(&result)?;

@@ -232,6 +232,10 @@ pub struct Replay {
     /// (only when [`ReplayOptions::keep_cloud`] asks for them; at most that many per update,
     /// evenly spaced in the filter's order).
     pub clouds: Vec<Vec<[f32; 4]>>,
+    /// The scan of every update as the lidar models saw it (ranges \[m\] in the order of
+    /// [`LaserLayout::lidar`]'s beams, the maximum range for no return), one per row, kept with
+    /// the clouds.
+    pub scans: Vec<Vec<f32>>,
 }
 
 /// The recording's laser mount, or `fallback` (`--laser-pose`), or the robot's origin.
@@ -368,6 +372,7 @@ pub fn replay(
     let mut skipped = Skipped::default();
     let mut rows = Vec::with_capacity(data.scans.len());
     let mut clouds = Vec::new();
+    let mut scans = Vec::new();
     let mut scan = rtqmdp_world::Scan {
         ranges: Vec::with_capacity(layout.beams),
     };
@@ -440,6 +445,7 @@ pub fn replay(
             update_us,
         });
         if options.keep_cloud > 0 {
+            scans.push(scan.ranges.iter().map(|&r| r as f32).collect());
             let ps = filter.particles();
             let step = ps.len().div_ceil(options.keep_cloud).max(1);
             clouds.push(
@@ -463,6 +469,7 @@ pub fn replay(
         skipped,
         layout,
         clouds,
+        scans,
     })
 }
 
