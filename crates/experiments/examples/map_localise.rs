@@ -20,9 +20,8 @@ fn main() {
     }
     .with_map(&root);
     let task = NavigateTask::new(cfg).expect("office task");
-    let sol = ValueIteration::default()
-        .tolerance(0.01)
-        .solve(task.backup())
+    let sol = task
+        .solve_dense(&ValueIteration::default().tolerance(0.01))
         .expect("solve");
     assert_eq!(sol.stop_reason, StopReason::Converged);
     let solved = Solved::new(&task, &sol.values, &sol.policy).expect("solved");

@@ -77,9 +77,8 @@ fn main() {
         .with_map(&root),
     )
     .unwrap();
-    let sol = ValueIteration::default()
-        .tolerance(0.01)
-        .solve(task.backup())
+    let sol = task
+        .solve_dense(&ValueIteration::default().tolerance(0.01))
         .unwrap();
     let solved = Solved::new(&task, &sol.values, &sol.policy).unwrap();
     let mut trace = Trace {

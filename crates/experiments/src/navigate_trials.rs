@@ -254,7 +254,7 @@ pub fn start_pose(
 ) -> Result<Pose, ExperimentError> {
     let task = solved.task();
     let world = task.world();
-    let model = task.backup().model();
+    let model = task.model();
     let grid = task.grid();
     let [gx, gy, _] = task.goal();
     let c = task.config();
@@ -298,7 +298,7 @@ pub fn in_goal(task: &NavigateTask, pose: &Pose) -> bool {
     task.grid()
         .locate(&p)
         .cell()
-        .is_some_and(|c| matches!(task.backup().model().cell_kind(c), CellKind::Final(_)))
+        .is_some_and(|c| matches!(task.model().cell_kind(c), CellKind::Final(_)))
 }
 
 /// The belief of the oracle: the true pose alone, drawn before each decision.

@@ -31,7 +31,9 @@ pub fn time_sweeps<B: Backup + ?Sized>(
         std::mem::swap(&mut v, &mut v_next);
     }
     let med = crate::stats::median(&mut times);
-    (med, (n * b.n_actions()) as f64 / med)
+    // per grid state, out-of-domain states included (a compact backup skips them), so that
+    // the rate compares with a dense backup's
+    (med, (b.dense_states() * b.n_actions()) as f64 / med)
 }
 
 fn pool(threads: usize) -> Result<rayon::ThreadPool> {
@@ -228,8 +230,8 @@ pub fn bench_navigate(o: &NavigateBench) -> Result<serde_json::Value> {
     let pool = pool(o.threads)?;
     let block = rtqmdp_serve::solve::DEFAULT_BLOCK;
     let mode = SweepMode::BlockGaussSeidel { block };
-    let b = task.backup();
-    let n = b.n_states();
+    let b = task.backup()?;
+    let n = b.dense_states();
     let (sweep_s, rate) = time_sweeps(b, mode, o.sweeps, &pool);
     let (jacobi_s, jacobi_rate) = time_sweeps(b, SweepMode::Jacobi, o.sweeps, &pool);
     let baseline = if o.baseline_sweeps > 0 {
@@ -263,6 +265,8 @@ pub fn bench_navigate(o: &NavigateBench) -> Result<serde_json::Value> {
         "resolution_m": o.resolution,
         "headings": o.headings,
         "states": n,
+        "swept_states": b.n_states(),
+        "jacobi_layout_mib": b.jacobi_layout().1 as f64 / (1 << 20) as f64,
         "actions": b.n_actions(),
         "threads": pool.current_num_threads(),
         "build_s": build_s,

@@ -27,9 +27,8 @@ fn office() -> &'static (NavigateTask, Solution) {
             .with_map(&map),
         )
         .expect("the office task");
-        let sol = ValueIteration::default()
-            .tolerance(0.01)
-            .solve(task.backup())
+        let sol = task
+            .solve_dense(&ValueIteration::default().tolerance(0.01))
             .expect("solve");
         assert_eq!(sol.stop_reason, StopReason::Converged);
         (task, sol)

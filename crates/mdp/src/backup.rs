@@ -30,7 +30,9 @@ impl Default for SweepMode {
 /// work was split across threads), so that solutions are bit-identical for any thread count.
 /// [`sweep`](Backup::sweep) runs inside the solver's rayon pool and may use `par_iter`.
 pub trait Backup: Sync {
-    /// Number of states n.
+    /// Number of states n: the length of the vectors a solve sweeps, and the range of every
+    /// state index of this trait (a compact index when [`dense_states`](Self::dense_states)
+    /// is larger).
     fn n_states(&self) -> usize;
     /// Number of actions m.
     fn n_actions(&self) -> usize;
@@ -48,6 +50,35 @@ pub trait Backup: Sync {
     fn sweep(&self, mode: SweepMode, v: &[f32], v_next: &mut [f32], policy: &mut [u8]) -> f32;
     /// Writes `Q(s, a; v)` for every action into `out` (length m); `s` must be regular.
     fn q_values(&self, s: usize, v: &[f32], out: &mut [f32]);
+
+    /// Number of states of the model's state space, over which a solve's files are written:
+    /// [`n_states`](Self::n_states) unless this backup's states are a compact index of the
+    /// model's (a [`StencilBackup`](crate::StencilBackup) sweeps only the states in the
+    /// domain).
+    fn dense_states(&self) -> usize {
+        self.n_states()
+    }
+
+    /// Writes the values and policy codes of the model's states `start .. start +
+    /// values.len()` (dense indices; `codes` as long) from this backup's vectors `v` and
+    /// `policy`: a state the backup does not hold is out of the domain, with
+    /// [`out_of_domain_value`](Self::out_of_domain_value) and
+    /// [`OUT_OF_DOMAIN_CODE`](crate::OUT_OF_DOMAIN_CODE), as a dense solve leaves it.
+    fn expand(&self, v: &[f32], policy: &[u8], start: usize, values: &mut [f32], codes: &mut [u8]) {
+        let end = start + values.len();
+        values.copy_from_slice(&v[start..end]);
+        codes.copy_from_slice(&policy[start..end]);
+    }
+
+    /// `v` and `policy` of this backup's states over the model's whole state space (a copy:
+    /// for tests and small models; files are written chunk by chunk with
+    /// [`expand`](Self::expand)).
+    fn to_dense(&self, v: &[f32], policy: &[u8]) -> (Vec<f32>, Vec<u8>) {
+        let n = self.dense_states();
+        let (mut values, mut codes) = (vec![0.0; n], vec![0; n]);
+        self.expand(v, policy, 0, &mut values, &mut codes);
+        (values, codes)
+    }
 
     /// The value a fresh solve starts with at state `s`: the fixed value of a terminal state,
     /// 0 otherwise.

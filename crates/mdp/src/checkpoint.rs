@@ -121,7 +121,9 @@ impl Checkpoint {
             )));
         }
         if n != n_states {
-            return Err(err(format!("{n} values, the model has {n_states} states")));
+            return Err(err(format!(
+                "{n} values, the solve has {n_states} states (a checkpoint of another state layout: the dense one of an older build or of --explicit, say)"
+            )));
         }
         let values = buf[HEADER..body]
             .chunks_exact(4)

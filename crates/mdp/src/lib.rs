@@ -61,4 +61,4 @@ pub use model::{
 };
 pub use observe::{LogObserver, Observer, SweepReport};
 pub use solver::{Solution, StopReason, ValueIteration};
-pub use stencil::{StencilBackup, StencilModel, StencilStep};
+pub use stencil::{StateKinds, StateKindsBuilder, StencilBackup, StencilModel, StencilStep};

@@ -12,9 +12,21 @@ pub struct HeatMapGrid {
     title: String,
     nx: usize,
     ny: usize,
-    panels: Vec<(String, Vec<Option<f32>>)>,
+    panels: Vec<(String, Panel)>,
     columns: usize,
     max_panel_px: usize,
+    /// The colour scale's range when set ([`range`](HeatMapGrid::range)).
+    range: Option<(f32, f32)>,
+}
+
+/// The values of one panel: of every cell, or of the cells its pixels show.
+#[derive(Debug, Clone)]
+enum Panel {
+    /// `values[ix * ny + iy]`.
+    Cells(Vec<Option<f32>>),
+    /// `values[px * rows + py]`, pixel column `px` and row `py` (top first) of
+    /// [`HeatMapGrid::drawn_cells`].
+    Drawn(Vec<Option<f32>>),
 }
 
 impl HeatMapGrid {
@@ -27,13 +39,59 @@ impl HeatMapGrid {
             panels: Vec::new(),
             columns: 6,
             max_panel_px: 240,
+            range: None,
         }
+    }
+
+    /// The panel's size in pixels and the scale (pixels per cell).
+    fn panel_px(&self) -> (u32, u32, f64) {
+        // At most max_panel_px along the longer side, whole pixels per cell or whole cells
+        // per pixel.
+        let scale = self.max_panel_px as f64 / self.nx.max(self.ny) as f64;
+        (
+            ((self.nx as f64 * scale).round() as u32).max(1),
+            ((self.ny as f64 * scale).round() as u32).max(1),
+            scale,
+        )
+    }
+
+    /// The cells a panel's pixels show: the `ix` of each pixel column and the `iy` of each
+    /// pixel row (top row first). A large grid draws only these, so a caller may hand only
+    /// their values ([`drawn_panel`](Self::drawn_panel)).
+    pub fn drawn_cells(&self) -> (Vec<usize>, Vec<usize>) {
+        let (pw, ph, scale) = self.panel_px();
+        let xs = (0..pw)
+            .map(|px| (((px as f64 + 0.5) / scale) as usize).min(self.nx - 1))
+            .collect();
+        let ys = (0..ph)
+            .map(|py| self.ny - 1 - (((py as f64 + 0.5) / scale) as usize).min(self.ny - 1))
+            .collect();
+        (xs, ys)
+    }
+
+    /// Adds a panel of the drawn cells only: `values[px * rows + py]` the value of cell
+    /// `(xs[px], ys[py])` of [`drawn_cells`](Self::drawn_cells). Panics if the length is not
+    /// `xs.len() · ys.len()`.
+    pub fn drawn_panel(&mut self, caption: &str, values: Vec<Option<f32>>) -> &mut Self {
+        let (pw, ph, _) = self.panel_px();
+        assert_eq!(values.len(), (pw * ph) as usize, "one value per pixel");
+        self.panels
+            .push((caption.to_string(), Panel::Drawn(values)));
+        self
+    }
+
+    /// Sets the colour scale's range (by default the least and largest value of the panels;
+    /// a caller of [`drawn_panel`](Self::drawn_panel) gives that of all cells).
+    pub fn range(&mut self, lo: f32, hi: f32) -> &mut Self {
+        self.range = Some((lo, hi));
+        self
     }
 
     /// Adds a panel: `values[ix * ny + iy]`. Panics if the length is not `nx · ny`.
     pub fn panel(&mut self, caption: &str, values: Vec<Option<f32>>) -> &mut Self {
         assert_eq!(values.len(), self.nx * self.ny, "one value per cell");
-        self.panels.push((caption.to_string(), values));
+        self.panels
+            .push((caption.to_string(), Panel::Cells(values)));
         self
     }
 
@@ -51,26 +109,23 @@ impl HeatMapGrid {
             path: path.display().to_string(),
             message,
         };
-        // Panel size: at most max_panel_px along the longer side, whole pixels per cell or
-        // whole cells per pixel.
-        let scale = self.max_panel_px as f64 / self.nx.max(self.ny) as f64;
-        let (pw, ph) = (
-            ((self.nx as f64 * scale).round() as u32).max(1),
-            ((self.ny as f64 * scale).round() as u32).max(1),
-        );
+        let (pw, ph, scale) = self.panel_px();
         let n = self.panels.len().max(1);
         let cols = self.columns.min(n);
         let rows = n.div_ceil(cols);
         let (cap, gap, head, bar) = (18u32, 8u32, 40u32, 50u32);
         let width = cols as u32 * (pw + gap) + gap;
         let height = head + rows as u32 * (ph + cap + gap) + bar;
-        let (lo, hi) = self
-            .panels
-            .iter()
-            .flat_map(|(_, v)| v.iter().flatten())
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            });
+        let (lo, hi) = self.range.unwrap_or_else(|| {
+            self.panels
+                .iter()
+                .flat_map(|(_, p)| match p {
+                    Panel::Cells(v) | Panel::Drawn(v) => v.iter().flatten(),
+                })
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                })
+        });
         let (lo, hi) = if lo.is_finite() {
             (lo, hi.max(lo + 1e-6))
         } else {
@@ -99,7 +154,11 @@ impl HeatMapGrid {
                 for py in 0..ph {
                     let ix = ((px as f64 + 0.5) / scale) as usize;
                     let iy = self.ny - 1 - (((py as f64 + 0.5) / scale) as usize).min(self.ny - 1);
-                    let col = match values[ix.min(self.nx - 1) * self.ny + iy] {
+                    let value = match values {
+                        Panel::Cells(v) => v[ix.min(self.nx - 1) * self.ny + iy],
+                        Panel::Drawn(v) => v[(px * ph + py) as usize],
+                    };
+                    let col = match value {
                         Some(v) => colour((v - lo) / (hi - lo)),
                         None => RGBColor(60, 60, 60),
                     };
@@ -180,5 +239,44 @@ mod tests {
         }
         h.save_png(&p).unwrap();
         assert!(std::fs::metadata(&p).unwrap().len() > 1000);
+    }
+
+    #[test]
+    fn drawn_panels_with_the_range_of_all_cells_draw_the_same_picture() {
+        let dir = tempfile::tempdir().unwrap();
+        // more cells than pixels (cells skipped), and fewer (cells repeated)
+        for (nx, ny) in [(700, 300), (20, 9)] {
+            let value = |k: usize, ix: usize, iy: usize| {
+                ((ix + 2 * iy) % 11 != 0).then_some((ix * 3 + iy * k) as f32 * 0.01)
+            };
+            let (mut full, mut drawn) = (
+                HeatMapGrid::new("V*", nx, ny),
+                HeatMapGrid::new("V*", nx, ny),
+            );
+            let (xs, ys) = drawn.drawn_cells();
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for k in 0..3 {
+                let cells: Vec<_> = (0..nx * ny).map(|c| value(k, c / ny, c % ny)).collect();
+                cells
+                    .iter()
+                    .flatten()
+                    .for_each(|&v| (lo, hi) = (lo.min(v), hi.max(v)));
+                full.panel(&format!("layer {k}"), cells);
+                let px: Vec<_> = xs
+                    .iter()
+                    .flat_map(|&ix| ys.iter().map(move |&iy| value(k, ix, iy)))
+                    .collect();
+                drawn.drawn_panel(&format!("layer {k}"), px);
+            }
+            drawn.range(lo, hi);
+            let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
+            full.save_png(&a).unwrap();
+            drawn.save_png(&b).unwrap();
+            assert_eq!(
+                std::fs::read(&a).unwrap(),
+                std::fs::read(&b).unwrap(),
+                "{nx} x {ny}"
+            );
+        }
     }
 }

@@ -1,4 +1,5 @@
-use crate::npy::write_npy;
+use crate::npy;
+use crate::states::{CHUNK, DenseArrays, StateArrays, for_chunks};
 use crate::{PolicyError, PolicyHeader, write_atomically};
 use rtqmdp_grid::Axis;
 use rtqmdp_mdp::{ActionInfo, FINAL_CODE, OUT_OF_DOMAIN_CODE};
@@ -114,18 +115,43 @@ pub fn export_numpy(
             ),
         });
     }
+    export_numpy_from(dir, header, &DenseArrays { values, policy })
+}
+
+/// [`export_numpy`] from `states`, chunk by chunk (a dense copy is never held).
+pub fn export_numpy_from(
+    dir: &Path,
+    header: &PolicyHeader,
+    states: &dyn StateArrays,
+) -> Result<Vec<PathBuf>, PolicyError> {
+    let n = header.space.len();
+    if states.len() != n {
+        return Err(PolicyError::Shape {
+            what: format!("{} states for a space of {n} cells", states.len()),
+        });
+    }
     let mut written = Vec::new();
     for (i, sub) in header.space.subspaces().iter().enumerate() {
         let range = header.space.range(i);
-        let v: Vec<f32> = values[range.clone()]
-            .iter()
-            .zip(&policy[range.clone()])
-            .map(|(&v, &p)| if p == OUT_OF_DOMAIN_CODE { f32::NAN } else { v })
-            .collect();
+        let shape = sub.shape();
         let vp = dir.join(format!("value_{}.npy", sub.name()));
-        write_npy(&vp, &sub.shape(), &v)?;
+        write_atomically(&vp, |w| {
+            w.write_all(&npy::header::<f32>(&shape))?;
+            let mut buf = Vec::with_capacity(4 * CHUNK);
+            for_chunks(states, range.clone(), |v, c| {
+                buf.clear();
+                for (&v, &p) in v.iter().zip(c) {
+                    let v = if p == OUT_OF_DOMAIN_CODE { f32::NAN } else { v };
+                    buf.extend_from_slice(&v.to_le_bytes());
+                }
+                w.write_all(&buf)
+            })
+        })?;
         let pp = dir.join(format!("policy_{}.npy", sub.name()));
-        write_npy(&pp, &sub.shape(), &policy[range])?;
+        write_atomically(&pp, |w| {
+            w.write_all(&npy::header::<u8>(&shape))?;
+            for_chunks(states, range.clone(), |_, c| w.write_all(c))
+        })?;
         written.extend([vp, pp]);
     }
     let gp = dir.join("grid.json");

@@ -1,4 +1,5 @@
 use crate::read::{AlignedBytes, read_aligned, sha256_hex};
+use crate::states::{DenseArrays, StateArrays, for_chunks};
 use crate::{PolicyError, write_atomically};
 use rtqmdp_grid::StateSpace;
 use rtqmdp_mdp::ActionInfo;
@@ -52,6 +53,21 @@ pub fn write_policy(
             ),
         });
     }
+    write_policy_from(path, header, &DenseArrays { values, policy })
+}
+
+/// [`write_policy`] from `states`, chunk by chunk (a dense copy is never held).
+pub fn write_policy_from(
+    path: &Path,
+    header: &PolicyHeader,
+    states: &dyn StateArrays,
+) -> Result<(), PolicyError> {
+    let n = header.space.len();
+    if states.len() != n {
+        return Err(PolicyError::Shape {
+            what: format!("{} states for a space of {n} cells", states.len()),
+        });
+    }
     let json = serde_json::to_vec(header).map_err(|e| PolicyError::Shape {
         what: e.to_string(),
     })?;
@@ -70,8 +86,9 @@ pub fn write_policy(
             w.write_all(b)
         };
         put(w, &head)?;
-        put(w, as_bytes(values))?;
-        put(w, policy)?;
+        // all values, then all codes: the states are visited twice
+        for_chunks(states, 0..n, |v, _| put(w, as_bytes(v)))?;
+        for_chunks(states, 0..n, |_, c| put(w, c))?;
         put(w, &[0u8; 4][..tail_pad])?;
         w.write_all(&crc.finalize().to_le_bytes())
     })

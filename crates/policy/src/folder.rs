@@ -19,7 +19,9 @@
 //! policies.)
 
 use crate::read::file_digest;
-use crate::{PolicyError, PolicyFile, PolicyHeader, export_numpy, write_atomically, write_policy};
+use crate::{
+    PolicyError, PolicyFile, PolicyHeader, export_numpy_from, write_atomically, write_policy_from,
+};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -133,14 +135,13 @@ pub enum Contents {
 }
 
 /// A complete solve to write with [`SolveFolder::write`].
-#[derive(Debug, Clone, Copy)]
+#[derive(Clone, Copy)]
 pub struct SolveRecord<'a> {
     /// The policy header (its `solve` field is also written as `solve.json`).
     pub header: &'a PolicyHeader,
-    /// V\* by global state.
-    pub values: &'a [f32],
-    /// π\* codes by global state.
-    pub policy: &'a [u8],
+    /// V\* and π\* codes by global state (handed out chunk by chunk:
+    /// [`DenseArrays`](crate::DenseArrays) for dense vectors).
+    pub states: &'a dyn crate::StateArrays,
     /// Why value iteration stopped, as the solver prints it (`converged`, …).
     pub stop_reason: &'a str,
     /// Sweeps done.
@@ -595,9 +596,9 @@ impl SolveFolder {
             o.insert("sweeps".into(), rec.sweeps.into());
         }
         let header = &header;
-        write_policy(&self.policy_path(), header, rec.values, rec.policy)?;
+        write_policy_from(&self.policy_path(), header, rec.states)?;
         let mut written = vec![self.policy_path()];
-        written.extend(export_numpy(&self.dir, header, rec.values, rec.policy)?);
+        written.extend(export_numpy_from(&self.dir, header, rec.states)?);
         let solve = serde_json::to_vec_pretty(&header.solve).map_err(|e| PolicyError::Shape {
             what: e.to_string(),
         })?;

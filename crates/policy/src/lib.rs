@@ -23,16 +23,18 @@ mod folder;
 pub mod mdp_export;
 pub mod npy;
 mod read;
+mod states;
 
 pub use atomic::{faults, write_atomically, write_bytes_atomically};
 pub use error::PolicyError;
-pub use export::{GridJson, export_numpy};
+pub use export::{GridJson, export_numpy, export_numpy_from};
 pub use file::{
     FORMAT_VERSION, MAX_POLICY_BYTES, PolicyFile, PolicyHeader, VerifiedLayout, verify_bytes,
-    write_policy,
+    write_policy, write_policy_from,
 };
 pub use folder::{
     CHECKPOINT_FILE, Contents, GRID_FILE, MANIFEST_FILE, MANIFEST_FORMAT, Manifest, ManifestEntry,
     POLICY_FILE, Plan, Request, Reused, SOLVE_FILE, SolveFolder, SolveRecord,
 };
 pub use read::{file_digest, open_regular, sha256_hex};
+pub use states::{CHUNK, DenseArrays, StateArrays};

@@ -44,8 +44,10 @@ fn write(
     SolveFolder::new(dir)
         .write(&SolveRecord {
             header: &h,
-            values: &values,
-            policy: &policy,
+            states: &rtqmdp_policy::DenseArrays {
+                values: &values,
+                policy: &policy,
+            },
             stop_reason: stop,
             sweeps: 7,
             written_by: by,

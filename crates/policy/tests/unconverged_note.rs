@@ -19,8 +19,10 @@ fn write(dir: &Path, stop: &str) {
     SolveFolder::new(dir)
         .write(&SolveRecord {
             header: &header,
-            values: &[0.0, 1.0],
-            policy: &[0, 0],
+            states: &rtqmdp_policy::DenseArrays {
+                values: &[0.0, 1.0],
+                policy: &[0, 0],
+            },
             stop_reason: stop,
             sweeps: 1,
             written_by: "solve",

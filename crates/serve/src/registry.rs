@@ -7,7 +7,7 @@ use crate::policy::{Decider, Served};
 use crate::request::RobotBall;
 use rtqmdp_decide::ParticleTask;
 use rtqmdp_mdp::{Backup, Model, StencilBackup, SweepMode};
-use rtqmdp_policy::PolicyFile;
+use rtqmdp_policy::{PolicyFile, StateArrays};
 use rtqmdp_tasks::{
     BallEstimate, KeeperConfig, KeeperTask, NavigateConfig, NavigateTask, ReturnConfig, ReturnTask,
     TaskError,
@@ -111,12 +111,13 @@ pub trait ServedTask: ParticleTask + Model + Send + Sync + Sized + 'static {
         config
     }
 
-    /// Figures a solve writes into its folder `dir` beside its files, from V\* (`values`):
-    /// the map task's heat map per heading layer. Returns the files written.
+    /// Figures a solve writes into its folder `dir` beside its files, from V\* and π\* of every
+    /// state (`states`, handed out chunk by chunk): the map task's heat map per heading layer.
+    /// Returns the files written.
     fn figures(
         &self,
         _dir: &std::path::Path,
-        _values: &[f32],
+        _states: &dyn StateArrays,
     ) -> Result<Vec<std::path::PathBuf>, ServeError> {
         Ok(Vec::new())
     }
@@ -249,7 +250,7 @@ impl ServedTask for NavigateTask {
         NavigateTask::new(config)
     }
     fn with_backup<R>(&self, f: impl FnOnce(&dyn Backup) -> R) -> Result<R, TaskError> {
-        Ok(f(self.backup()))
+        Ok(f(self.backup()?))
     }
     fn solve_facts(&self) -> (serde_json::Value, Option<String>) {
         let r = self.reachability();
@@ -258,10 +259,10 @@ impl ServedTask for NavigateTask {
     fn figures(
         &self,
         dir: &std::path::Path,
-        values: &[f32],
+        states: &dyn StateArrays,
     ) -> Result<Vec<std::path::PathBuf>, ServeError> {
         let path = dir.join("value_heatmap.png");
-        crate::figures::navigate_heat_map(self, values, &path)?;
+        crate::figures::navigate_heat_map(self, states, &path)?;
         Ok(vec![path])
     }
     fn recorded_config(&self, _config: NavigateConfig) -> NavigateConfig {

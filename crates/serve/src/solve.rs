@@ -11,7 +11,9 @@ use rtqmdp_mdp::{
     Backup, Checkpoint, Checkpointer, Model, Observer, Solution, StopReason, SweepMode,
     ValueIteration,
 };
-use rtqmdp_policy::{Manifest, PolicyHeader, Request, Reused, SolveFolder, SolveRecord};
+use rtqmdp_policy::{
+    Manifest, PolicyHeader, Request, Reused, SolveFolder, SolveRecord, StateArrays,
+};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -329,10 +331,15 @@ impl<T: ServedTask> Job<'_, T> {
             extra,
         );
         let files = task.recorded_files();
-        folder.write(&SolveRecord {
-            header: &header,
+        // the dense files, expanded chunk by chunk from the backup's vectors
+        let states = Expanded {
+            backup,
             values: &solution.values,
             policy: &solution.policy,
+        };
+        folder.write(&SolveRecord {
+            header: &header,
+            states: &states,
             stop_reason: &solution.stop_reason.to_string(),
             sweeps: solution.sweeps as u64,
             written_by: &s.written_by,
@@ -350,7 +357,7 @@ impl<T: ServedTask> Job<'_, T> {
             solution.seconds,
             folder.dir().display()
         ));
-        for f in task.figures(folder.dir(), &solution.values)? {
+        for f in task.figures(folder.dir(), &states)? {
             sink.note(&format!("wrote {}", f.display()));
         }
         if let Some(w) = warning {
@@ -362,6 +369,24 @@ impl<T: ServedTask> Job<'_, T> {
             save(&solution)?;
         }
         Ok(solution)
+    }
+}
+
+/// A solve's vectors over its backup's states as [`StateArrays`] of the model's whole state
+/// space ([`Backup::expand`], chunk by chunk).
+struct Expanded<'a, B: Backup + ?Sized> {
+    backup: &'a B,
+    values: &'a [f32],
+    policy: &'a [u8],
+}
+
+impl<B: Backup + ?Sized> StateArrays for Expanded<'_, B> {
+    fn len(&self) -> usize {
+        self.backup.dense_states()
+    }
+    fn fill(&self, start: usize, values: &mut [f32], codes: &mut [u8]) {
+        self.backup
+            .expand(self.values, self.policy, start, values, codes);
     }
 }
 
@@ -571,7 +596,7 @@ pub fn policy_header<M: Model + ?Sized>(
     let mut info = serde_json::json!({
         "task": task,
         "config_hash": config_hash,
-        "states": s.values.len(),
+        "states": model.space().len(),
         "actions": model.n_actions(),
         "sweeps": s.sweeps,
         "max_change": s.max_change,
@@ -582,6 +607,10 @@ pub fn policy_header<M: Model + ?Sized>(
         "mode": s.mode,
         "discount": model.discount(),
     });
+    if s.values.len() != model.space().len() {
+        // a backup over a compact index of the states in the domain
+        info["swept_states"] = s.values.len().into();
+    }
     if let (Some(o), serde_json::Value::Object(e)) = (info.as_object_mut(), extra) {
         o.extend(e);
     }

@@ -23,7 +23,9 @@ use crate::transitions::PoseStencils;
 use rtqmdp_filter::{FilterSettings, LidarFilterConfig};
 use rtqmdp_grid::{Axis, GridSpace, StateSpace};
 use rtqmdp_map::{FreeSpaceMap, LidarConfig, Occupancy, OccupancyMap, distance_transform};
-use rtqmdp_mdp::{ActionInfo, CellKind, Model, StencilBackup, StencilModel, Successor};
+use rtqmdp_mdp::{
+    ActionInfo, CellKind, Model, StateKindsBuilder, StencilBackup, StencilModel, Successor,
+};
 use rtqmdp_world::{
     ActionConfig, MapWorld, MotionNoiseConfig, Pose, World, WorldConfig, wrap_angle,
 };
@@ -320,7 +322,11 @@ pub struct NavigateTask {
     config: NavigateConfig,
     map: OccupancyMap,
     world: World,
-    backup: StencilBackup,
+    /// The MDP: kinds a bit per state, rewards per x-y cell, the stencils.
+    model: StencilModel,
+    /// Its compiled Bellman operator, built by the first [`backup`](NavigateTask::backup)
+    /// (a task opened for decisions never builds it).
+    backup: std::sync::OnceLock<StencilBackup>,
     /// Goal in mm, mm, rad.
     goal: [f64; 3],
     hash: String,
@@ -406,7 +412,7 @@ impl NavigateTask {
         // The obstacle cell's half-width, and the disc centre's distance from its cell centre.
         let margin = r / 2.0;
         let half_cell = PI / nt as f64;
-        let mut kinds = Vec::with_capacity(w * h * nt);
+        let mut kinds = StateKindsBuilder::with_capacity(w * h * nt);
         let mut finals = 0usize;
         let gx = goal[0];
         let gy = goal[1];
@@ -481,20 +487,20 @@ impl NavigateTask {
             grid,
             world.actions.len(),
             stencils.to_lists(),
-            kinds,
+            kinds.finish(),
             landing,
             (-step - collision) as f32,
             c.discount,
             0.0,
         )?;
-        let backup = StencilBackup::new(model)?;
         let hash = Self::config_hash_with_map(&config, &map)?;
         Ok(Self {
             goal: [goal[0] * MM, goal[1] * MM, goal[2]],
             config,
             map,
             world,
-            backup,
+            model,
+            backup: std::sync::OnceLock::new(),
             hash,
         })
     }
@@ -515,13 +521,37 @@ impl NavigateTask {
     pub fn world(&self) -> &World {
         &self.world
     }
-    /// The compiled Bellman operator the solver sweeps.
-    pub fn backup(&self) -> &StencilBackup {
-        &self.backup
+    /// The compiled Bellman operator the solver sweeps, built on the first call (its sparse
+    /// Jacobi layout; the sweep buffers are allocated by the first sweep). Its states are the
+    /// compact index of the states in the domain: [`Backup::to_dense`](rtqmdp_mdp::Backup::to_dense)
+    /// or [`Backup::expand`](rtqmdp_mdp::Backup::expand) give a solution over the task's states.
+    pub fn backup(&self) -> Result<&StencilBackup, TaskError> {
+        if let Some(b) = self.backup.get() {
+            return Ok(b);
+        }
+        let b = StencilBackup::new(self.model.clone())?;
+        Ok(self.backup.get_or_init(|| b))
+    }
+    /// Solves the task with `vi` through its [`backup`](Self::backup) and returns V\* and π\*
+    /// over all the task's states (a dense copy of the compact solution: for small maps, tests
+    /// and examples; a solve folder is written chunk by chunk instead).
+    pub fn solve_dense(
+        &self,
+        vi: &rtqmdp_mdp::ValueIteration,
+    ) -> Result<rtqmdp_mdp::Solution, TaskError> {
+        use rtqmdp_mdp::Backup;
+        let b = self.backup()?;
+        let mut sol = vi.solve(b)?;
+        (sol.values, sol.policy) = b.to_dense(&sol.values, &sol.policy);
+        Ok(sol)
+    }
+    /// The MDP as a stencil model (the kinds of the states, the rewards, the stencils).
+    pub fn model(&self) -> &StencilModel {
+        &self.model
     }
     /// The pose grid (x, y in mm; θ in degrees).
     pub fn grid(&self) -> &GridSpace {
-        self.backup.model().space().subspace(0)
+        self.model.space().subspace(0)
     }
 
     /// How much of the free space can reach the goal at all: a flood fill from the goal's
@@ -532,8 +562,8 @@ impl NavigateTask {
     /// sufficient (a gap may be passable only at some headings), so the share is a lower
     /// bound of the states that cannot reach the goal.
     pub fn reachability(&self) -> Reachability {
-        let [nx, ny, nt] = self.backup.model().dims();
-        let model = self.backup.model();
+        let [nx, ny, nt] = self.model.dims();
+        let model = &self.model;
         let kind = |ix: usize, iy: usize, it: usize| model.cell_kind((ix * ny + iy) * nt + it);
         let mut open = vec![false; nx * ny];
         let mut reached = vec![false; nx * ny];
@@ -669,7 +699,7 @@ impl NavigateTask {
     }
     /// Reward of landing in x-y cell `(ix, iy)` (the step and the obstacle penalty).
     pub fn landing_reward(&self, ix: usize, iy: usize) -> f64 {
-        self.backup.model().landing_reward(ix, iy) as f64
+        self.model.landing_reward(ix, iy) as f64
     }
     /// Whether a continuous pose (mm, rad) is within the goal's tolerances.
     pub fn is_final(&self, pose: &Pose) -> bool {
@@ -760,7 +790,7 @@ fn world_config(c: &NavigateConfig) -> Result<WorldConfig, TaskError> {
 
 impl Model for NavigateTask {
     fn space(&self) -> &StateSpace {
-        self.backup.model().space()
+        self.model.space()
     }
     fn n_actions(&self) -> usize {
         self.world.actions.len()
@@ -772,9 +802,9 @@ impl Model for NavigateTask {
         self.config.discount
     }
     fn cell_kind(&self, s: usize) -> CellKind {
-        self.backup.model().cell_kind(s)
+        self.model.cell_kind(s)
     }
     fn successors(&self, s: usize, a: usize, visit: &mut dyn FnMut(Successor, f32, f32)) {
-        self.backup.model().successors(s, a, visit)
+        self.model.successors(s, a, visit)
     }
 }

@@ -5,7 +5,7 @@
 
 use rtqmdp_decide::{Belief, Choice, ParticleTask, RealTimeQmdp, RtConfig, Solved};
 use rtqmdp_map::{Occupancy, OccupancyMap};
-use rtqmdp_mdp::{CellKind, ExplicitBackup, Model, Solution, SweepMode, ValueIteration};
+use rtqmdp_mdp::{Backup, CellKind, ExplicitBackup, Model, Solution, SweepMode, ValueIteration};
 use rtqmdp_tasks::NavigateTask;
 use rtqmdp_tasks::navigate::{Footprint, NavigateConfig, parse_goal};
 use rtqmdp_world::Pose;
@@ -32,17 +32,24 @@ fn config() -> NavigateConfig {
 }
 
 fn solve(task: &NavigateTask) -> Solution {
-    ValueIteration::default()
-        .tolerance(1e-4)
-        .solve(task.backup())
-        .unwrap()
+    dense(task, ValueIteration::default().tolerance(1e-4))
+}
+
+/// A solve by the task's stencil backup, its compact vectors expanded over the whole grid.
+fn dense(task: &NavigateTask, vi: ValueIteration) -> Solution {
+    let b = task.backup().unwrap();
+    let mut sol = vi.solve(b).unwrap();
+    assert_eq!(sol.values.len(), b.n_states());
+    assert!(b.n_states() < task.space().len());
+    (sol.values, sol.policy) = b.to_dense(&sol.values, &sol.policy);
+    sol
 }
 
 #[test]
 fn occupied_cells_are_out_of_the_domain_and_the_goal_is_final() {
     let map = corridor();
     let task = NavigateTask::with_map(config(), map.clone()).unwrap();
-    let [nx, ny, nt] = task.backup().model().dims();
+    let [nx, ny, nt] = task.model().dims();
     assert_eq!((nx, ny, nt), (60, 20, 12));
     for ix in 0..nx {
         for iy in 0..ny {
@@ -74,12 +81,13 @@ fn the_stencil_backup_equals_the_explicit_model_and_v_decreases_away_from_the_go
         .unwrap();
     assert_eq!(fast.values, slow.values);
     assert_eq!(fast.policy, slow.policy);
-    let jacobi = ValueIteration::default()
-        .tolerance(1e-4)
-        .mode(SweepMode::Jacobi)
-        .threads(2)
-        .solve(task.backup())
-        .unwrap();
+    let jacobi = dense(
+        &task,
+        ValueIteration::default()
+            .tolerance(1e-4)
+            .mode(SweepMode::Jacobi)
+            .threads(2),
+    );
     let worst = fast
         .values
         .iter()
@@ -105,7 +113,7 @@ fn the_stencil_backup_equals_the_explicit_model_and_v_decreases_away_from_the_go
     );
     assert_eq!(jacobi.policy, slow_jacobi.policy);
 
-    let [_, ny, nt] = task.backup().model().dims();
+    let [_, ny, nt] = task.model().dims();
     // Heading cell of θ = 0 (east, towards the goal): cells centred on -180 + 30 (k + 0.5).
     let east = (0..nt)
         .find(|&it| task.grid().axes()[2].centre(it).abs() < 16.0)
@@ -269,7 +277,7 @@ fn the_shipped_office_map_builds_and_bad_configurations_are_refused() {
         width: 0.2,
     };
     let t = NavigateTask::new(r).unwrap();
-    let [_, ny, nt] = t.backup().model().dims();
+    let [_, ny, nt] = t.model().dims();
     let axis = &t.grid().axes()[2];
     let cell = |x: f64, y: f64, deg: f64| {
         let it = axis.locate(deg).unwrap();

@@ -1,7 +1,7 @@
 //! The return task on the compiled stencil backup gives the same solution as its explicit
 //! model, bit for bit, in both sweep modes, one block or several, 1 or 2 threads.
 
-use rtqmdp_mdp::{ExplicitBackup, StencilBackup, SweepMode, ValueIteration};
+use rtqmdp_mdp::{Backup, ExplicitBackup, StencilBackup, SweepMode, ValueIteration};
 use rtqmdp_tasks::{ReturnConfig, ReturnTask};
 
 #[test]
@@ -27,14 +27,16 @@ fn the_stencil_backup_equals_the_explicit_return_model() {
             let a = vi.solve(&explicit).unwrap();
             let b = vi.solve(&stencil).unwrap();
             assert_eq!(a.sweeps, b.sweeps, "{mode:?}");
+            // the stencil backup's compact index of the states in the domain, expanded
+            let (values, policy) = stencil.to_dense(&b.values, &b.policy);
             assert!(
                 a.values
                     .iter()
-                    .zip(&b.values)
+                    .zip(&values)
                     .all(|(x, y)| x.to_bits() == y.to_bits()),
                 "{mode:?}: values differ"
             );
-            assert_eq!(a.policy, b.policy, "{mode:?}");
+            assert_eq!(a.policy, policy, "{mode:?}");
         }
     }
 }

@@ -9,7 +9,9 @@ use crate::{Backup, MdpError, SweepMode};
 use rayon::prelude::*;
 use std::sync::Mutex;
 
-/// The compiled Bellman operator of a [`StencilModel`] (see the [module docs](super)).
+/// The compiled Bellman operator of a [`StencilModel`] (see the [module docs](super)). Its
+/// states are the model's states in the domain, by their compact index
+/// ([`StateKinds::compact`](super::StateKinds::compact)): a solve's vectors hold only those.
 pub struct StencilBackup {
     pub(super) model: StencilModel,
     /// Padding in x-y cells on every border.
@@ -20,14 +22,17 @@ pub struct StencilBackup {
     pub(super) starts: Vec<usize>,
     offsets: Vec<isize>,
     pub(super) probs: Vec<f64>,
-    /// 0 regular, 1 final, 2 out of the domain.
-    pub(super) kinds: Vec<u8>,
-    pub(super) fixed: Vec<f32>,
-    /// `r + γ V` of any out-of-domain landing.
+    /// `slice_start[ix]`: the compact index of the first state in the domain of x-slice `ix`
+    /// (`nx + 1` entries).
+    pub(super) slice_start: Vec<usize>,
+    /// `r + γ V` read at a cell out of the domain (see [`u_at`](Self::u_at)).
     u_out: f64,
-    /// The previous sweep's padded `u`, and the Gauss–Seidel blocks' working copies.
+    /// Cells of the Gauss–Seidel padded array `(nx + 2 pad) · pny · nt`.
+    gs_len: usize,
+    /// The previous sweep's padded `u` of the Gauss–Seidel kernel, and its blocks' working
+    /// copies: allocated by the first Gauss–Seidel sweep (a Jacobi solve never holds them).
     buffers: Mutex<(Vec<f64>, GsBlocks)>,
-    /// The heading-major layout of the Jacobi kernel (see [`Lanes`]).
+    /// The sparse heading-major layout of the Jacobi kernel (see [`Lanes`]).
     pub(super) lanes: Lanes,
     /// Which instruction set the Jacobi kernel runs with.
     pub(super) simd: Simd,
@@ -45,11 +50,10 @@ struct GsBlocks {
 }
 
 impl StencilBackup {
-    /// Compiles `model`: stencils into flat offsets of the padded array, the two padded
-    /// buffers (allocated here, once).
+    /// Compiles `model`: stencils into flat offsets of the padded arrays, the sparse layout of
+    /// the Jacobi kernel. The sweep buffers are allocated by the first sweep of each mode.
     pub fn new(model: StencilModel) -> Result<Self, MdpError> {
         let [nx, ny, nt] = model.dims;
-        let m = model.n_actions;
         let pad = model
             .stencils
             .iter()
@@ -65,7 +69,7 @@ impl StencilBackup {
             });
         }
         let pny = ny + 2 * pad;
-        let len = (nx + 2 * pad)
+        let gs_len = (nx + 2 * pad)
             .checked_mul(pny)
             .and_then(|c| c.checked_mul(nt))
             .ok_or(MdpError::BadParameter {
@@ -73,7 +77,7 @@ impl StencilBackup {
                 expected: "a padded grid that fits in memory",
                 got: format!("{nx} x {ny} x {nt} with padding {pad}"),
             })?;
-        let mut starts = Vec::with_capacity(nt * m + 1);
+        let mut starts = Vec::with_capacity(model.stencils.len() + 1);
         let (mut offsets, mut probs) = (Vec::new(), Vec::new());
         starts.push(0);
         for st in &model.stencils {
@@ -86,37 +90,22 @@ impl StencilBackup {
             }
             starts.push(offsets.len());
         }
-        let kinds: Vec<u8> = model
-            .kinds
-            .iter()
-            .map(|k| match k {
-                CellKind::Regular => 0,
-                CellKind::Final(_) => 1,
-                CellKind::OutOfDomain => 2,
-            })
-            .collect();
-        let fixed = model
-            .kinds
-            .iter()
-            .map(|k| match k {
-                CellKind::Final(v) => *v,
-                CellKind::OutOfDomain => model.out_value,
-                CellKind::Regular => 0.0,
-            })
+        let slice_start = (0..=nx)
+            .map(|ix| model.kinds.compact_from(ix * ny * nt))
             .collect();
         let u_out = model.out_reward as f64 + model.discount * model.out_value as f64;
-        let lanes = Lanes::new(&model, &kinds, pad, u_out)?;
+        let lanes = Lanes::new(&model, pad)?;
         Ok(Self {
             pad,
             pny,
             starts,
             offsets,
             probs,
-            kinds,
-            fixed,
+            slice_start,
             u_out,
+            gs_len,
             buffers: Mutex::new((
-                vec![u_out; len],
+                Vec::new(),
                 GsBlocks {
                     slices: 0,
                     copies: Vec::new(),
@@ -131,6 +120,12 @@ impl StencilBackup {
     /// Mean number of entries of a stencil (successors per state-action backup).
     pub fn mean_stencil_len(&self) -> f64 {
         self.offsets.len() as f64 / (self.starts.len() - 1).max(1) as f64
+    }
+
+    /// The Jacobi kernel's sparse layout: its stored segments and the heap bytes it holds
+    /// once swept (its `u` included).
+    pub fn jacobi_layout(&self) -> (usize, usize) {
+        self.lanes.size()
     }
 
     /// The model.
@@ -149,35 +144,85 @@ impl StencilBackup {
         self.pny * self.model.dims[2]
     }
 
-    /// `u = r + γ v` of state `s` (in x-y cell `xy`) for the padded array.
+    /// `u = r + γ V` read at x-y cell `xy` of a state with value `v`, or at a cell out of the
+    /// domain (off the grid, or a state out of the domain) when `v` is `None`.
+    ///
+    /// **The one place that says what a read out of the domain gives** (`r_out + γ V_out`):
+    /// every padded array is written from here (the Gauss–Seidel array's cells, the Jacobi
+    /// layout's stored segments with their halos, [`q_values`](Backup::q_values)), and their
+    /// padding and the Jacobi layout's shared constant segment hold
+    /// [`out_read`](Self::out_read).
     #[inline]
-    pub(super) fn u_of(&self, s: usize, xy: usize, v: f32) -> f64 {
-        if self.kinds[s] == 2 {
-            self.u_out
-        } else {
-            self.model.landing_reward[xy] as f64 + self.model.discount * v as f64
+    pub(super) fn u_at(&self, xy: usize, v: Option<f32>) -> f64 {
+        match v {
+            Some(v) => self.model.landing_reward[xy] as f64 + self.model.discount * v as f64,
+            None => self.out_read(),
         }
     }
 
-    /// Writes `u` of every state into the padded `prev` (padding cells stay constant).
+    /// What the padding of the padded arrays holds: the read of a cell out of the domain (see
+    /// [`u_at`](Self::u_at)).
+    #[inline]
+    pub(super) fn out_read(&self) -> f64 {
+        self.u_out
+    }
+
+    /// Writes `u` of every state into the padded `prev` (padding cells stay constant); `v`
+    /// over the compact index.
     fn fill(&self, v: &[f32], prev: &mut [f64]) {
-        let [_, ny, nt] = self.model.dims;
+        let [nx, ny, nt] = self.model.dims;
         let sl = self.slice_len();
         let skip = self.pad * sl;
-        let nx = self.model.dims[0];
+        let kinds = &self.model.kinds;
         prev[skip..skip + nx * sl]
             .par_chunks_mut(sl)
             .enumerate()
             .for_each(|(ix, slice)| {
+                let mut i = self.slice_start[ix];
                 for iy in 0..ny {
                     let xy = ix * ny + iy;
                     let b = (iy + self.pad) * nt;
                     for it in 0..nt {
-                        let s = xy * nt + it;
-                        slice[b + it] = self.u_of(s, xy, v[s]);
+                        let val = kinds.is_in_domain(xy * nt + it).then(|| {
+                            i += 1;
+                            v[i - 1]
+                        });
+                        slice[b + it] = self.u_at(xy, val);
                     }
                 }
             });
+    }
+
+    /// Runs `f(block, vn, pn, extra)` on every block of `slices` x-slices in parallel, `vn`
+    /// and `pn` the block's part of the compact vectors and `extra[block]` its own working
+    /// data (one per block); returns the max of the results. No allocation.
+    pub(super) fn par_blocks<E: Send>(
+        &self,
+        b0: usize,
+        slices: usize,
+        vn: &mut [f32],
+        pn: &mut [u8],
+        extra: &mut [E],
+        f: &(dyn Fn(usize, &mut [f32], &mut [u8], &mut E) -> f32 + Sync),
+    ) -> f32 {
+        let nx = self.model.dims[0];
+        match extra.len() {
+            0 => 0.0,
+            1 => f(b0, vn, pn, &mut extra[0]),
+            nb => {
+                let mid = nb / 2;
+                let at = |b: usize| self.slice_start[(b * slices).min(nx)];
+                let cut = at(b0 + mid) - at(b0);
+                let (va, vb) = vn.split_at_mut(cut);
+                let (pa, pb) = pn.split_at_mut(cut);
+                let (ea, eb) = extra.split_at_mut(mid);
+                let (x, y) = rayon::join(
+                    || self.par_blocks(b0, slices, va, pa, ea, f),
+                    || self.par_blocks(b0 + mid, slices, vb, pb, eb, f),
+                );
+                x.max(y)
+            }
+        }
     }
 
     /// Best (Q, action) of state `s` at padded base `base`, reading `u` through `read`.
@@ -235,12 +280,14 @@ impl StencilBackup {
         (best as f32, best_a)
     }
 
-    /// Backs up the states of x-slices `ix0..` (as many as `vn` holds) in place in `copy`, the
-    /// block's working copy of the padded `u` from padded index `lo` on (see [`GsBlocks`]),
-    /// state by state in index order (Gauss–Seidel).
+    /// Backs up the states of x-slices `ix0..ix1` in place in `copy`, the block's working copy
+    /// of the padded `u` from padded index `lo` on (see [`GsBlocks`]), state by state in index
+    /// order (Gauss–Seidel); `vn`, `pn` the block's part of the compact vectors.
+    #[allow(clippy::too_many_arguments)]
     fn run_block(
         &self,
         ix0: usize,
+        ix1: usize,
         v: &[f32],
         copy: &mut [f64],
         lo: usize,
@@ -248,17 +295,24 @@ impl StencilBackup {
         pn: &mut [u8],
     ) -> f32 {
         let [_, ny, nt] = self.model.dims;
-        let first = ix0 * ny * nt;
+        let kinds = &self.model.kinds;
+        let finals = kinds.finals();
+        let c0 = self.slice_start[ix0];
+        let mut next_final = finals.partition_point(|&(j, _)| j < c0);
+        let mut i = c0;
         let mut max_change = 0.0f32;
-        for (i, (vo, po)) in vn.iter_mut().zip(pn.iter_mut()).enumerate() {
-            let s = first + i;
-            if self.kinds[s] != 0 {
-                *vo = self.fixed[s];
-                *po = if self.kinds[s] == 1 {
-                    FINAL_CODE
-                } else {
-                    OUT_OF_DOMAIN_CODE
-                };
+        for s in ix0 * ny * nt..ix1 * ny * nt {
+            if !kinds.is_in_domain(s) {
+                continue;
+            }
+            let li = i - c0;
+            i += 1;
+            if let Some(&(j, value)) = finals.get(next_final)
+                && j == i - 1
+            {
+                vn[li] = value;
+                pn[li] = FINAL_CODE;
+                next_final += 1;
                 continue;
             }
             let it = s % nt;
@@ -272,10 +326,10 @@ impl StencilBackup {
                 // cells in x and y (the padding) to a heading cell < nt, so `j` lies inside it.
                 unsafe { *c.get_unchecked(j) }
             });
-            copy[base + it] = self.u_of(s, xy, val);
-            *vo = val;
-            *po = a;
-            max_change = max_change.max((val - v[s]).abs());
+            copy[base + it] = self.u_at(xy, Some(val));
+            vn[li] = val;
+            pn[li] = a;
+            max_change = max_change.max((val - v[i - 1]).abs());
         }
         max_change
     }
@@ -283,19 +337,35 @@ impl StencilBackup {
 
 impl Backup for StencilBackup {
     fn n_states(&self) -> usize {
-        self.kinds.len()
+        self.model.kinds.in_domain()
     }
     fn n_actions(&self) -> usize {
         self.model.n_actions
     }
-    fn cell_kind(&self, s: usize) -> CellKind {
-        self.model.kinds[s]
+    fn cell_kind(&self, i: usize) -> CellKind {
+        self.model.kinds.kind_compact(i)
     }
     fn out_of_domain_value(&self) -> f32 {
         self.model.out_value
     }
     fn supports(&self, _mode: SweepMode) -> bool {
         true
+    }
+    fn dense_states(&self) -> usize {
+        self.model.kinds.len()
+    }
+
+    fn expand(&self, v: &[f32], policy: &[u8], start: usize, values: &mut [f32], codes: &mut [u8]) {
+        let kinds = &self.model.kinds;
+        let mut i = kinds.compact_from(start);
+        for (k, (vo, co)) in values.iter_mut().zip(codes.iter_mut()).enumerate() {
+            if kinds.is_in_domain(start + k) {
+                (*vo, *co) = (v[i], policy[i]);
+                i += 1;
+            } else {
+                (*vo, *co) = (self.model.out_value, OUT_OF_DOMAIN_CODE);
+            }
+        }
     }
 
     fn sweep(&self, mode: SweepMode, v: &[f32], v_next: &mut [f32], policy: &mut [u8]) -> f32 {
@@ -310,6 +380,10 @@ impl Backup for StencilBackup {
                     .lock()
                     .unwrap_or_else(std::sync::PoisonError::into_inner);
                 let (prev, blocks) = &mut *guard;
+                if prev.is_empty() {
+                    // Once, on the first Gauss–Seidel sweep.
+                    *prev = vec![self.out_read(); self.gs_len];
+                }
                 self.fill(v, prev);
                 let prev: &[f64] = prev;
                 let slices = (block / per_slice).max(1).min(nx);
@@ -320,31 +394,38 @@ impl Backup for StencilBackup {
                         .collect();
                     blocks.slices = slices;
                 }
-                v_next
-                    .par_chunks_mut(slices * per_slice)
-                    .zip(policy.par_chunks_mut(slices * per_slice))
-                    .zip(blocks.copies.par_iter_mut())
-                    .enumerate()
-                    .map(|(c, ((vn, pn), copy))| {
+                self.par_blocks(
+                    0,
+                    slices,
+                    v_next,
+                    policy,
+                    &mut blocks.copies,
+                    &|c, vn, pn, copy| {
                         // Padded slice `c · slices` is grid slice `c · slices − pad`.
                         let lo = c * slices * sl;
                         let len = copy.len();
                         copy.copy_from_slice(&prev[lo..lo + len]);
-                        self.run_block(c * slices, v, copy, lo, vn, pn)
-                    })
-                    .reduce(|| 0.0, f32::max)
+                        let ix0 = c * slices;
+                        self.run_block(ix0, (ix0 + slices).min(nx), v, copy, lo, vn, pn)
+                    },
+                )
             }
         }
     }
 
-    fn q_values(&self, s: usize, v: &[f32], out: &mut [f32]) {
+    fn q_values(&self, i: usize, v: &[f32], out: &mut [f32]) {
         let [_, ny, nt] = self.model.dims;
+        let kinds = &self.model.kinds;
+        let s = kinds.dense(i);
         for (a, o) in out.iter_mut().enumerate() {
             let mut q = 0.0f64;
             for e in self.model.stencil(s % nt, a) {
                 let u = match self.model.target(s, e) {
-                    Some(j) => self.u_of(j, j / (ny * nt) * ny + (j / nt) % ny, v[j]),
-                    None => self.u_out,
+                    Some(j) => self.u_at(
+                        j / (ny * nt) * ny + (j / nt) % ny,
+                        kinds.compact(j).map(|c| v[c]),
+                    ),
+                    None => self.u_at(0, None),
                 };
                 q += e.p as f64 * u;
             }

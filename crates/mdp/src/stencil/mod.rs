@@ -1,6 +1,7 @@
 //! The stencil model of translation-invariant pose-grid tasks and its compiled Bellman
-//! operator: [`StencilModel`] (in `model.rs`), [`StencilBackup`] (the padded array and the
-//! scalar Gauss–Seidel kernel, in `backup.rs`) and its vectorised Jacobi kernel (`simd.rs`).
+//! operator: [`StencilModel`] (in `model.rs`) with its states' kinds ([`StateKinds`], in
+//! `kinds.rs`), [`StencilBackup`] (the padded array and the scalar Gauss–Seidel kernel, in
+//! `backup.rs`) and its vectorised Jacobi kernel over a sparse layout (`simd.rs`).
 //! [`CsrBackup`], for any [`Model`](crate::Model) compiled once into successor lists, lives in
 //! its own module and is re-exported here for the old path.
 //!
@@ -18,23 +19,49 @@
 //! the destination x-y cell, or [`StencilModel::out_reward`] when it lands out of the domain
 //! (off the grid or on a cell that is out of the domain).
 //!
+//! # Memory in proportion to the domain
+//!
+//! A map task's grid is the map's bounding box × headings, and on a building map most of it is
+//! out of the domain (82 M grid states of which 4.5 M regular on the map). So:
+//!
+//! * the kinds are a [`StateKinds`]: a bit per state (in the domain or not), a count per 64
+//!   states, and the few final states listed; [`Model::cell_kind`](crate::Model::cell_kind)
+//!   still answers for every (dense) state;
+//! * [`StencilBackup`]'s states ([`Backup::n_states`](crate::Backup::n_states)) are the states
+//!   in the domain by their **compact index**: the dense order with the out-of-domain states
+//!   left out ([`StateKinds::compact`], [`StateKinds::dense`]). A solve's `v`, `v_next`, policy
+//!   and checkpoints hold only those; [`Backup::expand`](crate::Backup::expand) writes any
+//!   range of dense states (out-of-domain ones with `V_out` and their code, as a dense solve
+//!   left them), which is how a solve folder's dense files are written, chunk by chunk. A
+//!   checkpoint of the dense layout has more values than the solve has states and is refused;
+//! * the Jacobi kernel's heading-major layout is sparse (below), and the Gauss–Seidel padded
+//!   array (dense) is allocated by the first Gauss–Seidel sweep only.
+//!
 //! Each sweep first writes `u(s') = r(s') + γ V(s')` into a value array **padded** by the
 //! stencil's reach on every x-y border, whose padding and out-of-domain cells hold the constant
 //! `r_out + γ V_out`. A stencil entry is then a (flat offset, weight) pair and
-//! `Q(s, a) = Σ_e p_e · u(base(s) + offset_e)` runs with no bounds or domain checks. The padded
-//! buffers are allocated once in [`StencilBackup::new`] (the Gauss–Seidel blocks' working
-//! copies on the first sweep with a given block size); a sweep allocates nothing.
+//! `Q(s, a) = Σ_e p_e · u(base(s) + offset_e)` runs with no bounds or domain checks.
+//! **What a read out of the domain gives is decided in one place**, `StencilBackup::u_at` (with
+//! `StencilBackup::out_read`, what the padding and the sparse layout's constant segment are
+//! filled with): every array is written through it. The padded buffers are allocated by the
+//! first sweep of their mode (the Gauss–Seidel blocks' working copies on the first sweep with
+//! a given block size); a sweep allocates nothing.
 //!
 //! Two layouts of the padded array serve the two sweep modes:
 //!
 //! * **Gauss–Seidel** keeps the state order (heading fastest) and backs up one state at a
 //!   time in that order, four actions in lockstep, as its semantics require (a backup reads the
 //!   values already updated in its block).
-//! * **Jacobi** uses a heading-major copy: one padded x-y plane per heading cell, y fastest,
-//!   rows rounded up to the vector width. Since the stencil does not depend on the x-y cell,
-//!   one entry `(offset, p)` applies to a whole run of consecutive y cells of one heading and
-//!   reads them with one contiguous load: the kernel vectorises across states (runs of 8 or
-//!   32 y cells, two actions in lockstep), not across entries. Each lane sums its own Q in the
+//! * **Jacobi** uses a sparse heading-major copy: each heading's x-y plane, y fastest, cut into
+//!   **segments** of 32 y cells of one (heading, x) row; only the segments whose cells or
+//!   `pad`-cell halo in y hold a state in the domain are stored, each with its halo on both
+//!   sides (`32 + 2 pad` cells), and a dense `u32` table per (heading, padded x, segment) names
+//!   the stored one (absent: one shared constant segment). Since the stencil does not depend on
+//!   the x-y cell, one entry `(dix, diy, itheta, p)` applies to a whole run of consecutive y
+//!   cells of one heading and reads them with one contiguous load, from segment `(itheta, x +
+//!   dix)` of the same segment index at offset `diy`: the kernel vectorises across states
+//!   (runs of 8 or 32 y cells, two actions in lockstep), not across entries. Its memory is
+//!   `8 (32 + 2 pad)` bytes per stored segment plus 4 bytes per (heading, x, segment). Each lane sums its own Q in the
 //!   same entry order with separate IEEE multiplies and adds (no fused multiply-add), so the
 //!   values are those of the scalar kernel bit for bit, on AVX-512, AVX2 (detected at run time)
 //!   or the portable build alike.
@@ -44,6 +71,7 @@
 //! thread count, so results do not depend on it.
 
 mod backup;
+mod kinds;
 mod model;
 mod simd;
 #[cfg(test)]
@@ -51,4 +79,5 @@ mod tests;
 
 pub use crate::csr::CsrBackup;
 pub use backup::StencilBackup;
+pub use kinds::{StateKinds, StateKindsBuilder};
 pub use model::{StencilModel, StencilStep};

@@ -1,6 +1,7 @@
 //! [`StencilModel`]: a translation-invariant pose-grid task given by one stencil of
 //! [`StencilStep`]s per (heading cell, action), and its [`Model`] view.
 
+use super::kinds::StateKinds;
 use crate::MdpError;
 use crate::model::{CellKind, MAX_ACTIONS, Model, Successor};
 use rtqmdp_grid::{GridSpace, StateSpace};
@@ -30,7 +31,7 @@ pub struct StencilModel {
     pub(super) n_actions: usize,
     /// `stencils[it * m + a]`.
     pub(super) stencils: Vec<Vec<StencilStep>>,
-    pub(super) kinds: Vec<CellKind>,
+    pub(super) kinds: StateKinds,
     pub(super) landing_reward: Vec<f32>,
     pub(super) out_reward: f32,
     pub(super) discount: f64,
@@ -53,7 +54,8 @@ fn dims_of(grid: &GridSpace) -> Result<[usize; 3], MdpError> {
 impl StencilModel {
     /// A stencil model over `grid` (three axes: x, y, heading) with `n_actions` actions;
     /// `stencils[it * n_actions + a]` is the stencil of action `a` from heading cell `it`,
-    /// `kinds` the kind of every state, `landing_reward[ix * ny + iy]` the reward of a
+    /// `kinds` the kind of every state (a `Vec<CellKind>` or a [`StateKinds`] built state by
+    /// state, which a large map needs: 1.1 bits per state), `landing_reward[ix * ny + iy]` the reward of a
     /// transition landing in x-y cell `(ix, iy)`, `out_reward` that of one landing out of the
     /// domain, `out_value` the value of being out of the domain.
     ///
@@ -65,12 +67,13 @@ impl StencilModel {
         grid: GridSpace,
         n_actions: usize,
         stencils: Vec<Vec<StencilStep>>,
-        kinds: Vec<CellKind>,
+        kinds: impl Into<StateKinds>,
         landing_reward: Vec<f32>,
         out_reward: f32,
         discount: f64,
         out_value: f32,
     ) -> Result<Self, MdpError> {
+        let kinds = kinds.into();
         let dims = dims_of(&grid)?;
         let [nx, ny, nt] = dims;
         let bad = |field, expected, got: String| MdpError::BadParameter {
@@ -114,12 +117,10 @@ impl StencilModel {
         if let Some(r) = landing_reward.iter().find(|r| !r.is_finite()) {
             return Err(bad("landing_reward", "finite rewards", r.to_string()));
         }
-        for (s, k) in kinds.iter().enumerate() {
-            if let CellKind::Final(v) = k
-                && !v.is_finite()
-            {
+        for &(i, v) in kinds.finals() {
+            if !v.is_finite() {
                 return Err(MdpError::BadModel {
-                    state: s,
+                    state: kinds.dense(i),
                     action: 0,
                     what: format!("final value {v} is not finite"),
                 });
@@ -165,6 +166,11 @@ impl StencilModel {
         &self.stencils[it * self.n_actions + a]
     }
 
+    /// The kinds of the states.
+    pub fn kinds(&self) -> &StateKinds {
+        &self.kinds
+    }
+
     /// Reward of a transition landing out of the domain.
     pub fn out_reward(&self) -> f32 {
         self.out_reward
@@ -185,7 +191,7 @@ impl StencilModel {
             return None;
         }
         let q = (jx as usize * ny + jy as usize) * nt + e.itheta as usize;
-        (self.kinds[q] != CellKind::OutOfDomain).then_some(q)
+        self.kinds.is_in_domain(q).then_some(q)
     }
 }
 
@@ -200,7 +206,7 @@ impl Model for StencilModel {
         self.discount
     }
     fn cell_kind(&self, s: usize) -> CellKind {
-        self.kinds[s]
+        self.kinds.kind(s)
     }
     fn out_of_domain_value(&self) -> f32 {
         self.out_value

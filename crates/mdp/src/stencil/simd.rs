@@ -6,81 +6,155 @@
 use super::backup::StencilBackup;
 use super::model::StencilModel;
 use crate::MdpError;
-use crate::model::{FINAL_CODE, OUT_OF_DOMAIN_CODE};
+use crate::model::FINAL_CODE;
 use rayon::prelude::*;
 use std::sync::Mutex;
-
-/// The heading-major padded layout of the vectorised Jacobi kernel: one padded x-y plane per
-/// heading cell, y fastest, each padded row `ny` rounded up to [`LANE`] plus `2 pad` long, so
-/// that a stencil entry read for a run of consecutive y cells of one heading is one contiguous
-/// load, and every lane of a run ending past `ny` still reads inside its row.
-pub(super) struct Lanes {
-    /// Padded row length `round_up(ny, LANE) + 2 pad`.
-    pny: usize,
-    /// Cells per heading plane `(nx + 2 pad) · pny`.
-    plane: usize,
-    /// Entry offsets in this layout, `itheta · plane + dix · pny + diy` (the same entry order
-    /// as `StencilBackup::offsets`).
-    offsets: Vec<isize>,
-    /// Whether any state of the run of [`LANE`] y cells starting at `iy = LANE · c` of
-    /// x-slice `ix` and heading `it` is regular, at `(it · nx + ix) · ny_runs + c`.
-    live: Vec<bool>,
-    /// Runs of [`LANE`] y cells per row, `ceil(ny / LANE)`.
-    ny_runs: usize,
-    /// The padded `u` of the previous sweep in this layout.
-    u: Mutex<Vec<f64>>,
-}
-
-impl Lanes {
-    /// The layout of `model` padded by `pad` cells, `kinds` its states' codes (0 regular), every
-    /// cell holding `u_out` until the first fill.
-    pub(super) fn new(
-        model: &StencilModel,
-        kinds: &[u8],
-        pad: usize,
-        u_out: f64,
-    ) -> Result<Self, MdpError> {
-        let [nx, ny, nt] = model.dims;
-        let ny_runs = ny.div_ceil(LANE);
-        let lpny = ny_runs * LANE + 2 * pad;
-        let plane = (nx + 2 * pad) * lpny;
-        let lanes_len = plane.checked_mul(nt).ok_or(MdpError::BadParameter {
-            field: "grid",
-            expected: "a padded grid that fits in memory",
-            got: format!("{nx} x {ny} x {nt} with padding {pad}"),
-        })?;
-        let lane_offsets = model
-            .stencils
-            .iter()
-            .flatten()
-            .map(|e| {
-                e.itheta as isize * plane as isize + e.dix as isize * lpny as isize + e.diy as isize
-            })
-            .collect();
-        let mut live = vec![false; nt * nx * ny_runs];
-        for (s, &k) in kinds.iter().enumerate() {
-            if k == 0 {
-                let (ix, iy, it) = (s / (ny * nt), (s / nt) % ny, s % nt);
-                live[(it * nx + ix) * ny_runs + iy / LANE] = true;
-            }
-        }
-        Ok(Lanes {
-            pny: lpny,
-            plane,
-            offsets: lane_offsets,
-            live,
-            ny_runs,
-            u: Mutex::new(vec![u_out; lanes_len]),
-        })
-    }
-}
 
 /// y cells per vector run of the Jacobi kernel (one AVX-512 register of `f64`).
 const LANE: usize = 8;
 
-/// y cells backed up together by the Jacobi kernel when the row has room: four runs of
-/// [`LANE`] (four independent dependency chains per action and entry).
+/// y cells backed up together by the Jacobi kernel: four runs of [`LANE`] (four independent
+/// dependency chains per action and entry), and the length of a segment of the sparse layout.
 const WIDE: usize = 4 * LANE;
+
+/// y cells per segment of [`Lanes`].
+pub(super) const SEG: usize = WIDE;
+
+/// The sparse heading-major layout of the vectorised Jacobi kernel: the padded x-y plane of
+/// each heading cell cut into **segments** of [`SEG`] consecutive y cells of one (heading, x)
+/// row, each stored with a halo of `pad` cells on both sides in y (`SEG + 2 pad` cells of `u`),
+/// and only the segments whose cells and halo hold a state in the domain. A dense table gives
+/// the stored segment of every (heading, padded x, segment index); the others share segment 0,
+/// which holds the read of a cell out of the domain everywhere (see
+/// [`StencilBackup::u_at`]). A stencil entry `(dix, diy, itheta)` read for a run of y cells
+/// of segment `c` of row `(it, ix)` is then one contiguous load from segment `(itheta, ix +
+/// dix, c)` at offset `pad + diy` from the run's own place in it.
+///
+/// Memory is proportional to the stored segments (about the states in the domain and their
+/// neighbours in y), not to the bounding box: 4 bytes per (heading, x, segment) for the table
+/// and `8 (SEG + 2 pad)` bytes per stored segment.
+pub(super) struct Lanes {
+    /// Cells of a stored segment, `SEG + 2 pad`.
+    seg_len: usize,
+    /// Segments per row, `ceil(ny / SEG)`.
+    nseg: usize,
+    /// Padded x count `nx + 2 pad`.
+    pnx: usize,
+    /// `table[(it · pnx + ix + pad) · nseg + c]`: the stored segment of y cells `c · SEG ..` of
+    /// x-row `ix` (padded: `-pad ..= nx + pad - 1`) of heading `it`, 0 when none is stored.
+    table: Vec<u32>,
+    /// The stored segments (index 0: the shared constant segment).
+    segs: Vec<Segment>,
+    /// Per entry (the order of `StencilBackup::probs`): its table offset `(itheta · pnx + dix)
+    /// · nseg`.
+    entry_row: Vec<isize>,
+    /// Per entry: its y offset `diy`.
+    entry_dy: Vec<isize>,
+    /// The `u` of the previous sweep, `seg_len` cells per stored segment (allocated by the
+    /// first Jacobi sweep).
+    u: Mutex<Vec<f64>>,
+}
+
+/// One stored segment of [`Lanes`]: where it lies and which of its own [`SEG`] cells hold
+/// states in the domain and regular states (bit `l`: y cell `c · SEG + l`).
+#[derive(Debug, Clone, Copy, Default)]
+struct Segment {
+    it: u32,
+    ix: u32,
+    c: u32,
+    domain: u32,
+    regular: u32,
+}
+
+impl Lanes {
+    /// The layout of `model` padded by `pad` cells.
+    pub(super) fn new(model: &StencilModel, pad: usize) -> Result<Self, MdpError> {
+        let [nx, ny, nt] = model.dims;
+        let kinds = &model.kinds;
+        let nseg = ny.div_ceil(SEG);
+        let pnx = nx + 2 * pad;
+        let too_big = || MdpError::BadParameter {
+            field: "grid",
+            expected: "a padded grid that fits in memory",
+            got: format!("{nx} x {ny} x {nt} with padding {pad}"),
+        };
+        let table_len = nt
+            .checked_mul(pnx)
+            .and_then(|c| c.checked_mul(nseg))
+            .ok_or_else(too_big)?;
+        let mut table = vec![0u32; table_len];
+        let mut segs = vec![Segment::default()];
+        // Per row: the states in the domain below each y cell (for the window test).
+        let mut below = vec![0u32; ny + 1];
+        for it in 0..nt {
+            for ix in 0..nx {
+                for iy in 0..ny {
+                    let inside = kinds.is_in_domain((ix * ny + iy) * nt + it);
+                    below[iy + 1] = below[iy] + inside as u32;
+                }
+                for c in 0..nseg {
+                    let lo = (c * SEG).saturating_sub(pad);
+                    let hi = (c * SEG + SEG + pad).min(ny);
+                    if below[hi] == below[lo] {
+                        continue;
+                    }
+                    let mut domain = 0u32;
+                    for l in 0..SEG.min(ny - c * SEG) {
+                        let iy = c * SEG + l;
+                        if below[iy + 1] > below[iy] {
+                            domain |= 1 << l;
+                        }
+                    }
+                    let id = u32::try_from(segs.len()).map_err(|_| too_big())?;
+                    table[(it * pnx + ix + pad) * nseg + c] = id;
+                    segs.push(Segment {
+                        it: it as u32,
+                        ix: ix as u32,
+                        c: c as u32,
+                        domain,
+                        regular: domain,
+                    });
+                }
+            }
+        }
+        for &(i, _) in kinds.finals() {
+            let s = kinds.dense(i);
+            let (ix, iy, it) = (s / (ny * nt), (s / nt) % ny, s % nt);
+            let id = table[(it * pnx + ix + pad) * nseg + iy / SEG] as usize;
+            segs[id].regular &= !(1 << (iy % SEG));
+        }
+        let (entry_row, entry_dy) = model
+            .stencils
+            .iter()
+            .flatten()
+            .map(|e| {
+                (
+                    (e.itheta as isize * pnx as isize + e.dix as isize) * nseg as isize,
+                    e.diy as isize,
+                )
+            })
+            .unzip();
+        Ok(Lanes {
+            seg_len: SEG + 2 * pad,
+            nseg,
+            pnx,
+            table,
+            segs,
+            entry_row,
+            entry_dy,
+            u: Mutex::new(Vec::new()),
+        })
+    }
+
+    /// Stored segments (the constant one included) and heap bytes of the layout with its `u`.
+    pub(super) fn size(&self) -> (usize, usize) {
+        let u = self.segs.len() * self.seg_len * 8;
+        (
+            self.segs.len(),
+            self.table.len() * 4 + self.segs.len() * 20 + self.entry_row.len() * 16 + u,
+        )
+    }
+}
 
 /// The instruction set of the vectorised Jacobi kernel, detected once at run time. Every
 /// choice computes the same values bit for bit (separate IEEE multiplies and adds in the same
@@ -132,8 +206,8 @@ impl Simd {
 /// the same result).
 const JACOBI_SLICES: usize = 4;
 
-/// Where a run of the Jacobi kernel writes: the chunk's values and codes (state `first` at
-/// index 0), the previous values and the running max change.
+/// Where a run of the Jacobi kernel writes: the chunk's values and codes (compact index
+/// `first` at index 0), the previous values (compact) and the running max change.
 struct LaneOut<'a> {
     first: usize,
     v: &'a [f32],
@@ -154,11 +228,6 @@ fn keep_best<const W: usize>(best: &mut [f64; W], best_a: &mut [f64; W], q: &[f6
     }
 }
 
-/// A pointer the tasks of [`StencilBackup::fill_lanes`] write through, each its own cells.
-struct SharedMut(*mut f64);
-// SAFETY: the tasks sharing it write disjoint cells (see `fill_lanes`).
-unsafe impl Sync for SharedMut {}
-
 /// The Jacobi kernel compiled for AVX2 (runs of [`LANE`] y cells: two registers).
 ///
 /// # Safety
@@ -168,12 +237,11 @@ unsafe impl Sync for SharedMut {}
 unsafe fn jacobi_avx2(
     b: &StencilBackup,
     ix0: usize,
+    ix1: usize,
     lu: &[f64],
-    v: &[f32],
-    vn: &mut [f32],
-    pn: &mut [u8],
-) -> f32 {
-    b.jacobi_lanes::<LANE>(ix0, lu, v, vn, pn)
+    out: &mut LaneOut<'_>,
+) {
+    b.jacobi_lanes::<LANE>(ix0, ix1, lu, out)
 }
 
 /// The Jacobi kernel compiled for AVX-512F (runs of [`WIDE`] y cells: four registers).
@@ -185,141 +253,133 @@ unsafe fn jacobi_avx2(
 unsafe fn jacobi_avx512(
     b: &StencilBackup,
     ix0: usize,
+    ix1: usize,
     lu: &[f64],
-    v: &[f32],
-    vn: &mut [f32],
-    pn: &mut [u8],
-) -> f32 {
-    b.jacobi_lanes::<WIDE>(ix0, lu, v, vn, pn)
+    out: &mut LaneOut<'_>,
+) {
+    b.jacobi_lanes::<WIDE>(ix0, ix1, lu, out)
 }
 
 impl StencilBackup {
-    /// Writes `u` of every state into the heading-major padded `lu` (padding cells, and the
-    /// lanes of a row past `ny`, stay constant).
+    /// Writes `u` of every cell of every stored segment (its own cells and its halo) into
+    /// `lu` from the compact `v` (segment 0, the constant one, is left as it is).
     fn fill_lanes(&self, v: &[f32], lu: &mut [f64]) {
-        let [nx, ny, nt] = self.model.dims;
-        let (pad, pny, plane) = (self.pad, self.lanes.pny, self.lanes.plane);
-        debug_assert_eq!(lu.len(), plane * nt);
-        let out = SharedMut(lu.as_mut_ptr());
-        (0..nx).into_par_iter().for_each(|ix| {
-            let out = &out;
-            // Row by row of each plane (sequential writes; the x-slice of `v` stays cached).
-            for it in 0..nt {
-                let row = it * plane + (ix + pad) * pny + pad;
-                for iy in 0..ny {
-                    let xy = ix * ny + iy;
-                    let s = xy * nt + it;
-                    let u = self.u_of(s, xy, v[s]);
-                    // SAFETY: `row + iy` is the cell of x-y cell (ix, iy) in plane `it`, inside
-                    // `lu` (len `plane * nt`), and only the task of `ix` writes the cells of
-                    // x-row `ix`, so no two tasks write the same cell.
-                    unsafe { *out.0.add(row + iy) = u };
+        let [_, ny, nt] = self.model.dims;
+        let kinds = &self.model.kinds;
+        let (pad, lanes) = (self.pad as isize, &self.lanes);
+        lu.par_chunks_mut(lanes.seg_len)
+            .zip(lanes.segs.par_iter())
+            .skip(1)
+            .for_each(|(cells, seg)| {
+                let (it, ix) = (seg.it as usize, seg.ix as usize);
+                let y0 = (seg.c as usize * SEG) as isize - pad;
+                for (k, cell) in cells.iter_mut().enumerate() {
+                    let iy = y0 + k as isize;
+                    *cell = if iy < 0 || iy >= ny as isize {
+                        self.u_at(0, None)
+                    } else {
+                        let xy = ix * ny + iy as usize;
+                        self.u_at(xy, kinds.compact(xy * nt + it).map(|i| v[i]))
+                    };
                 }
-            }
-        });
+            });
     }
 
-    /// Backs up the x-slices `ix0..` that `vn`/`pn` hold in Jacobi mode with the vectorised
-    /// kernel, reading the heading-major `lu`: for each x-slice and heading, runs of `WIDE`
-    /// consecutive y cells starting at a run of [`LANE`] with a regular state (runs with none
-    /// only write their terminal values; the last wide run is moved back to end at the row's
-    /// end; runs of [`LANE`] in a row shorter than `WIDE`), each lane summing its own Q in the entry order of the
-    /// scalar kernel (so bit for bit the same values).
+    /// Backs up the states of x-slices `ix0..ix1` in Jacobi mode with the vectorised kernel,
+    /// reading the sparse layout's `lu`: for each x-slice, heading and stored segment with a
+    /// state in the domain, runs of `W` consecutive y cells (the whole segment, or its runs
+    /// of [`LANE`] with a state in the domain), each lane summing its own Q in the entry order
+    /// of the scalar kernel (so bit for bit the same values).
     #[inline(always)]
-    fn jacobi_lanes<const WIDE: usize>(
+    fn jacobi_lanes<const W: usize>(
         &self,
         ix0: usize,
+        ix1: usize,
         lu: &[f64],
-        v: &[f32],
-        vn: &mut [f32],
-        pn: &mut [u8],
-    ) -> f32 {
-        let [nx, ny, nt] = self.model.dims;
-        let first = ix0 * ny * nt;
-        let n_slices = vn.len() / (ny * nt);
-        let runs = self.lanes.ny_runs;
-        let mut max_change = 0.0f32;
-        for ix in ix0..ix0 + n_slices {
+        out: &mut LaneOut<'_>,
+    ) {
+        let nt = self.model.dims[2];
+        let lanes = &self.lanes;
+        let low = if W >= 32 { u32::MAX } else { (1u32 << W) - 1 };
+        for ix in ix0..ix1 {
             for it in 0..nt {
-                let row_live = (it * nx + ix) * runs;
-                let mut run = 0;
-                while run < runs {
-                    let iy = run * LANE;
-                    let mut out = LaneOut {
-                        first,
-                        v,
-                        vn: &mut *vn,
-                        pn: &mut *pn,
-                        max_change: &mut max_change,
-                    };
-                    let wide = WIDE / LANE;
-                    if !self.lanes.live[row_live + run] {
-                        // No regular state: the terminal values only, and a wide run starts
-                        // at the next live run.
-                        self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
-                        run += 1;
-                    } else if run + wide <= runs {
-                        self.lane_run::<WIDE>(ix, iy, it, lu, &mut out);
-                        run += wide;
-                    } else if runs >= wide {
-                        // The row's last wide run, moved back to end at the row's end: it
-                        // backs up some states a second time, to the same values.
-                        self.lane_run::<WIDE>(ix, (runs - wide) * LANE, it, lu, &mut out);
-                        run = runs;
-                    } else {
-                        self.lane_run::<LANE>(ix, iy, it, lu, &mut out);
-                        run += 1;
+                let row = (it * lanes.pnx + ix + self.pad) * lanes.nseg;
+                for c in 0..lanes.nseg {
+                    let seg = lanes.segs[lanes.table[row + c] as usize];
+                    if seg.domain == 0 {
+                        continue;
+                    }
+                    for r in (0..SEG).step_by(W) {
+                        if (seg.domain >> r) & low != 0 {
+                            self.lane_run::<W>(ix, c, r, &seg, lu, out);
+                        }
                     }
                 }
             }
         }
-        max_change
     }
 
-    /// `q[l] += p_e · u[base + offset_e + l]` for every lane `l` of entry `e`.
+    /// `q[l] += p_e · u[j_e + l]` for every lane `l` of entry `e`, `j_e` the place of the
+    /// run's lane 0 moved by the entry: in the stored segment the table gives for `row + the
+    /// entry's row offset`, at `yoff + diy`.
     #[inline(always)]
-    fn add_entry<const W: usize>(&self, q: &mut [f64; W], e: usize, base: usize, lu: &[f64]) {
-        debug_assert!(e < self.probs.len() && e < self.lanes.offsets.len());
-        // SAFETY: every entry index comes from `starts`, built with `probs` and
-        // `lanes.offsets` in `new` (so `e` < both lengths).
-        let (p, off) = unsafe {
+    fn add_entry<const W: usize>(
+        &self,
+        q: &mut [f64; W],
+        e: usize,
+        row: usize,
+        yoff: usize,
+        lu: &[f64],
+    ) {
+        let lanes = &self.lanes;
+        debug_assert!(e < self.probs.len() && e < lanes.entry_row.len());
+        // SAFETY: every entry index comes from `starts`, built with `probs`, `entry_row` and
+        // `entry_dy` from the same stencils (so `e` < every length); `row` is the table index
+        // of the run's (heading 0, padded x, segment), and an entry moves at most `pad` cells
+        // in x to a heading plane < nt, so `row + entry_row[e]` lies inside the table.
+        let (p, seg, dy) = unsafe {
+            let t = row.wrapping_add_signed(*lanes.entry_row.get_unchecked(e));
+            debug_assert!(t < lanes.table.len());
             (
                 *self.probs.get_unchecked(e),
-                *self.lanes.offsets.get_unchecked(e),
+                *lanes.table.get_unchecked(t) as usize,
+                *lanes.entry_dy.get_unchecked(e),
             )
         };
-        let j = base.wrapping_add_signed(off);
+        let j = (seg * lanes.seg_len + yoff).wrapping_add_signed(dy);
         debug_assert!(j + W <= lu.len());
-        // SAFETY: `base` is the padded cell of lane 0 of a run whose lanes `iy + l` (l < W) lie
-        // below `ny_runs · LANE`; every entry moves at most `pad` cells in x and y to a heading
-        // plane < nt, and a padded row is `ny_runs · LANE + 2 pad` long, so `j .. j + W` lies
-        // inside one row of `lu`.
+        // SAFETY: `yoff = pad + r` with `r + W <= SEG`, `|diy| <= pad`, so `j .. j + W` lies in
+        // the `SEG + 2 pad` cells of stored segment `seg < segs.len()`, inside `lu`.
         let src = unsafe { &*(lu.as_ptr().add(j) as *const [f64; W]) };
         for l in 0..W {
             q[l] += p * src[l];
         }
     }
 
-    /// Backs up the `W` states `(ix, iy + l, it)`, `l < W` (those with `iy + l < ny`), all
-    /// actions, reading the heading-major `lu`.
+    /// Backs up the `W` states `(ix, c · SEG + r + l, seg.it)`, `l < W`, of stored segment
+    /// `seg` (those in the domain: regular ones by all actions, final ones keep their values),
+    /// reading the sparse layout's `lu`.
     #[inline(always)]
     fn lane_run<const W: usize>(
         &self,
         ix: usize,
-        iy: usize,
-        it: usize,
+        c: usize,
+        r: usize,
+        seg: &Segment,
         lu: &[f64],
         out: &mut LaneOut<'_>,
     ) {
-        let [nx, ny, nt] = self.model.dims;
+        let [_, ny, nt] = self.model.dims;
         let m = self.model.n_actions;
-        let r0 = (it * nx + ix) * self.lanes.ny_runs + iy / LANE;
-        let live = self.lanes.live[r0..r0 + W / LANE].contains(&true);
+        let it = seg.it as usize;
+        let low = if W >= 32 { u32::MAX } else { (1u32 << W) - 1 };
+        let regular = (seg.regular >> r) & low;
         let mut best = [f64::NEG_INFINITY; W];
         // The best action as a float lane (a select, like `best`), converted once at the end.
         let mut best_a = [0.0f64; W];
-        if live {
-            let base = (ix + self.pad) * self.lanes.pny + iy + self.pad;
+        if regular != 0 {
+            let row = (ix + self.pad) * self.lanes.nseg + c;
+            let yoff = self.pad + r;
             let k0 = it * m;
             // Two actions in lockstep over their common entries (twice the independent
             // dependency chains); each Q is still summed in its own entry order.
@@ -329,14 +389,14 @@ impl StencilBackup {
                 let common = (st[1] - st[0]).min(st[2] - st[1]);
                 let (mut q0, mut q1) = ([0.0f64; W], [0.0f64; W]);
                 for e in 0..common {
-                    self.add_entry(&mut q0, st[0] + e, base, lu);
-                    self.add_entry(&mut q1, st[1] + e, base, lu);
+                    self.add_entry(&mut q0, st[0] + e, row, yoff, lu);
+                    self.add_entry(&mut q1, st[1] + e, row, yoff, lu);
                 }
                 for e in st[0] + common..st[1] {
-                    self.add_entry(&mut q0, e, base, lu);
+                    self.add_entry(&mut q0, e, row, yoff, lu);
                 }
                 for e in st[1] + common..st[2] {
-                    self.add_entry(&mut q1, e, base, lu);
+                    self.add_entry(&mut q1, e, row, yoff, lu);
                 }
                 keep_best(&mut best, &mut best_a, &q0, a);
                 keep_best(&mut best, &mut best_a, &q1, a + 1);
@@ -345,34 +405,33 @@ impl StencilBackup {
             if a < m {
                 let mut q = [0.0f64; W];
                 for e in self.starts[k0 + a]..self.starts[k0 + a + 1] {
-                    self.add_entry(&mut q, e, base, lu);
+                    self.add_entry(&mut q, e, row, yoff, lu);
                 }
                 keep_best(&mut best, &mut best_a, &q, a);
             }
         }
-        for l in 0..W.min(ny - iy) {
-            let s = (ix * ny + iy + l) * nt + it;
-            let i = s - out.first;
-            match self.kinds[s] {
-                0 => {
-                    let val = best[l] as f32;
-                    out.vn[i] = val;
-                    out.pn[i] = best_a[l] as u8;
-                    *out.max_change = out.max_change.max((val - out.v[s]).abs());
-                }
-                1 => {
-                    out.vn[i] = self.fixed[s];
-                    out.pn[i] = FINAL_CODE;
-                }
-                _ => {
-                    out.vn[i] = self.fixed[s];
-                    out.pn[i] = OUT_OF_DOMAIN_CODE;
-                }
+        let kinds = &self.model.kinds;
+        let domain = (seg.domain >> r) & low;
+        let iy0 = c * SEG + r;
+        for l in 0..W.min(ny - iy0) {
+            if domain >> l & 1 == 0 {
+                continue;
+            }
+            let ci = kinds.compact_from((ix * ny + iy0 + l) * nt + it);
+            let i = ci - out.first;
+            if regular >> l & 1 == 1 {
+                let val = best[l] as f32;
+                out.vn[i] = val;
+                out.pn[i] = best_a[l] as u8;
+                *out.max_change = out.max_change.max((val - out.v[ci]).abs());
+            } else {
+                out.vn[i] = kinds.final_value(ci).unwrap_or(self.model.out_value);
+                out.pn[i] = FINAL_CODE;
             }
         }
     }
 
-    /// One Jacobi sweep with the vectorised kernel on `simd`.
+    /// One Jacobi sweep with the vectorised kernel on `simd` (compact vectors).
     pub(super) fn sweep_jacobi(
         &self,
         simd: Simd,
@@ -380,41 +439,45 @@ impl StencilBackup {
         v_next: &mut [f32],
         policy: &mut [u8],
     ) -> f32 {
-        let [nx, ny, nt] = self.model.dims;
-        let per_slice = ny * nt;
+        let nx = self.model.dims[0];
         let mut lu = self
             .lanes
             .u
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if lu.is_empty() {
+            // Once, on the first Jacobi sweep.
+            *lu = vec![self.out_read(); self.lanes.segs.len() * self.lanes.seg_len];
+        }
         self.fill_lanes(v, &mut lu);
         let lu: &[f64] = &lu;
         let slices = JACOBI_SLICES.min(nx.div_ceil(8)).max(1);
-        v_next
-            .par_chunks_mut(slices * per_slice)
-            .zip(policy.par_chunks_mut(slices * per_slice))
-            .enumerate()
-            .map(|(c, (vn, pn))| self.jacobi_chunk(simd, c * slices, lu, v, vn, pn))
-            .reduce(|| 0.0, f32::max)
+        // one unit per chunk (a zero-sized vector does not allocate)
+        let mut units = vec![(); nx.div_ceil(slices)];
+        self.par_blocks(0, slices, v_next, policy, &mut units, &|c, vn, pn, _| {
+            let ix0 = c * slices;
+            let mut max_change = 0.0f32;
+            let mut out = LaneOut {
+                first: self.slice_start[ix0],
+                v,
+                vn,
+                pn,
+                max_change: &mut max_change,
+            };
+            self.jacobi_chunk(simd, ix0, (ix0 + slices).min(nx), lu, &mut out);
+            max_change
+        })
     }
 
     /// [`jacobi_lanes`](Self::jacobi_lanes) with the instruction set `simd`.
-    fn jacobi_chunk(
-        &self,
-        simd: Simd,
-        ix0: usize,
-        lu: &[f64],
-        v: &[f32],
-        vn: &mut [f32],
-        pn: &mut [u8],
-    ) -> f32 {
+    fn jacobi_chunk(&self, simd: Simd, ix0: usize, ix1: usize, lu: &[f64], out: &mut LaneOut<'_>) {
         match simd {
-            Simd::Portable => self.jacobi_lanes::<LANE>(ix0, lu, v, vn, pn),
+            Simd::Portable => self.jacobi_lanes::<LANE>(ix0, ix1, lu, out),
             // SAFETY: `Simd::detect` chose these only where the CPU has the feature.
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, lu, v, vn, pn) },
+            Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, ix1, lu, out) },
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe { jacobi_avx512(self, ix0, lu, v, vn, pn) },
+            Simd::Avx512 => unsafe { jacobi_avx512(self, ix0, ix1, lu, out) },
         }
     }
 }

@@ -63,7 +63,7 @@ fn model(nx: usize, ny: usize, nt: usize) -> StencilModel {
             ]);
         }
     }
-    let kinds = (0..nx * ny * nt)
+    let kinds: Vec<CellKind> = (0..nx * ny * nt)
         .map(|s| {
             let (ix, iy) = (s / (ny * nt), (s / nt) % ny);
             // A wall across x, and blocks of whole vector runs out of the domain in the
@@ -101,14 +101,21 @@ fn stencil_and_csr_equal_the_explicit_model_bit_for_bit() {
             let b = vi.solve(&stencil).unwrap();
             let c = vi.solve(&csr).unwrap();
             assert_eq!(a.sweeps, b.sweeps, "{mode:?}");
-            assert_eq!(a.values, b.values, "{mode:?}");
-            assert_eq!(a.policy, b.policy, "{mode:?}");
+            // the stencil backup's compact vectors, expanded to the whole state space
+            assert!(b.values.len() < a.values.len());
+            let (bv, bp) = stencil.to_dense(&b.values, &b.policy);
+            assert_eq!(a.values, bv, "{mode:?}");
+            assert_eq!(a.policy, bp, "{mode:?}");
             assert_eq!(a.values, c.values, "{mode:?}");
             assert_eq!(a.policy, c.policy, "{mode:?}");
             let (mut qa, mut qb) = (vec![0.0; 5], vec![0.0; 5]);
+            let kinds = stencil.model().kinds();
             for s in (0..m.space().len()).filter(|&s| m.cell_kind(s) == CellKind::Regular) {
+                let i = kinds.compact(s).unwrap();
+                assert_eq!(kinds.dense(i), s);
+                assert_eq!(stencil.cell_kind(i), CellKind::Regular);
                 explicit.q_values(s, &a.values, &mut qa);
-                stencil.q_values(s, &a.values, &mut qb);
+                stencil.q_values(i, &b.values, &mut qb);
                 assert_eq!(qa, qb, "state {s}");
             }
         }
@@ -134,14 +141,15 @@ fn every_jacobi_kernel_equals_the_explicit_model_on_awkward_sizes() {
                 let b = vi.solve(&stencil).unwrap();
                 let what = format!("{nx}x{ny}x{nt}, {simd:?}, {threads} threads");
                 assert_eq!(a.sweeps, b.sweeps, "{what}");
+                let (bv, bp) = stencil.to_dense(&b.values, &b.policy);
                 assert!(
                     a.values
                         .iter()
-                        .zip(&b.values)
+                        .zip(&bv)
                         .all(|(x, y)| x.to_bits() == y.to_bits()),
                     "{what}: values differ"
                 );
-                assert_eq!(a.policy, b.policy, "{what}");
+                assert_eq!(a.policy, bp, "{what}");
             }
         }
     }
@@ -164,4 +172,124 @@ fn bad_stencils_are_refused() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("sum to"), "{e}");
+}
+
+/// `m` with the kinds `kind(ix, iy, it)`.
+fn with_kinds(m: &StencilModel, kind: impl Fn(usize, usize, usize) -> CellKind) -> StencilModel {
+    let [_, ny, nt] = m.dims();
+    let kinds: Vec<CellKind> = (0..m.space().len())
+        .map(|s| kind(s / (ny * nt), (s / nt) % ny, s % nt))
+        .collect();
+    StencilModel::new(
+        m.space.subspace(0).clone(),
+        m.n_actions,
+        m.stencils.clone(),
+        kinds,
+        m.landing_reward.clone(),
+        m.out_reward,
+        m.discount,
+        m.out_value,
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_sparse_layout_equals_the_explicit_model_on_a_mostly_empty_grid() {
+    // Islands of the domain in a grid mostly out of it: segments stored only for their halo
+    // (an island a cell or two beyond a segment's end), rows with no segment at all, islands
+    // cut by segment boundaries, final states inside islands, and a last partial segment.
+    for (nx, ny, nt) in [(17, 100, 3), (9, 65, 2), (6, 33, 4)] {
+        let base = model(nx, ny, nt);
+        let m = with_kinds(&base, |ix, iy, it| {
+            let island = (ix % 5 < 3 && (30..35).contains(&iy))
+                || (ix % 4 == 1 && (62..66).contains(&iy) && it != 1)
+                || (ix == 2 && iy < 3)
+                || (ix >= nx - 3 && iy % 31 == 0);
+            if !island {
+                CellKind::OutOfDomain
+            } else if ix % 5 == 1 && iy == 33 {
+                CellKind::Final(1.5)
+            } else {
+                CellKind::Regular
+            }
+        });
+        let explicit = ExplicitBackup::new(&m).unwrap();
+        let mut stencil = StencilBackup::new(m.clone()).unwrap();
+        let in_domain = (0..m.space().len())
+            .filter(|&s| m.cell_kind(s) != CellKind::OutOfDomain)
+            .count();
+        assert_eq!(stencil.n_states(), in_domain);
+        assert_eq!(stencil.dense_states(), m.space().len());
+        for mode in [
+            SweepMode::Jacobi,
+            SweepMode::BlockGaussSeidel { block: ny * nt * 2 },
+        ] {
+            let vi = ValueIteration::default()
+                .tolerance(1e-6)
+                .mode(mode)
+                .threads(2);
+            let a = vi.solve(&explicit).unwrap();
+            let simds = if mode == SweepMode::Jacobi {
+                Simd::supported()
+            } else {
+                vec![Simd::Portable]
+            };
+            for simd in simds {
+                stencil.simd = simd;
+                let b = vi.solve(&stencil).unwrap();
+                let what = format!("{nx}x{ny}x{nt}, {mode:?}, {simd:?}");
+                assert_eq!(a.sweeps, b.sweeps, "{what}");
+                let (bv, bp) = stencil.to_dense(&b.values, &b.policy);
+                assert!(
+                    a.values
+                        .iter()
+                        .zip(&bv)
+                        .all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{what}: values differ"
+                );
+                assert_eq!(a.policy, bp, "{what}");
+                // a chunk expanded from the middle is the same as the whole
+                let (mut cv, mut cp) = (vec![0.0; 77], vec![0; 77]);
+                stencil.expand(&b.values, &b.policy, 101, &mut cv, &mut cp);
+                assert_eq!(cv, bv[101..178], "{what}");
+                assert_eq!(cp, bp[101..178], "{what}");
+            }
+        }
+        // on the large grid, fewer segments than the dense layout has rows of 32 cells
+        let (segments, _) = stencil.jacobi_layout();
+        assert!(
+            nx < 10 || segments < nx * nt * ny.div_ceil(32) / 2,
+            "{segments}"
+        );
+    }
+}
+
+#[test]
+fn state_kinds_number_the_states_in_the_domain() {
+    use super::StateKinds;
+    for n in [0usize, 1, 63, 64, 65, 200, 1000] {
+        let kind = |s: usize| match s % 7 {
+            0 | 3 => CellKind::OutOfDomain,
+            5 if s % 3 == 0 => CellKind::Final(s as f32),
+            _ if (130..260).contains(&s) => CellKind::OutOfDomain,
+            _ => CellKind::Regular,
+        };
+        let k: StateKinds = (0..n).map(kind).collect();
+        assert_eq!(k.len(), n);
+        let mut i = 0;
+        for s in 0..n {
+            assert_eq!(k.kind(s), kind(s), "{n}: state {s}");
+            assert_eq!(k.compact_from(s), i, "{n}: state {s}");
+            if kind(s) != CellKind::OutOfDomain {
+                assert_eq!(k.compact(s), Some(i));
+                assert_eq!(k.dense(i), s);
+                assert_eq!(k.kind_compact(i), kind(s));
+                i += 1;
+            } else {
+                assert_eq!(k.compact(s), None);
+            }
+        }
+        assert_eq!(k.in_domain(), i, "{n}");
+        assert_eq!(k.compact_from(n), i, "{n}");
+    }
 }

@@ -40,14 +40,14 @@ impl ParticleTask for NavigateTask {
         NavigateTask::step_reward(self)
     }
     fn stand_still_reward(&self, cell: usize) -> f64 {
-        let [_, ny, nt] = self.backup().model().dims();
+        let [_, ny, nt] = self.model().dims();
         self.landing_reward(cell / (ny * nt), (cell / nt) % ny)
     }
     fn out_of_domain_reward(&self) -> f64 {
         -self.config().collision_cost
     }
     fn context(&self, _observation: &()) -> NavigateCtx {
-        let [_, ny, nt] = self.backup().model().dims();
+        let [_, ny, nt] = self.model().dims();
         NavigateCtx {
             pose: FastPoseGrid::new(self.grid()),
             slice: ny * nt,
