@@ -151,6 +151,28 @@ impl StateKinds {
         self.compact_before(s)
     }
 
+    /// Calls `f(s)` for every dense state `s` in the domain within `range`, in order.
+    #[inline]
+    pub fn for_each_in_domain(&self, range: std::ops::Range<usize>, mut f: impl FnMut(usize)) {
+        if range.is_empty() {
+            return;
+        }
+        let (w0, w1) = (range.start / 64, (range.end - 1) / 64);
+        for w in w0..=w1 {
+            let mut word = self.bits[w];
+            if w == w0 {
+                word &= !0u64 << (range.start % 64);
+            }
+            if w == w1 && range.end % 64 != 0 {
+                word &= (1u64 << (range.end % 64)) - 1;
+            }
+            while word != 0 {
+                f(w * 64 + word.trailing_zeros() as usize);
+                word &= word - 1;
+            }
+        }
+    }
+
     /// The dense state of compact index `i` (`i < in_domain()`).
     pub fn dense(&self, i: usize) -> usize {
         // the last word whose rank is <= i, then the bit of rank i within it

@@ -24,11 +24,15 @@ pub(super) const SEG: usize = WIDE;
 /// each heading cell cut into **segments** of [`SEG`] consecutive y cells of one (heading, x)
 /// row, each stored with a halo of `pad` cells on both sides in y (`SEG + 2 pad` cells of `u`),
 /// and only the segments whose cells and halo hold a state in the domain. A dense table gives
-/// the stored segment of every (heading, padded x, segment index); the others share segment 0,
+/// the stored segment of every (padded x, segment index, heading); the others share segment 0,
 /// which holds the read of a cell out of the domain everywhere (see
 /// [`StencilBackup::u_at`]). A stencil entry `(dix, diy, itheta)` read for a run of y cells
 /// of segment `c` of row `(it, ix)` is then one contiguous load from segment `(itheta, ix +
 /// dix, c)` at offset `pad + diy` from the run's own place in it.
+///
+/// The table and the segments are ordered x, then segment index, then heading (heading
+/// fastest), and the kernel visits the segments in that order: the entries of neighbouring
+/// headings read the same few segments, so their table rows and cells stay in cache.
 ///
 /// Memory is proportional to the stored segments (about the states in the domain and their
 /// neighbours in y), not to the bounding box: 4 bytes per (heading, x, segment) for the table
@@ -38,30 +42,29 @@ pub(super) struct Lanes {
     seg_len: usize,
     /// Segments per row, `ceil(ny / SEG)`.
     nseg: usize,
-    /// Padded x count `nx + 2 pad`.
-    pnx: usize,
-    /// `table[(it · pnx + ix + pad) · nseg + c]`: the stored segment of y cells `c · SEG ..` of
-    /// x-row `ix` (padded: `-pad ..= nx + pad - 1`) of heading `it`, 0 when none is stored.
+    /// `table[((ix + pad) · nseg + c) · nt + it]`: where the stored segment of y cells `c · SEG
+    /// ..` of x-row `ix` (padded: `-pad ..= nx + pad - 1`) of heading `it` begins in `u` (its
+    /// index times `seg_len`; 0, the constant segment, when none is stored).
     table: Vec<u32>,
     /// The stored segments (index 0: the shared constant segment).
     segs: Vec<Segment>,
-    /// Per entry (the order of `StencilBackup::probs`): its table offset `(itheta · pnx + dix)
-    /// · nseg`.
+    /// Per entry (the order of `StencilBackup::probs`): its table offset `dix · nseg · nt +
+    /// itheta`.
     entry_row: Vec<isize>,
-    /// Per entry: its y offset `diy`.
-    entry_dy: Vec<isize>,
+    /// Per entry: its y offset plus the halo, `pad + diy` (in `0 ..= 2 pad`).
+    entry_dy: Vec<usize>,
+    /// The most entries of the stencils of one heading (all actions).
+    heading_entries: usize,
     /// The `u` of the previous sweep, `seg_len` cells per stored segment (allocated by the
     /// first Jacobi sweep).
     u: Mutex<Vec<f64>>,
 }
 
-/// One stored segment of [`Lanes`]: where it lies and which of its own [`SEG`] cells hold
+/// One stored segment of [`Lanes`]: its heading and which of its own [`SEG`] cells hold
 /// states in the domain and regular states (bit `l`: y cell `c · SEG + l`).
 #[derive(Debug, Clone, Copy, Default)]
 struct Segment {
     it: u32,
-    ix: u32,
-    c: u32,
     domain: u32,
     regular: u32,
 }
@@ -84,10 +87,12 @@ impl Lanes {
             .ok_or_else(too_big)?;
         let mut table = vec![0u32; table_len];
         let mut segs = vec![Segment::default()];
-        // Per row: the states in the domain below each y cell (for the window test).
+        // Per (heading) row of one x: the states in the domain below each y cell (for the
+        // window test); per (segment, heading) of the x: stored?, and the domain mask.
         let mut below = vec![0u32; ny + 1];
-        for it in 0..nt {
-            for ix in 0..nx {
+        let mut row = vec![(false, 0u32); nseg * nt];
+        for ix in 0..nx {
+            for it in 0..nt {
                 for iy in 0..ny {
                     let inside = kinds.is_in_domain((ix * ny + iy) * nt + it);
                     below[iy + 1] = below[iy] + inside as u32;
@@ -95,9 +100,6 @@ impl Lanes {
                 for c in 0..nseg {
                     let lo = (c * SEG).saturating_sub(pad);
                     let hi = (c * SEG + SEG + pad).min(ny);
-                    if below[hi] == below[lo] {
-                        continue;
-                    }
                     let mut domain = 0u32;
                     for l in 0..SEG.min(ny - c * SEG) {
                         let iy = c * SEG + l;
@@ -105,12 +107,15 @@ impl Lanes {
                             domain |= 1 << l;
                         }
                     }
-                    let id = u32::try_from(segs.len()).map_err(|_| too_big())?;
-                    table[(it * pnx + ix + pad) * nseg + c] = id;
+                    row[c * nt + it] = (below[hi] > below[lo], domain);
+                }
+            }
+            for (k, &(stored, domain)) in row.iter().enumerate() {
+                if stored {
+                    table[(ix + pad) * nseg * nt + k] =
+                        u32::try_from(segs.len() * (SEG + 2 * pad)).map_err(|_| too_big())?;
                     segs.push(Segment {
-                        it: it as u32,
-                        ix: ix as u32,
-                        c: c as u32,
+                        it: (k % nt) as u32,
                         domain,
                         regular: domain,
                     });
@@ -120,7 +125,7 @@ impl Lanes {
         for &(i, _) in kinds.finals() {
             let s = kinds.dense(i);
             let (ix, iy, it) = (s / (ny * nt), (s / nt) % ny, s % nt);
-            let id = table[(it * pnx + ix + pad) * nseg + iy / SEG] as usize;
+            let id = table[((ix + pad) * nseg + iy / SEG) * nt + it] as usize / (SEG + 2 * pad);
             segs[id].regular &= !(1 << (iy % SEG));
         }
         let (entry_row, entry_dy) = model
@@ -129,15 +134,20 @@ impl Lanes {
             .flatten()
             .map(|e| {
                 (
-                    (e.itheta as isize * pnx as isize + e.dix as isize) * nseg as isize,
-                    e.diy as isize,
+                    e.dix as isize * (nseg * nt) as isize + e.itheta as isize,
+                    (pad as isize + e.diy as isize) as usize,
                 )
             })
             .unzip();
+        let m = model.n_actions;
+        let heading_entries = (0..nt)
+            .map(|it| (0..m).map(|a| model.stencil(it, a).len()).sum::<usize>())
+            .max()
+            .unwrap_or(0);
         Ok(Lanes {
+            heading_entries,
             seg_len: SEG + 2 * pad,
             nseg,
-            pnx,
             table,
             segs,
             entry_row,
@@ -151,7 +161,10 @@ impl Lanes {
         let u = self.segs.len() * self.seg_len * 8;
         (
             self.segs.len(),
-            self.table.len() * 4 + self.segs.len() * 20 + self.entry_row.len() * 16 + u,
+            self.table.len() * 4
+                + self.segs.len() * std::mem::size_of::<Segment>()
+                + self.entry_row.len() * 16
+                + u,
         )
     }
 }
@@ -206,6 +219,11 @@ impl Simd {
 /// the same result).
 const JACOBI_SLICES: usize = 4;
 
+/// A pointer the tasks of [`StencilBackup::fill_lanes`] write through, each its own cells.
+struct SharedMut(*mut f64);
+// SAFETY: the tasks sharing it write disjoint cells (see `fill_lanes`).
+unsafe impl Sync for SharedMut {}
+
 /// Where a run of the Jacobi kernel writes: the chunk's values and codes (compact index
 /// `first` at index 0), the previous values (compact) and the running max change.
 struct LaneOut<'a> {
@@ -228,7 +246,8 @@ fn keep_best<const W: usize>(best: &mut [f64; W], best_a: &mut [f64; W], q: &[f6
     }
 }
 
-/// The Jacobi kernel compiled for AVX2 (runs of [`LANE`] y cells: two registers).
+/// The Jacobi kernel compiled for AVX2 (runs of `2 LANE` y cells: four registers per Q, two
+/// actions in lockstep, so that the sparse layout's address per entry serves 16 states).
 ///
 /// # Safety
 /// The CPU must support AVX2.
@@ -239,9 +258,10 @@ unsafe fn jacobi_avx2(
     ix0: usize,
     ix1: usize,
     lu: &[f64],
+    addr: &mut [usize],
     out: &mut LaneOut<'_>,
 ) {
-    b.jacobi_lanes::<LANE>(ix0, ix1, lu, out)
+    b.jacobi_lanes::<{ 2 * LANE }>(ix0, ix1, lu, addr, out)
 }
 
 /// The Jacobi kernel compiled for AVX-512F (runs of [`WIDE`] y cells: four registers).
@@ -255,63 +275,94 @@ unsafe fn jacobi_avx512(
     ix0: usize,
     ix1: usize,
     lu: &[f64],
+    addr: &mut [usize],
     out: &mut LaneOut<'_>,
 ) {
-    b.jacobi_lanes::<WIDE>(ix0, ix1, lu, out)
+    b.jacobi_lanes::<WIDE>(ix0, ix1, lu, addr, out)
 }
 
 impl StencilBackup {
-    /// Writes `u` of every cell of every stored segment (its own cells and its halo) into
-    /// `lu` from the compact `v` (segment 0, the constant one, is left as it is).
+    /// Writes `u` of every state in the domain into `lu` from the compact `v`: into its own
+    /// segment and into the halo of the segments beside it whose window holds it. The cells of
+    /// states out of the domain or off the grid are never written: they keep the read of a
+    /// cell out of the domain ([`StencilBackup::out_read`]) that `lu` was allocated with.
     fn fill_lanes(&self, v: &[f32], lu: &mut [f64]) {
-        let [_, ny, nt] = self.model.dims;
+        let [nx, ny, nt] = self.model.dims;
         let kinds = &self.model.kinds;
-        let (pad, lanes) = (self.pad as isize, &self.lanes);
-        lu.par_chunks_mut(lanes.seg_len)
-            .zip(lanes.segs.par_iter())
-            .skip(1)
-            .for_each(|(cells, seg)| {
-                let (it, ix) = (seg.it as usize, seg.ix as usize);
-                let y0 = (seg.c as usize * SEG) as isize - pad;
-                for (k, cell) in cells.iter_mut().enumerate() {
-                    let iy = y0 + k as isize;
-                    *cell = if iy < 0 || iy >= ny as isize {
-                        self.u_at(0, None)
-                    } else {
-                        let xy = ix * ny + iy as usize;
-                        self.u_at(xy, kinds.compact(xy * nt + it).map(|i| v[i]))
-                    };
+        let (pad, lanes) = (self.pad, &self.lanes);
+        let nseg = lanes.nseg;
+        let out = SharedMut(lu.as_mut_ptr());
+        let len = lu.len();
+        (0..nx).into_par_iter().for_each(|ix| {
+            let out = &out;
+            let first = ix * ny * nt;
+            let mut i = self.slice_start[ix];
+            kinds.for_each_in_domain(first..first + ny * nt, |s| {
+                let (iy, it) = ((s - first) / nt, (s - first) % nt);
+                let u = self.u_at(ix * ny + iy, Some(v[i]));
+                i += 1;
+                let row = (ix + pad) * nseg * nt + it;
+                // the segments whose window `c SEG - pad .. c SEG + SEG + pad` holds `iy`
+                let c_min = (iy + 1).saturating_sub(SEG + pad).div_ceil(SEG);
+                let c_max = ((iy + pad) / SEG).min(nseg - 1);
+                for c in c_min..=c_max {
+                    let at = lanes.table[row + c * nt] as usize;
+                    debug_assert!(at != 0, "a window with a state in the domain is stored");
+                    let j = at + iy + pad - c * SEG;
+                    assert!(j < len);
+                    // SAFETY: `j` is inside `lu` (checked), and every segment the task of
+                    // x-row `ix` writes lies in x-row `ix`, so no two tasks write the same cell.
+                    unsafe { *out.0.add(j) = u };
                 }
             });
+        });
     }
 
     /// Backs up the states of x-slices `ix0..ix1` in Jacobi mode with the vectorised kernel,
     /// reading the sparse layout's `lu`: for each x-slice, heading and stored segment with a
     /// state in the domain, runs of `W` consecutive y cells (the whole segment, or its runs
     /// of [`LANE`] with a state in the domain), each lane summing its own Q in the entry order
-    /// of the scalar kernel (so bit for bit the same values).
+    /// of the scalar kernel (so bit for bit the same values). `addr` (at least
+    /// `Lanes::heading_entries` long) is scratch: where each entry of the heading's stencils
+    /// reads for the segment's first cell, looked up once per segment.
     #[inline(always)]
     fn jacobi_lanes<const W: usize>(
         &self,
         ix0: usize,
         ix1: usize,
         lu: &[f64],
+        addr: &mut [usize],
         out: &mut LaneOut<'_>,
     ) {
         let nt = self.model.dims[2];
+        let m = self.model.n_actions;
         let lanes = &self.lanes;
         let low = if W >= 32 { u32::MAX } else { (1u32 << W) - 1 };
         for ix in ix0..ix1 {
-            for it in 0..nt {
-                let row = (it * lanes.pnx + ix + self.pad) * lanes.nseg;
-                for c in 0..lanes.nseg {
-                    let seg = lanes.segs[lanes.table[row + c] as usize];
+            for c in 0..lanes.nseg {
+                // the table index of (heading 0, ix, c)
+                let src = ((ix + self.pad) * lanes.nseg + c) * nt;
+                for it in 0..nt {
+                    let seg = lanes.segs[lanes.table[src + it] as usize / lanes.seg_len];
                     if seg.domain == 0 {
                         continue;
                     }
+                    let (e0, e1) = (self.starts[it * m], self.starts[(it + 1) * m]);
+                    assert!(e1 - e0 <= addr.len() && e1 <= lanes.entry_row.len());
+                    if seg.regular != 0 {
+                        let table = &lanes.table[..];
+                        let rows = &lanes.entry_row[e0..e1];
+                        let dys = &lanes.entry_dy[e0..e1];
+                        for ((a, &row), &dy) in addr.iter_mut().zip(rows).zip(dys) {
+                            // an entry moves at most `pad` cells in x to a heading < nt: the
+                            // table index is inside the table (indexing checks it)
+                            let t = src.wrapping_add_signed(row);
+                            *a = table[t] as usize + dy;
+                        }
+                    }
                     for r in (0..SEG).step_by(W) {
                         if (seg.domain >> r) & low != 0 {
-                            self.lane_run::<W>(ix, c, r, &seg, lu, out);
+                            self.lane_run::<W>(ix, c, r, &seg, lu, &addr[..e1 - e0], out);
                         }
                     }
                 }
@@ -319,37 +370,28 @@ impl StencilBackup {
         }
     }
 
-    /// `q[l] += p_e · u[j_e + l]` for every lane `l` of entry `e`, `j_e` the place of the
-    /// run's lane 0 moved by the entry: in the stored segment the table gives for `row + the
-    /// entry's row offset`, at `yoff + diy`.
+    /// `q[l] += p_e · u[addr[e - e0] + r + l]` for every lane `l` of entry `e` (`addr[e - e0]`
+    /// where the entry reads for the segment's first cell, `r` the run's place in it).
     #[inline(always)]
     fn add_entry<const W: usize>(
         &self,
         q: &mut [f64; W],
         e: usize,
-        row: usize,
-        yoff: usize,
+        e0: usize,
+        r: usize,
+        addr: &[usize],
         lu: &[f64],
     ) {
-        let lanes = &self.lanes;
-        debug_assert!(e < self.probs.len() && e < lanes.entry_row.len());
-        // SAFETY: every entry index comes from `starts`, built with `probs`, `entry_row` and
-        // `entry_dy` from the same stencils (so `e` < every length); `row` is the table index
-        // of the run's (heading 0, padded x, segment), and an entry moves at most `pad` cells
-        // in x to a heading plane < nt, so `row + entry_row[e]` lies inside the table.
-        let (p, seg, dy) = unsafe {
-            let t = row.wrapping_add_signed(*lanes.entry_row.get_unchecked(e));
-            debug_assert!(t < lanes.table.len());
-            (
-                *self.probs.get_unchecked(e),
-                *lanes.table.get_unchecked(t) as usize,
-                *lanes.entry_dy.get_unchecked(e),
-            )
-        };
-        let j = (seg * lanes.seg_len + yoff).wrapping_add_signed(dy);
+        debug_assert!(e < self.probs.len() && e - e0 < addr.len());
+        // SAFETY: every entry index `e` comes from `starts[it m] = e0 ..= starts[(it + 1) m]`,
+        // built with `probs` from the same stencils (so `e` < its length), and `addr` holds
+        // `starts[(it + 1) m] - e0` entries (checked in `jacobi_lanes`).
+        let (p, at) = unsafe { (*self.probs.get_unchecked(e), *addr.get_unchecked(e - e0)) };
+        let j = at + r;
         debug_assert!(j + W <= lu.len());
-        // SAFETY: `yoff = pad + r` with `r + W <= SEG`, `|diy| <= pad`, so `j .. j + W` lies in
-        // the `SEG + 2 pad` cells of stored segment `seg < segs.len()`, inside `lu`.
+        // SAFETY: `at = seg · seg_len + pad + diy` of a stored segment `seg` (from the table)
+        // with `|diy| <= pad`, and `r + W <= SEG`, so `j .. j + W` lies in the `SEG + 2 pad`
+        // cells of segment `seg < segs.len()`, inside `lu`.
         let src = unsafe { &*(lu.as_ptr().add(j) as *const [f64; W]) };
         for l in 0..W {
             q[l] += p * src[l];
@@ -367,6 +409,7 @@ impl StencilBackup {
         r: usize,
         seg: &Segment,
         lu: &[f64],
+        addr: &[usize],
         out: &mut LaneOut<'_>,
     ) {
         let [_, ny, nt] = self.model.dims;
@@ -378,9 +421,8 @@ impl StencilBackup {
         // The best action as a float lane (a select, like `best`), converted once at the end.
         let mut best_a = [0.0f64; W];
         if regular != 0 {
-            let row = (ix + self.pad) * self.lanes.nseg + c;
-            let yoff = self.pad + r;
             let k0 = it * m;
+            let e0 = self.starts[k0];
             // Two actions in lockstep over their common entries (twice the independent
             // dependency chains); each Q is still summed in its own entry order.
             let mut a = 0;
@@ -389,14 +431,14 @@ impl StencilBackup {
                 let common = (st[1] - st[0]).min(st[2] - st[1]);
                 let (mut q0, mut q1) = ([0.0f64; W], [0.0f64; W]);
                 for e in 0..common {
-                    self.add_entry(&mut q0, st[0] + e, row, yoff, lu);
-                    self.add_entry(&mut q1, st[1] + e, row, yoff, lu);
+                    self.add_entry(&mut q0, st[0] + e, e0, r, addr, lu);
+                    self.add_entry(&mut q1, st[1] + e, e0, r, addr, lu);
                 }
                 for e in st[0] + common..st[1] {
-                    self.add_entry(&mut q0, e, row, yoff, lu);
+                    self.add_entry(&mut q0, e, e0, r, addr, lu);
                 }
                 for e in st[1] + common..st[2] {
-                    self.add_entry(&mut q1, e, row, yoff, lu);
+                    self.add_entry(&mut q1, e, e0, r, addr, lu);
                 }
                 keep_best(&mut best, &mut best_a, &q0, a);
                 keep_best(&mut best, &mut best_a, &q1, a + 1);
@@ -405,7 +447,7 @@ impl StencilBackup {
             if a < m {
                 let mut q = [0.0f64; W];
                 for e in self.starts[k0 + a]..self.starts[k0 + a + 1] {
-                    self.add_entry(&mut q, e, row, yoff, lu);
+                    self.add_entry(&mut q, e, e0, r, addr, lu);
                 }
                 keep_best(&mut best, &mut best_a, &q, a);
             }
@@ -470,14 +512,24 @@ impl StencilBackup {
     }
 
     /// [`jacobi_lanes`](Self::jacobi_lanes) with the instruction set `simd`.
+    /// The scratch `addr` of this thread (at least `heading_entries` long; allocated by the
+    /// thread's first chunk, not per sweep).
     fn jacobi_chunk(&self, simd: Simd, ix0: usize, ix1: usize, lu: &[f64], out: &mut LaneOut<'_>) {
-        match simd {
-            Simd::Portable => self.jacobi_lanes::<LANE>(ix0, ix1, lu, out),
-            // SAFETY: `Simd::detect` chose these only where the CPU has the feature.
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, ix1, lu, out) },
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe { jacobi_avx512(self, ix0, ix1, lu, out) },
+        thread_local! {
+            static ADDR: std::cell::RefCell<Vec<usize>> = const { std::cell::RefCell::new(Vec::new()) };
         }
+        ADDR.with_borrow_mut(|addr| {
+            if addr.len() < self.lanes.heading_entries {
+                addr.resize(self.lanes.heading_entries, 0);
+            }
+            match simd {
+                Simd::Portable => self.jacobi_lanes::<LANE>(ix0, ix1, lu, addr, out),
+                // SAFETY: `Simd::detect` chose these only where the CPU has the feature.
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, ix1, lu, addr, out) },
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx512 => unsafe { jacobi_avx512(self, ix0, ix1, lu, addr, out) },
+            }
+        })
     }
 }

@@ -290,6 +290,19 @@ fn state_kinds_number_the_states_in_the_domain() {
             }
         }
         assert_eq!(k.in_domain(), i, "{n}");
+        for (lo, hi) in [
+            (0, n),
+            (n / 3, n / 2),
+            (n / 2, n / 2),
+            (1.min(n), n.saturating_sub(1).max(1.min(n))),
+        ] {
+            let mut seen = Vec::new();
+            k.for_each_in_domain(lo..hi, |s| seen.push(s));
+            let want: Vec<usize> = (lo..hi)
+                .filter(|&s| kind(s) != CellKind::OutOfDomain)
+                .collect();
+            assert_eq!(seen, want, "{n}: {lo}..{hi}");
+        }
         assert_eq!(k.compact_from(n), i, "{n}");
     }
 }
