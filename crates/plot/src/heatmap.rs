@@ -247,7 +247,7 @@ mod tests {
         // more cells than pixels (cells skipped), and fewer (cells repeated)
         for (nx, ny) in [(700, 300), (20, 9)] {
             let value = |k: usize, ix: usize, iy: usize| {
-                ((ix + 2 * iy) % 11 != 0).then_some((ix * 3 + iy * k) as f32 * 0.01)
+                (!(ix + 2 * iy).is_multiple_of(11)).then_some((ix * 3 + iy * k) as f32 * 0.01)
             };
             let (mut full, mut drawn) = (
                 HeatMapGrid::new("V*", nx, ny),

@@ -38,6 +38,9 @@ pub struct StencilBackup {
     pub(super) simd: Simd,
 }
 
+/// What [`StencilBackup::par_blocks`] runs on a block: `(block, vn, pn, extra)` → its max change.
+type BlockFn<'a, E> = dyn Fn(usize, &mut [f32], &mut [u8], &mut E) -> f32 + Sync + 'a;
+
 /// The working copies of the Gauss–Seidel blocks: block `c` (x-slices `c · slices ..`) gets
 /// its own padded `u` over its slices and `pad` slices either side, copied from the previous
 /// sweep's before the block runs and updated in place, so that a backup reads the values of
@@ -203,7 +206,7 @@ impl StencilBackup {
         vn: &mut [f32],
         pn: &mut [u8],
         extra: &mut [E],
-        f: &(dyn Fn(usize, &mut [f32], &mut [u8], &mut E) -> f32 + Sync),
+        f: &BlockFn<'_, E>,
     ) -> f32 {
         let nx = self.model.dims[0];
         match extra.len() {

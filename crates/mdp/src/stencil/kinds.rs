@@ -163,7 +163,7 @@ impl StateKinds {
             if w == w0 {
                 word &= !0u64 << (range.start % 64);
             }
-            if w == w1 && range.end % 64 != 0 {
+            if w == w1 && !range.end.is_multiple_of(64) {
                 word &= (1u64 << (range.end % 64)) - 1;
             }
             while word != 0 {

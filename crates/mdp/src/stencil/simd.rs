@@ -362,7 +362,7 @@ impl StencilBackup {
                     }
                     for r in (0..SEG).step_by(W) {
                         if (seg.domain >> r) & low != 0 {
-                            self.lane_run::<W>(ix, c, r, &seg, lu, &addr[..e1 - e0], out);
+                            self.lane_run::<W>(ix, c * SEG + r, &seg, lu, &addr[..e1 - e0], out);
                         }
                     }
                 }
@@ -398,15 +398,14 @@ impl StencilBackup {
         }
     }
 
-    /// Backs up the `W` states `(ix, c · SEG + r + l, seg.it)`, `l < W`, of stored segment
-    /// `seg` (those in the domain: regular ones by all actions, final ones keep their values),
+    /// Backs up the `W` states `(ix, iy0 + l, seg.it)`, `l < W`, of stored segment `seg` (`iy0 =
+    /// c SEG + r`; those in the domain: regular ones by all actions, final ones keep their values),
     /// reading the sparse layout's `lu`.
     #[inline(always)]
     fn lane_run<const W: usize>(
         &self,
         ix: usize,
-        c: usize,
-        r: usize,
+        iy0: usize,
         seg: &Segment,
         lu: &[f64],
         addr: &[usize],
@@ -415,6 +414,7 @@ impl StencilBackup {
         let [_, ny, nt] = self.model.dims;
         let m = self.model.n_actions;
         let it = seg.it as usize;
+        let r = iy0 % SEG;
         let low = if W >= 32 { u32::MAX } else { (1u32 << W) - 1 };
         let regular = (seg.regular >> r) & low;
         let mut best = [f64::NEG_INFINITY; W];
@@ -454,7 +454,6 @@ impl StencilBackup {
         }
         let kinds = &self.model.kinds;
         let domain = (seg.domain >> r) & low;
-        let iy0 = c * SEG + r;
         for l in 0..W.min(ny - iy0) {
             if domain >> l & 1 == 0 {
                 continue;

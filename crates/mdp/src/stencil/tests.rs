@@ -122,6 +122,27 @@ fn stencil_and_csr_equal_the_explicit_model_bit_for_bit() {
     }
 }
 
+/// Asserts that the stencil backup's solution `b` (compact), expanded, is the dense solution
+/// `a` bit for bit (sweeps, values, policy); returns the expanded values and policy.
+fn assert_same_as_dense(
+    a: &crate::Solution,
+    stencil: &StencilBackup,
+    b: &crate::Solution,
+    what: &str,
+) -> (Vec<f32>, Vec<u8>) {
+    assert_eq!(a.sweeps, b.sweeps, "{what}");
+    let (bv, bp) = stencil.to_dense(&b.values, &b.policy);
+    assert!(
+        a.values
+            .iter()
+            .zip(&bv)
+            .all(|(x, y)| x.to_bits() == y.to_bits()),
+        "{what}: values differ"
+    );
+    assert_eq!(a.policy, bp, "{what}");
+    (bv, bp)
+}
+
 #[test]
 fn every_jacobi_kernel_equals_the_explicit_model_on_awkward_sizes() {
     // ny not a multiple of the lane width (and below it, and spanning wide runs plus a
@@ -140,16 +161,7 @@ fn every_jacobi_kernel_equals_the_explicit_model_on_awkward_sizes() {
                 stencil.simd = simd;
                 let b = vi.solve(&stencil).unwrap();
                 let what = format!("{nx}x{ny}x{nt}, {simd:?}, {threads} threads");
-                assert_eq!(a.sweeps, b.sweeps, "{what}");
-                let (bv, bp) = stencil.to_dense(&b.values, &b.policy);
-                assert!(
-                    a.values
-                        .iter()
-                        .zip(&bv)
-                        .all(|(x, y)| x.to_bits() == y.to_bits()),
-                    "{what}: values differ"
-                );
-                assert_eq!(a.policy, bp, "{what}");
+                assert_same_as_dense(&a, &stencil, &b, &what);
             }
         }
     }
@@ -238,16 +250,7 @@ fn the_sparse_layout_equals_the_explicit_model_on_a_mostly_empty_grid() {
                 stencil.simd = simd;
                 let b = vi.solve(&stencil).unwrap();
                 let what = format!("{nx}x{ny}x{nt}, {mode:?}, {simd:?}");
-                assert_eq!(a.sweeps, b.sweeps, "{what}");
-                let (bv, bp) = stencil.to_dense(&b.values, &b.policy);
-                assert!(
-                    a.values
-                        .iter()
-                        .zip(&bv)
-                        .all(|(x, y)| x.to_bits() == y.to_bits()),
-                    "{what}: values differ"
-                );
-                assert_eq!(a.policy, bp, "{what}");
+                let (bv, bp) = assert_same_as_dense(&a, &stencil, &b, &what);
                 // a chunk expanded from the middle is the same as the whole
                 let (mut cv, mut cp) = (vec![0.0; 77], vec![0; 77]);
                 stencil.expand(&b.values, &b.policy, 101, &mut cv, &mut cp);
@@ -270,7 +273,7 @@ fn state_kinds_number_the_states_in_the_domain() {
     for n in [0usize, 1, 63, 64, 65, 200, 1000] {
         let kind = |s: usize| match s % 7 {
             0 | 3 => CellKind::OutOfDomain,
-            5 if s % 3 == 0 => CellKind::Final(s as f32),
+            5 if s.is_multiple_of(3) => CellKind::Final(s as f32),
             _ if (130..260).contains(&s) => CellKind::OutOfDomain,
             _ => CellKind::Regular,
         };
