@@ -16,6 +16,13 @@
 //! step that lands out of the domain. Goal cells are final with value 0. The transitions are
 //! one Monte Carlo stencil per (heading cell, action), solved by the compiled
 //! [`StencilBackup`].
+//!
+//! **Memory.** A building map's bounding box is mostly out of the domain, so nothing is held
+//! per grid state beyond a bit: the kinds are a [`StateKinds`](rtqmdp_mdp::StateKinds), the
+//! rewards are per x-y cell, and the backup (built by the first [`NavigateTask::backup`]; a
+//! task opened for decisions never builds it) sweeps a compact index of the states in the
+//! domain over a sparse layout. A solve folder's files keep their dense shapes, written chunk
+//! by chunk (see the `stencil` module of `rtqmdp-mdp`).
 
 use crate::config::{TransitionConfig, check_discount, check_positive, check_reward, config_hash};
 use crate::error::{TaskError, invalid};
