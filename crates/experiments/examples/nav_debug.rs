@@ -99,9 +99,8 @@ fn main() {
             Solved::from_file(&task, &file).unwrap()
         }
         Err(_) => {
-            sol = ValueIteration::default()
-                .tolerance(0.01)
-                .solve(task.backup())
+            sol = task
+                .solve_dense(&ValueIteration::default().tolerance(0.01))
                 .unwrap();
             Solved::new(&task, &sol.values, &sol.policy).unwrap()
         }

@@ -263,7 +263,7 @@ pub fn start_pose(
 ) -> Result<Pose, ExperimentError> {
     let task = solved.task();
     let world = task.world();
-    let model = task.backup().model();
+    let model = task.model();
     let grid = task.grid();
     let [gx, gy, _] = task.goal();
     let mut rng = rng_from_seed(seed, 11);
@@ -298,7 +298,7 @@ fn given_start(task: &NavigateTask, p: [f64; 3]) -> Result<Pose, ExperimentError
         .locate(&[p[0], p[1], rtqmdp_world::wrap_angle(p[2]).to_degrees()])
         .cell();
     let ok = task.world().is_pose_free(&pose)
-        && cell.is_some_and(|c| task.backup().model().cell_kind(c) == CellKind::Regular);
+        && cell.is_some_and(|c| task.model().cell_kind(c) == CellKind::Regular);
     if ok {
         Ok(pose)
     } else {
@@ -331,7 +331,7 @@ pub fn in_goal(task: &NavigateTask, pose: &Pose) -> bool {
     task.grid()
         .locate(&p)
         .cell()
-        .is_some_and(|c| matches!(task.backup().model().cell_kind(c), CellKind::Final(_)))
+        .is_some_and(|c| matches!(task.model().cell_kind(c), CellKind::Final(_)))
 }
 
 /// The belief of the oracle: the true pose alone, drawn before each decision.

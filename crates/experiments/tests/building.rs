@@ -45,15 +45,17 @@ fn on_a_building_map_pi_star_follows_the_corridors_and_never_prefers_a_collision
     let reach = task.reachability();
     assert_eq!(reach.unreachable_states, 0, "{reach:?}");
     let t0 = std::time::Instant::now();
-    let sol = ValueIteration::default()
-        .tolerance(0.01)
-        .max_sweeps(5000)
-        .mode(SweepMode::Jacobi)
-        .solve(task.backup())
+    let sol = task
+        .solve_dense(
+            &ValueIteration::default()
+                .tolerance(0.01)
+                .max_sweeps(5000)
+                .mode(SweepMode::Jacobi),
+        )
         .unwrap();
     println!(
         "{} states ({} free), {} sweeps in {:.1} s",
-        task.backup().model().dims().iter().product::<usize>(),
+        task.model().dims().iter().product::<usize>(),
         reach.regular_states,
         sol.sweeps,
         t0.elapsed().as_secs_f64()
@@ -65,7 +67,7 @@ fn on_a_building_map_pi_star_follows_the_corridors_and_never_prefers_a_collision
 
     // Along the north corridor's centre line (y = 89 m), the best V* over headings rises
     // metre by metre towards the goal's end (x = 22 .. 126 m).
-    let [_, ny, nt] = task.backup().model().dims();
+    let [_, ny, nt] = task.model().dims();
     let best = |x: f64, y: f64| {
         let (ix, iy) = task.map().cell_of(x, y).unwrap();
         (0..nt)

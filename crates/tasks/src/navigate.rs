@@ -16,6 +16,13 @@
 //! step that lands out of the domain. Goal cells are final with value 0. The transitions are
 //! one Monte Carlo stencil per (heading cell, action), solved by the compiled
 //! [`StencilBackup`].
+//!
+//! **Memory.** A building map's bounding box is mostly out of the domain, so nothing is held
+//! per grid state beyond a bit: the kinds are a [`StateKinds`](rtqmdp_mdp::StateKinds), the
+//! rewards are per x-y cell, and the backup (built by the first [`NavigateTask::backup`]; a
+//! task opened for decisions never builds it) sweeps a compact index of the states in the
+//! domain over a sparse layout. A solve folder's files keep their dense shapes, written chunk
+//! by chunk (see the `stencil` module of `rtqmdp-mdp`).
 
 use crate::config::{TransitionConfig, check_discount, check_positive, check_reward, config_hash};
 use crate::error::{TaskError, invalid};
@@ -23,7 +30,10 @@ use crate::transitions::PoseStencils;
 use rtqmdp_filter::{FilterSettings, LidarFilterConfig};
 use rtqmdp_grid::{Axis, GridSpace, StateSpace};
 use rtqmdp_map::{FreeSpaceMap, LidarConfig, Occupancy, OccupancyMap, distance_transform};
-use rtqmdp_mdp::{ActionInfo, CellKind, Collision, Model, StencilBackup, StencilModel, Successor};
+use rtqmdp_mdp::{
+    ActionInfo, CellKind, Collision, Model, StateKindsBuilder, StencilBackup, StencilModel,
+    Successor,
+};
 use rtqmdp_world::{
     ActionConfig, MapWorld, MotionNoiseConfig, Pose, World, WorldConfig, wrap_angle,
 };
@@ -365,7 +375,11 @@ pub struct NavigateTask {
     config: NavigateConfig,
     map: OccupancyMap,
     world: World,
-    backup: StencilBackup,
+    /// The MDP: kinds a bit per state, rewards per x-y cell, the stencils.
+    model: StencilModel,
+    /// Its compiled Bellman operator, built by the first [`backup`](NavigateTask::backup)
+    /// (a task opened for decisions never builds it).
+    backup: std::sync::OnceLock<StencilBackup>,
     /// Goal in mm, mm, rad.
     goal: [f64; 3],
     hash: String,
@@ -456,8 +470,8 @@ impl NavigateTask {
         // The obstacle cell's half-width, and the disc centre's distance from its cell centre.
         let margin = r / 2.0;
         let half_cell = PI / nt as f64;
-        let mut kinds = Vec::with_capacity(w * h * nt);
-        let mut finals = 0usize;
+        let mut kinds = StateKindsBuilder::with_capacity(w * h * nt);
+        let (mut finals, mut regular_states) = (0usize, 0u64);
         let gx = goal[0];
         let gy = goal[1];
         for ix in 0..w {
@@ -489,6 +503,7 @@ impl NavigateTask {
                         finals += 1;
                         CellKind::Final(0.0)
                     } else {
+                        regular_states += 1;
                         CellKind::Regular
                     });
                 }
@@ -527,12 +542,11 @@ impl NavigateTask {
             c.transitions.pose_samples,
             c.transitions.seed,
         );
-        let regular_states = kinds.iter().filter(|k| **k == CellKind::Regular).count() as u64;
         let mut model = StencilModel::new(
             grid,
             world.actions.len(),
             stencils.to_lists(),
-            kinds,
+            kinds.finish(),
             landing,
             (-step - collision) as f32,
             c.discount,
@@ -544,14 +558,14 @@ impl NavigateTask {
             unreachable_states: model.block_unreachable(),
             collision_preferring_states: None,
         };
-        let backup = StencilBackup::new(model)?;
         let hash = Self::config_hash_with_map(&config, &map)?;
         Ok(Self {
             goal: [goal[0] * MM, goal[1] * MM, goal[2]],
             config,
             map,
             world,
-            backup,
+            model,
+            backup: std::sync::OnceLock::new(),
             hash,
             reachability,
         })
@@ -573,13 +587,37 @@ impl NavigateTask {
     pub fn world(&self) -> &World {
         &self.world
     }
-    /// The compiled Bellman operator the solver sweeps.
-    pub fn backup(&self) -> &StencilBackup {
-        &self.backup
+    /// The compiled Bellman operator the solver sweeps, built on the first call (its sparse
+    /// Jacobi layout; the sweep buffers are allocated by the first sweep). Its states are the
+    /// compact index of the states in the domain: [`Backup::to_dense`](rtqmdp_mdp::Backup::to_dense)
+    /// or [`Backup::expand`](rtqmdp_mdp::Backup::expand) give a solution over the task's states.
+    pub fn backup(&self) -> Result<&StencilBackup, TaskError> {
+        if let Some(b) = self.backup.get() {
+            return Ok(b);
+        }
+        let b = StencilBackup::new(self.model.clone())?;
+        Ok(self.backup.get_or_init(|| b))
+    }
+    /// Solves the task with `vi` through its [`backup`](Self::backup) and returns V\* and π\*
+    /// over all the task's states (a dense copy of the compact solution: for small maps, tests
+    /// and examples; a solve folder is written chunk by chunk instead).
+    pub fn solve_dense(
+        &self,
+        vi: &rtqmdp_mdp::ValueIteration,
+    ) -> Result<rtqmdp_mdp::Solution, TaskError> {
+        use rtqmdp_mdp::Backup;
+        let b = self.backup()?;
+        let mut sol = vi.solve(b)?;
+        (sol.values, sol.policy) = b.to_dense(&sol.values, &sol.policy);
+        Ok(sol)
+    }
+    /// The MDP as a stencil model (the kinds of the states, the rewards, the stencils).
+    pub fn model(&self) -> &StencilModel {
+        &self.model
     }
     /// The pose grid (x, y in mm; θ in degrees).
     pub fn grid(&self) -> &GridSpace {
-        self.backup.model().space().subspace(0)
+        self.model.space().subspace(0)
     }
 
     /// What the reachability pass found when the task was built: how many free, non-goal
@@ -589,14 +627,19 @@ impl NavigateTask {
     }
 
     /// [`reachability`](Self::reachability) with the count of regular states whose action in
-    /// `policy` (π\* codes by state, as a solve writes them) collides with probability ≥ ½.
+    /// `policy` collides with probability ≥ ½. `policy` holds π\* codes by state, either over
+    /// every state (as a solve folder's files) or over the backup's compact index of the states
+    /// in the domain (as a solve's `Solution` holds them).
     pub fn checked_policy(&self, policy: &[u8]) -> Reachability {
-        let model = self.backup.model();
+        let model = &self.model;
+        let kinds = model.kinds();
         let m = model.n_actions();
+        let dense = policy.len() == kinds.len();
         let preferring = policy
             .iter()
             .enumerate()
-            .filter(|&(s, &a)| {
+            .filter(|&(i, &a)| {
+                let s = if dense { i } else { kinds.dense(i) };
                 (a as usize) < m
                     && model.cell_kind(s) == CellKind::Regular
                     && model.collision_probability(s, a as usize) >= 0.5
@@ -690,7 +733,7 @@ impl NavigateTask {
     }
     /// Reward of landing in x-y cell `(ix, iy)` (the step and the obstacle penalty).
     pub fn landing_reward(&self, ix: usize, iy: usize) -> f64 {
-        self.backup.model().landing_reward(ix, iy) as f64
+        self.model.landing_reward(ix, iy) as f64
     }
     /// Whether a continuous pose (mm, rad) is within the goal's tolerances.
     pub fn is_final(&self, pose: &Pose) -> bool {
@@ -781,7 +824,7 @@ fn world_config(c: &NavigateConfig) -> Result<WorldConfig, TaskError> {
 
 impl Model for NavigateTask {
     fn space(&self) -> &StateSpace {
-        self.backup.model().space()
+        self.model.space()
     }
     fn n_actions(&self) -> usize {
         self.world.actions.len()
@@ -793,9 +836,9 @@ impl Model for NavigateTask {
         self.config.discount
     }
     fn cell_kind(&self, s: usize) -> CellKind {
-        self.backup.model().cell_kind(s)
+        self.model.cell_kind(s)
     }
     fn successors(&self, s: usize, a: usize, visit: &mut dyn FnMut(Successor, f32, f32)) {
-        self.backup.model().successors(s, a, visit)
+        self.model.successors(s, a, visit)
     }
 }

@@ -6,81 +6,168 @@
 use super::backup::StencilBackup;
 use super::model::StencilModel;
 use crate::MdpError;
-use crate::model::{FINAL_CODE, OUT_OF_DOMAIN_CODE};
+use crate::model::FINAL_CODE;
 use rayon::prelude::*;
 use std::sync::Mutex;
-
-/// The heading-major padded layout of the vectorised Jacobi kernel: one padded x-y plane per
-/// heading cell, y fastest, each padded row `ny` rounded up to [`LANE`] plus `2 pad` long, so
-/// that a stencil entry read for a run of consecutive y cells of one heading is one contiguous
-/// load, and every lane of a run ending past `ny` still reads inside its row.
-pub(super) struct Lanes {
-    /// Padded row length `round_up(ny, LANE) + 2 pad`.
-    pny: usize,
-    /// Cells per heading plane `(nx + 2 pad) · pny`.
-    plane: usize,
-    /// Entry offsets in this layout, `itheta · plane + dix · pny + diy` (the same entry order
-    /// as `StencilBackup::offsets`).
-    offsets: Vec<isize>,
-    /// Whether any state of the run of [`LANE`] y cells starting at `iy = LANE · c` of
-    /// x-slice `ix` and heading `it` is regular, at `(it · nx + ix) · ny_runs + c`.
-    live: Vec<bool>,
-    /// Runs of [`LANE`] y cells per row, `ceil(ny / LANE)`.
-    ny_runs: usize,
-    /// The padded `u` of the previous sweep in this layout.
-    u: Mutex<Vec<f64>>,
-}
-
-impl Lanes {
-    /// The layout of `model` padded by `pad` cells, `kinds` its states' codes (0 regular), every
-    /// cell holding `u_out` until the first fill.
-    pub(super) fn new(
-        model: &StencilModel,
-        kinds: &[u8],
-        pad: usize,
-        u_out: f64,
-    ) -> Result<Self, MdpError> {
-        let [nx, ny, nt] = model.dims;
-        let ny_runs = ny.div_ceil(LANE);
-        let lpny = ny_runs * LANE + 2 * pad;
-        let plane = (nx + 2 * pad) * lpny;
-        let lanes_len = plane.checked_mul(nt).ok_or(MdpError::BadParameter {
-            field: "grid",
-            expected: "a padded grid that fits in memory",
-            got: format!("{nx} x {ny} x {nt} with padding {pad}"),
-        })?;
-        let lane_offsets = model
-            .stencils
-            .iter()
-            .flatten()
-            .map(|e| {
-                e.itheta as isize * plane as isize + e.dix as isize * lpny as isize + e.diy as isize
-            })
-            .collect();
-        let mut live = vec![false; nt * nx * ny_runs];
-        for (s, &k) in kinds.iter().enumerate() {
-            if k == 0 {
-                let (ix, iy, it) = (s / (ny * nt), (s / nt) % ny, s % nt);
-                live[(it * nx + ix) * ny_runs + iy / LANE] = true;
-            }
-        }
-        Ok(Lanes {
-            pny: lpny,
-            plane,
-            offsets: lane_offsets,
-            live,
-            ny_runs,
-            u: Mutex::new(vec![u_out; lanes_len]),
-        })
-    }
-}
 
 /// y cells per vector run of the Jacobi kernel (one AVX-512 register of `f64`).
 const LANE: usize = 8;
 
-/// y cells backed up together by the Jacobi kernel when the row has room: four runs of
-/// [`LANE`] (four independent dependency chains per action and entry).
+/// y cells backed up together by the Jacobi kernel: four runs of [`LANE`] (four independent
+/// dependency chains per action and entry), and the length of a segment of the sparse layout.
 const WIDE: usize = 4 * LANE;
+
+/// y cells per segment of [`Lanes`].
+pub(super) const SEG: usize = WIDE;
+
+/// The sparse heading-major layout of the vectorised Jacobi kernel: the padded x-y plane of
+/// each heading cell cut into **segments** of [`SEG`] consecutive y cells of one (heading, x)
+/// row, each stored with a halo of `pad` cells on both sides in y (`SEG + 2 pad` cells of `u`),
+/// and only the segments whose cells and halo hold a state in the domain. A dense table gives
+/// the stored segment of every (padded x, segment index, heading); the others share segment 0,
+/// which holds the read of a cell out of the domain everywhere (see
+/// [`StencilBackup::u_at`]). A stencil entry `(dix, diy, itheta)` read for a run of y cells
+/// of segment `c` of row `(it, ix)` is then one contiguous load from segment `(itheta, ix +
+/// dix, c)` at offset `pad + diy` from the run's own place in it.
+///
+/// The table and the segments are ordered x, then segment index, then heading (heading
+/// fastest), and the kernel visits the segments in that order: the entries of neighbouring
+/// headings read the same few segments, so their table rows and cells stay in cache.
+///
+/// Memory is proportional to the stored segments (about the states in the domain and their
+/// neighbours in y), not to the bounding box: 4 bytes per (heading, x, segment) for the table
+/// and `8 (SEG + 2 pad)` bytes per stored segment.
+pub(super) struct Lanes {
+    /// Cells of a stored segment, `SEG + 2 pad`.
+    seg_len: usize,
+    /// Segments per row, `ceil(ny / SEG)`.
+    nseg: usize,
+    /// `table[((ix + pad) · nseg + c) · nt + it]`: where the stored segment of y cells `c · SEG
+    /// ..` of x-row `ix` (padded: `-pad ..= nx + pad - 1`) of heading `it` begins in `u` (its
+    /// index times `seg_len`; 0, the constant segment, when none is stored).
+    table: Vec<u32>,
+    /// The stored segments (index 0: the shared constant segment).
+    segs: Vec<Segment>,
+    /// Per entry (the order of `StencilBackup::probs`): its table offset `dix · nseg · nt +
+    /// itheta`.
+    entry_row: Vec<isize>,
+    /// Per entry: its y offset plus the halo, `pad + diy` (in `0 ..= 2 pad`).
+    entry_dy: Vec<usize>,
+    /// The most entries of the stencils of one heading (all actions).
+    heading_entries: usize,
+    /// The `u` of the previous sweep, `seg_len` cells per stored segment (allocated by the
+    /// first Jacobi sweep).
+    u: Mutex<Vec<f64>>,
+}
+
+/// One stored segment of [`Lanes`]: its heading and which of its own [`SEG`] cells hold
+/// states in the domain and regular states (bit `l`: y cell `c · SEG + l`).
+#[derive(Debug, Clone, Copy, Default)]
+struct Segment {
+    it: u32,
+    domain: u32,
+    regular: u32,
+}
+
+impl Lanes {
+    /// The layout of `model` padded by `pad` cells.
+    pub(super) fn new(model: &StencilModel, pad: usize) -> Result<Self, MdpError> {
+        let [nx, ny, nt] = model.dims;
+        let kinds = &model.kinds;
+        let nseg = ny.div_ceil(SEG);
+        let pnx = nx + 2 * pad;
+        let too_big = || MdpError::BadParameter {
+            field: "grid",
+            expected: "a padded grid that fits in memory",
+            got: format!("{nx} x {ny} x {nt} with padding {pad}"),
+        };
+        let table_len = nt
+            .checked_mul(pnx)
+            .and_then(|c| c.checked_mul(nseg))
+            .ok_or_else(too_big)?;
+        let mut table = vec![0u32; table_len];
+        let mut segs = vec![Segment::default()];
+        // Per (heading) row of one x: the states in the domain below each y cell (for the
+        // window test); per (segment, heading) of the x: stored?, and the domain mask.
+        let mut below = vec![0u32; ny + 1];
+        let mut row = vec![(false, 0u32); nseg * nt];
+        for ix in 0..nx {
+            for it in 0..nt {
+                for iy in 0..ny {
+                    let inside = kinds.is_in_domain((ix * ny + iy) * nt + it);
+                    below[iy + 1] = below[iy] + inside as u32;
+                }
+                for c in 0..nseg {
+                    let lo = (c * SEG).saturating_sub(pad);
+                    let hi = (c * SEG + SEG + pad).min(ny);
+                    let mut domain = 0u32;
+                    for l in 0..SEG.min(ny - c * SEG) {
+                        let iy = c * SEG + l;
+                        if below[iy + 1] > below[iy] {
+                            domain |= 1 << l;
+                        }
+                    }
+                    row[c * nt + it] = (below[hi] > below[lo], domain);
+                }
+            }
+            for (k, &(stored, domain)) in row.iter().enumerate() {
+                if stored {
+                    table[(ix + pad) * nseg * nt + k] =
+                        u32::try_from(segs.len() * (SEG + 2 * pad)).map_err(|_| too_big())?;
+                    segs.push(Segment {
+                        it: (k % nt) as u32,
+                        domain,
+                        regular: domain,
+                    });
+                }
+            }
+        }
+        for &(i, _) in kinds.finals() {
+            let s = kinds.dense(i);
+            let (ix, iy, it) = (s / (ny * nt), (s / nt) % ny, s % nt);
+            let id = table[((ix + pad) * nseg + iy / SEG) * nt + it] as usize / (SEG + 2 * pad);
+            segs[id].regular &= !(1 << (iy % SEG));
+        }
+        let (entry_row, entry_dy) = model
+            .stencils
+            .iter()
+            .flatten()
+            .map(|e| {
+                (
+                    e.dix as isize * (nseg * nt) as isize + e.itheta as isize,
+                    (pad as isize + e.diy as isize) as usize,
+                )
+            })
+            .unzip();
+        let m = model.n_actions;
+        let heading_entries = (0..nt)
+            .map(|it| (0..m).map(|a| model.stencil(it, a).len()).sum::<usize>())
+            .max()
+            .unwrap_or(0);
+        Ok(Lanes {
+            heading_entries,
+            seg_len: SEG + 2 * pad,
+            nseg,
+            table,
+            segs,
+            entry_row,
+            entry_dy,
+            u: Mutex::new(Vec::new()),
+        })
+    }
+
+    /// Stored segments (the constant one included) and heap bytes of the layout with its `u`.
+    pub(super) fn size(&self) -> (usize, usize) {
+        let u = self.segs.len() * self.seg_len * 8;
+        (
+            self.segs.len(),
+            self.table.len() * 4
+                + self.segs.len() * std::mem::size_of::<Segment>()
+                + self.entry_row.len() * 16
+                + u,
+        )
+    }
+}
 
 /// The instruction set of the vectorised Jacobi kernel, detected once at run time. Every
 /// choice computes the same values bit for bit (separate IEEE multiplies and adds in the same
@@ -132,8 +219,13 @@ impl Simd {
 /// the same result).
 const JACOBI_SLICES: usize = 4;
 
-/// Where a run of the Jacobi kernel writes: the chunk's values and codes (state `first` at
-/// index 0), the previous values and the running max change.
+/// A pointer the tasks of [`StencilBackup::fill_lanes`] write through, each its own cells.
+struct SharedMut(*mut f64);
+// SAFETY: the tasks sharing it write disjoint cells (see `fill_lanes`).
+unsafe impl Sync for SharedMut {}
+
+/// Where a run of the Jacobi kernel writes: the chunk's values and codes (compact index
+/// `first` at index 0), the previous values (compact) and the running max change.
 struct LaneOut<'a> {
     first: usize,
     v: &'a [f32],
@@ -154,12 +246,8 @@ fn keep_best<const W: usize>(best: &mut [f64; W], best_a: &mut [f64; W], q: &[f6
     }
 }
 
-/// A pointer the tasks of [`StencilBackup::fill_lanes`] write through, each its own cells.
-struct SharedMut(*mut f64);
-// SAFETY: the tasks sharing it write disjoint cells (see `fill_lanes`).
-unsafe impl Sync for SharedMut {}
-
-/// The Jacobi kernel compiled for AVX2 (runs of [`LANE`] y cells: two registers).
+/// The Jacobi kernel compiled for AVX2 (runs of `2 LANE` y cells: four registers per Q, two
+/// actions in lockstep, so that the sparse layout's address per entry serves 16 states).
 ///
 /// # Safety
 /// The CPU must support AVX2.
@@ -168,15 +256,15 @@ unsafe impl Sync for SharedMut {}
 unsafe fn jacobi_avx2(
     b: &StencilBackup,
     ix0: usize,
+    ix1: usize,
     lu: &[f64],
-    v: &[f32],
-    vn: &mut [f32],
-    pn: &mut [u8],
-) -> f32 {
+    addr: &mut [usize],
+    out: &mut LaneOut<'_>,
+) {
     if b.stay {
-        b.jacobi_lanes::<LANE, true>(ix0, lu, v, vn, pn)
+        b.jacobi_lanes::<{ 2 * LANE }, true>(ix0, ix1, lu, addr, out)
     } else {
-        b.jacobi_lanes::<LANE, false>(ix0, lu, v, vn, pn)
+        b.jacobi_lanes::<{ 2 * LANE }, false>(ix0, ix1, lu, addr, out)
     }
 }
 
@@ -189,128 +277,140 @@ unsafe fn jacobi_avx2(
 unsafe fn jacobi_avx512(
     b: &StencilBackup,
     ix0: usize,
+    ix1: usize,
     lu: &[f64],
-    v: &[f32],
-    vn: &mut [f32],
-    pn: &mut [u8],
-) -> f32 {
+    addr: &mut [usize],
+    out: &mut LaneOut<'_>,
+) {
     if b.stay {
-        b.jacobi_lanes::<WIDE, true>(ix0, lu, v, vn, pn)
+        b.jacobi_lanes::<WIDE, true>(ix0, ix1, lu, addr, out)
     } else {
-        b.jacobi_lanes::<WIDE, false>(ix0, lu, v, vn, pn)
+        b.jacobi_lanes::<WIDE, false>(ix0, ix1, lu, addr, out)
     }
 }
 
 impl StencilBackup {
-    /// Writes `u` of every state into the heading-major padded `lu` (padding cells, and the
-    /// lanes of a row past `ny`, stay constant).
+    /// Writes `u` of every state in the domain into `lu` from the compact `v`: into its own
+    /// segment and into the halo of the segments beside it whose window holds it. The cells of
+    /// states out of the domain or off the grid are never written: they keep the read of a
+    /// cell out of the domain ([`StencilBackup::out_read`]) that `lu` was allocated with.
     fn fill_lanes(&self, v: &[f32], lu: &mut [f64]) {
         let [nx, ny, nt] = self.model.dims;
-        let (pad, pny, plane) = (self.pad, self.lanes.pny, self.lanes.plane);
-        debug_assert_eq!(lu.len(), plane * nt);
+        let kinds = &self.model.kinds;
+        let (pad, lanes) = (self.pad, &self.lanes);
+        let nseg = lanes.nseg;
         let out = SharedMut(lu.as_mut_ptr());
+        let len = lu.len();
         (0..nx).into_par_iter().for_each(|ix| {
             let out = &out;
-            // Row by row of each plane (sequential writes; the x-slice of `v` stays cached).
-            for it in 0..nt {
-                let row = it * plane + (ix + pad) * pny + pad;
-                for iy in 0..ny {
-                    let xy = ix * ny + iy;
-                    let s = xy * nt + it;
-                    let u = self.u_of(s, xy, v[s]);
-                    // SAFETY: `row + iy` is the cell of x-y cell (ix, iy) in plane `it`, inside
-                    // `lu` (len `plane * nt`), and only the task of `ix` writes the cells of
-                    // x-row `ix`, so no two tasks write the same cell.
-                    unsafe { *out.0.add(row + iy) = u };
+            let first = ix * ny * nt;
+            let mut i = self.slice_start[ix];
+            kinds.for_each_in_domain(first..first + ny * nt, |s| {
+                let (iy, it) = ((s - first) / nt, (s - first) % nt);
+                let u = self.u_at(ix * ny + iy, Some(v[i]));
+                i += 1;
+                let row = (ix + pad) * nseg * nt + it;
+                // the segments whose window `c SEG - pad .. c SEG + SEG + pad` holds `iy`
+                let c_min = (iy + 1).saturating_sub(SEG + pad).div_ceil(SEG);
+                let c_max = ((iy + pad) / SEG).min(nseg - 1);
+                for c in c_min..=c_max {
+                    let at = lanes.table[row + c * nt] as usize;
+                    debug_assert!(at != 0, "a window with a state in the domain is stored");
+                    let j = at + iy + pad - c * SEG;
+                    assert!(j < len);
+                    // SAFETY: `j` is inside `lu` (checked), and every segment the task of
+                    // x-row `ix` writes lies in x-row `ix`, so no two tasks write the same cell.
+                    unsafe { *out.0.add(j) = u };
                 }
-            }
+            });
         });
     }
 
-    /// Backs up the x-slices `ix0..` that `vn`/`pn` hold in Jacobi mode with the vectorised
-    /// kernel, reading the heading-major `lu`: for each x-slice and heading, runs of `WIDE`
-    /// consecutive y cells starting at a run of [`LANE`] with a regular state (runs with none
-    /// only write their terminal values; the last wide run is moved back to end at the row's
-    /// end; runs of [`LANE`] in a row shorter than `WIDE`), each lane summing its own Q in the entry order of the
-    /// scalar kernel (so bit for bit the same values).
+    /// Backs up the states of x-slices `ix0..ix1` in Jacobi mode with the vectorised kernel,
+    /// reading the sparse layout's `lu`: for each x-slice, heading and stored segment with a
+    /// state in the domain, runs of `W` consecutive y cells (the whole segment, or its runs
+    /// of [`LANE`] with a state in the domain), each lane summing its own Q in the entry order
+    /// of the scalar kernel (so bit for bit the same values). `addr` (at least
+    /// `Lanes::heading_entries` long) is scratch: where each entry of the heading's stencils
+    /// reads for the segment's first cell, looked up once per segment.
     #[inline(always)]
-    fn jacobi_lanes<const WIDE: usize, const STAY: bool>(
+    fn jacobi_lanes<const W: usize, const STAY: bool>(
         &self,
         ix0: usize,
+        ix1: usize,
         lu: &[f64],
-        v: &[f32],
-        vn: &mut [f32],
-        pn: &mut [u8],
-    ) -> f32 {
-        let [nx, ny, nt] = self.model.dims;
-        let first = ix0 * ny * nt;
-        let n_slices = vn.len() / (ny * nt);
-        let runs = self.lanes.ny_runs;
-        let mut max_change = 0.0f32;
-        for ix in ix0..ix0 + n_slices {
-            for it in 0..nt {
-                let row_live = (it * nx + ix) * runs;
-                let mut run = 0;
-                while run < runs {
-                    let iy = run * LANE;
-                    let mut out = LaneOut {
-                        first,
-                        v,
-                        vn: &mut *vn,
-                        pn: &mut *pn,
-                        max_change: &mut max_change,
-                    };
-                    let wide = WIDE / LANE;
-                    if !self.lanes.live[row_live + run] {
-                        // No regular state: the terminal values only, and a wide run starts
-                        // at the next live run.
-                        self.lane_run::<LANE, STAY>(ix, iy, it, lu, &mut out);
-                        run += 1;
-                    } else if run + wide <= runs {
-                        self.lane_run::<WIDE, STAY>(ix, iy, it, lu, &mut out);
-                        run += wide;
-                    } else if runs >= wide {
-                        // The row's last wide run, moved back to end at the row's end: it
-                        // backs up some states a second time, to the same values.
-                        self.lane_run::<WIDE, STAY>(ix, (runs - wide) * LANE, it, lu, &mut out);
-                        run = runs;
-                    } else {
-                        self.lane_run::<LANE, STAY>(ix, iy, it, lu, &mut out);
-                        run += 1;
+        addr: &mut [usize],
+        out: &mut LaneOut<'_>,
+    ) {
+        let nt = self.model.dims[2];
+        let m = self.model.n_actions;
+        let lanes = &self.lanes;
+        let low = if W >= 32 { u32::MAX } else { (1u32 << W) - 1 };
+        for ix in ix0..ix1 {
+            for c in 0..lanes.nseg {
+                // the table index of (heading 0, ix, c)
+                let src = ((ix + self.pad) * lanes.nseg + c) * nt;
+                for it in 0..nt {
+                    let seg = lanes.segs[lanes.table[src + it] as usize / lanes.seg_len];
+                    if seg.domain == 0 {
+                        continue;
+                    }
+                    let (e0, e1) = (self.starts[it * m], self.starts[(it + 1) * m]);
+                    assert!(e1 - e0 <= addr.len() && e1 <= lanes.entry_row.len());
+                    if seg.regular != 0 {
+                        let table = &lanes.table[..];
+                        let rows = &lanes.entry_row[e0..e1];
+                        let dys = &lanes.entry_dy[e0..e1];
+                        for ((a, &row), &dy) in addr.iter_mut().zip(rows).zip(dys) {
+                            // an entry moves at most `pad` cells in x to a heading < nt: the
+                            // table index is inside the table (indexing checks it)
+                            let t = src.wrapping_add_signed(row);
+                            *a = table[t] as usize + dy;
+                        }
+                    }
+                    for r in (0..SEG).step_by(W) {
+                        if (seg.domain >> r) & low != 0 {
+                            self.lane_run::<W, STAY>(
+                                ix,
+                                c * SEG + r,
+                                &seg,
+                                lu,
+                                &addr[..e1 - e0],
+                                out,
+                            );
+                        }
                     }
                 }
             }
         }
-        max_change
     }
 
-    /// `q[l] += p_e · u[base + offset_e + l]` for every lane `l` of entry `e`; with `STAY`, a
-    /// lane reading the out-of-domain sentinel (NaN) adds `p_e · stay[l]` instead (the
-    /// collision keeps the robot in its own state; one compare and select per lane).
+    /// `q[l] += p_e · u[addr[e - e0] + r + l]` for every lane `l` of entry `e` (`addr[e - e0]`
+    /// where the entry reads for the segment's first cell, `r` the run's place in it); with
+    /// `STAY`, a lane reading the out-of-domain sentinel (NaN) adds `p_e · stay[l]` instead (the
+    /// collision keeps the robot in its own state; a compare and a select per lane).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn add_entry<const W: usize, const STAY: bool>(
         &self,
         q: &mut [f64; W],
         e: usize,
-        base: usize,
+        e0: usize,
+        r: usize,
+        addr: &[usize],
         lu: &[f64],
         stay: &[f64; W],
     ) {
-        debug_assert!(e < self.probs.len() && e < self.lanes.offsets.len());
-        // SAFETY: every entry index comes from `starts`, built with `probs` and
-        // `lanes.offsets` in `new` (so `e` < both lengths).
-        let (p, off) = unsafe {
-            (
-                *self.probs.get_unchecked(e),
-                *self.lanes.offsets.get_unchecked(e),
-            )
-        };
-        let j = base.wrapping_add_signed(off);
+        debug_assert!(e < self.probs.len() && e - e0 < addr.len());
+        // SAFETY: every entry index `e` comes from `starts[it m] = e0 ..= starts[(it + 1) m]`,
+        // built with `probs` from the same stencils (so `e` < its length), and `addr` holds
+        // `starts[(it + 1) m] - e0` entries (checked in `jacobi_lanes`).
+        let (p, at) = unsafe { (*self.probs.get_unchecked(e), *addr.get_unchecked(e - e0)) };
+        let j = at + r;
         debug_assert!(j + W <= lu.len());
-        // SAFETY: `base` is the padded cell of lane 0 of a run whose lanes `iy + l` (l < W) lie
-        // below `ny_runs · LANE`; every entry moves at most `pad` cells in x and y to a heading
-        // plane < nt, and a padded row is `ny_runs · LANE + 2 pad` long, so `j .. j + W` lies
-        // inside one row of `lu`.
+        // SAFETY: `at = seg · seg_len + pad + diy` of a stored segment `seg` (from the table)
+        // with `|diy| <= pad`, and `r + W <= SEG`, so `j .. j + W` lies in the `SEG + 2 pad`
+        // cells of segment `seg < segs.len()`, inside `lu`.
         let src = unsafe { &*(lu.as_ptr().add(j) as *const [f64; W]) };
         for l in 0..W {
             let u = src[l];
@@ -318,34 +418,42 @@ impl StencilBackup {
         }
     }
 
-    /// Backs up the `W` states `(ix, iy + l, it)`, `l < W` (those with `iy + l < ny`), all
-    /// actions, reading the heading-major `lu`.
+    /// Backs up the `W` states `(ix, iy0 + l, seg.it)`, `l < W`, of stored segment `seg` (`iy0 =
+    /// c SEG + r`; those in the domain: regular ones by all actions, final ones keep their values),
+    /// reading the sparse layout's `lu`.
     #[inline(always)]
     fn lane_run<const W: usize, const STAY: bool>(
         &self,
         ix: usize,
-        iy: usize,
-        it: usize,
+        iy0: usize,
+        seg: &Segment,
         lu: &[f64],
+        addr: &[usize],
         out: &mut LaneOut<'_>,
     ) {
-        let [nx, ny, nt] = self.model.dims;
+        let [_, ny, nt] = self.model.dims;
         let m = self.model.n_actions;
-        let r0 = (it * nx + ix) * self.lanes.ny_runs + iy / LANE;
-        let live = self.lanes.live[r0..r0 + W / LANE].contains(&true);
+        let it = seg.it as usize;
+        let r = iy0 % SEG;
+        let low = if W >= 32 { u32::MAX } else { (1u32 << W) - 1 };
+        let regular = (seg.regular >> r) & low;
         let mut best = [f64::NEG_INFINITY; W];
         // The best action as a float lane (a select, like `best`), converted once at the end.
         let mut best_a = [0.0f64; W];
-        if live {
-            // The collision's `u` of each lane's own state (lanes past `ny` are never written).
+        if regular != 0 {
+            // The collision's `u` of each regular lane's own state.
             let mut stay = [0.0f64; W];
             if STAY {
-                for (l, u) in stay.iter_mut().enumerate().take(ny - iy) {
-                    *u = self.u_stay(out.v[(ix * ny + iy + l) * nt + it]);
+                let kinds = &self.model.kinds;
+                for (l, u) in stay.iter_mut().enumerate().take(W.min(ny - iy0)) {
+                    if regular >> l & 1 == 1 {
+                        let ci = kinds.compact_from((ix * ny + iy0 + l) * nt + it);
+                        *u = self.u_stay(out.v[ci]);
+                    }
                 }
             }
-            let base = (ix + self.pad) * self.lanes.pny + iy + self.pad;
             let k0 = it * m;
+            let e0 = self.starts[k0];
             // Two actions in lockstep over their common entries (twice the independent
             // dependency chains); each Q is still summed in its own entry order.
             let mut a = 0;
@@ -354,14 +462,14 @@ impl StencilBackup {
                 let common = (st[1] - st[0]).min(st[2] - st[1]);
                 let (mut q0, mut q1) = ([0.0f64; W], [0.0f64; W]);
                 for e in 0..common {
-                    self.add_entry::<W, STAY>(&mut q0, st[0] + e, base, lu, &stay);
-                    self.add_entry::<W, STAY>(&mut q1, st[1] + e, base, lu, &stay);
+                    self.add_entry::<W, STAY>(&mut q0, st[0] + e, e0, r, addr, lu, &stay);
+                    self.add_entry::<W, STAY>(&mut q1, st[1] + e, e0, r, addr, lu, &stay);
                 }
                 for e in st[0] + common..st[1] {
-                    self.add_entry::<W, STAY>(&mut q0, e, base, lu, &stay);
+                    self.add_entry::<W, STAY>(&mut q0, e, e0, r, addr, lu, &stay);
                 }
                 for e in st[1] + common..st[2] {
-                    self.add_entry::<W, STAY>(&mut q1, e, base, lu, &stay);
+                    self.add_entry::<W, STAY>(&mut q1, e, e0, r, addr, lu, &stay);
                 }
                 keep_best(&mut best, &mut best_a, &q0, a);
                 keep_best(&mut best, &mut best_a, &q1, a + 1);
@@ -370,34 +478,32 @@ impl StencilBackup {
             if a < m {
                 let mut q = [0.0f64; W];
                 for e in self.starts[k0 + a]..self.starts[k0 + a + 1] {
-                    self.add_entry::<W, STAY>(&mut q, e, base, lu, &stay);
+                    self.add_entry::<W, STAY>(&mut q, e, e0, r, addr, lu, &stay);
                 }
                 keep_best(&mut best, &mut best_a, &q, a);
             }
         }
-        for l in 0..W.min(ny - iy) {
-            let s = (ix * ny + iy + l) * nt + it;
-            let i = s - out.first;
-            match self.kinds[s] {
-                0 => {
-                    let val = best[l] as f32;
-                    out.vn[i] = val;
-                    out.pn[i] = best_a[l] as u8;
-                    *out.max_change = out.max_change.max((val - out.v[s]).abs());
-                }
-                1 => {
-                    out.vn[i] = self.fixed[s];
-                    out.pn[i] = FINAL_CODE;
-                }
-                _ => {
-                    out.vn[i] = self.fixed[s];
-                    out.pn[i] = OUT_OF_DOMAIN_CODE;
-                }
+        let kinds = &self.model.kinds;
+        let domain = (seg.domain >> r) & low;
+        for l in 0..W.min(ny - iy0) {
+            if domain >> l & 1 == 0 {
+                continue;
+            }
+            let ci = kinds.compact_from((ix * ny + iy0 + l) * nt + it);
+            let i = ci - out.first;
+            if regular >> l & 1 == 1 {
+                let val = best[l] as f32;
+                out.vn[i] = val;
+                out.pn[i] = best_a[l] as u8;
+                *out.max_change = out.max_change.max((val - out.v[ci]).abs());
+            } else {
+                out.vn[i] = kinds.final_value(ci).unwrap_or(self.model.out_value);
+                out.pn[i] = FINAL_CODE;
             }
         }
     }
 
-    /// One Jacobi sweep with the vectorised kernel on `simd`.
+    /// One Jacobi sweep with the vectorised kernel on `simd` (compact vectors).
     pub(super) fn sweep_jacobi(
         &self,
         simd: Simd,
@@ -405,42 +511,58 @@ impl StencilBackup {
         v_next: &mut [f32],
         policy: &mut [u8],
     ) -> f32 {
-        let [nx, ny, nt] = self.model.dims;
-        let per_slice = ny * nt;
+        let nx = self.model.dims[0];
         let mut lu = self
             .lanes
             .u
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if lu.is_empty() {
+            // Once, on the first Jacobi sweep.
+            *lu = vec![self.out_read(); self.lanes.segs.len() * self.lanes.seg_len];
+        }
         self.fill_lanes(v, &mut lu);
         let lu: &[f64] = &lu;
         let slices = JACOBI_SLICES.min(nx.div_ceil(8)).max(1);
-        v_next
-            .par_chunks_mut(slices * per_slice)
-            .zip(policy.par_chunks_mut(slices * per_slice))
-            .enumerate()
-            .map(|(c, (vn, pn))| self.jacobi_chunk(simd, c * slices, lu, v, vn, pn))
-            .reduce(|| 0.0, f32::max)
+        // one unit per chunk (a zero-sized vector does not allocate)
+        let mut units = vec![(); nx.div_ceil(slices)];
+        self.par_blocks(0, slices, v_next, policy, &mut units, &|c, vn, pn, _| {
+            let ix0 = c * slices;
+            let mut max_change = 0.0f32;
+            let mut out = LaneOut {
+                first: self.slice_start[ix0],
+                v,
+                vn,
+                pn,
+                max_change: &mut max_change,
+            };
+            self.jacobi_chunk(simd, ix0, (ix0 + slices).min(nx), lu, &mut out);
+            max_change
+        })
     }
 
     /// [`jacobi_lanes`](Self::jacobi_lanes) with the instruction set `simd`.
-    fn jacobi_chunk(
-        &self,
-        simd: Simd,
-        ix0: usize,
-        lu: &[f64],
-        v: &[f32],
-        vn: &mut [f32],
-        pn: &mut [u8],
-    ) -> f32 {
-        match simd {
-            Simd::Portable if self.stay => self.jacobi_lanes::<LANE, true>(ix0, lu, v, vn, pn),
-            Simd::Portable => self.jacobi_lanes::<LANE, false>(ix0, lu, v, vn, pn),
-            // SAFETY: `Simd::detect` chose these only where the CPU has the feature.
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, lu, v, vn, pn) },
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe { jacobi_avx512(self, ix0, lu, v, vn, pn) },
+    /// The scratch `addr` of this thread (at least `heading_entries` long; allocated by the
+    /// thread's first chunk, not per sweep).
+    fn jacobi_chunk(&self, simd: Simd, ix0: usize, ix1: usize, lu: &[f64], out: &mut LaneOut<'_>) {
+        thread_local! {
+            static ADDR: std::cell::RefCell<Vec<usize>> = const { std::cell::RefCell::new(Vec::new()) };
         }
+        ADDR.with_borrow_mut(|addr| {
+            if addr.len() < self.lanes.heading_entries {
+                addr.resize(self.lanes.heading_entries, 0);
+            }
+            match simd {
+                Simd::Portable if self.stay => {
+                    self.jacobi_lanes::<LANE, true>(ix0, ix1, lu, addr, out)
+                }
+                Simd::Portable => self.jacobi_lanes::<LANE, false>(ix0, ix1, lu, addr, out),
+                // SAFETY: `Simd::detect` chose these only where the CPU has the feature.
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx2 => unsafe { jacobi_avx2(self, ix0, ix1, lu, addr, out) },
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx512 => unsafe { jacobi_avx512(self, ix0, ix1, lu, addr, out) },
+            }
+        })
     }
 }
