@@ -309,3 +309,52 @@ fn state_kinds_number_the_states_in_the_domain() {
         assert_eq!(k.compact_from(n), i, "{n}");
     }
 }
+
+#[test]
+fn a_reach_longer_than_a_segment_equals_the_explicit_model() {
+    // pad 35 > the 32 cells of a segment: a state's value lands in the halos of two segments
+    // either side, and a run reads segments beyond its neighbours
+    let base = model(7, 100, 2);
+    let mut stencils = base.stencils.clone();
+    for (k, st) in stencils.iter_mut().enumerate() {
+        st[0].diy = if k % 2 == 0 { 35 } else { -34 };
+    }
+    let m = StencilModel::new(
+        base.space.subspace(0).clone(),
+        base.n_actions,
+        stencils,
+        base.kinds.clone(),
+        base.landing_reward.clone(),
+        base.out_reward,
+        base.discount,
+        base.out_value,
+    )
+    .unwrap();
+    let m = with_kinds(&m, |ix, iy, _| {
+        if (iy / 9) % 3 == 1 || ix == 3 {
+            CellKind::OutOfDomain
+        } else if iy == 98 {
+            CellKind::Final(0.5)
+        } else {
+            CellKind::Regular
+        }
+    });
+    let explicit = ExplicitBackup::new(&m).unwrap();
+    let mut stencil = StencilBackup::new(m.clone()).unwrap();
+    assert_eq!(stencil.pad, 35);
+    for mode in [
+        SweepMode::Jacobi,
+        SweepMode::BlockGaussSeidel { block: 200 },
+    ] {
+        let vi = ValueIteration::default()
+            .tolerance(1e-6)
+            .mode(mode)
+            .threads(2);
+        let a = vi.solve(&explicit).unwrap();
+        for simd in Simd::supported() {
+            stencil.simd = simd;
+            let b = vi.solve(&stencil).unwrap();
+            assert_same_as_dense(&a, &stencil, &b, &format!("{mode:?}, {simd:?}"));
+        }
+    }
+}
