@@ -38,6 +38,14 @@ pub trait ServedTask: ParticleTask + Model + Send + Sync + Sized + 'static {
     /// reads its map) without building anything.
     fn state_count(config: &Self::Config) -> Result<u64, TaskError>;
 
+    /// An upper estimate of a solve's peak memory \[bytes\] for `config`, checked against the
+    /// available memory before anything large is built: by default
+    /// [`state_count`](Self::state_count) × [`BYTES_PER_STATE`](rtqmdp_tasks::config::BYTES_PER_STATE);
+    /// the map task counts its free cells (its solve holds little per state out of the domain).
+    fn solve_bytes(config: &Self::Config) -> Result<u64, TaskError> {
+        Ok(Self::state_count(config)?.saturating_mul(rtqmdp_tasks::config::BYTES_PER_STATE))
+    }
+
     /// The discount γ of `config`, to override it (`--discount`).
     fn discount_mut(config: &mut Self::Config) -> &mut f64;
 
@@ -247,6 +255,9 @@ impl ServedTask for NavigateTask {
     }
     fn state_count(config: &NavigateConfig) -> Result<u64, TaskError> {
         config.state_count()
+    }
+    fn solve_bytes(config: &NavigateConfig) -> Result<u64, TaskError> {
+        config.solve_bytes_estimate()
     }
     fn config_hash_of(config: &NavigateConfig) -> Result<String, TaskError> {
         NavigateTask::config_hash_for(config)

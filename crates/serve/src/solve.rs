@@ -171,8 +171,16 @@ pub fn parse_config<T: ServedTask>(
 /// a solve of its grid fits in the available memory; `place` names the configuration's source.
 pub fn build_checked<T: ServedTask>(config: T::Config, place: &str) -> Result<T, ServeError> {
     let states = T::state_count(&config).map_err(|e| in_place(place, e))?;
-    rtqmdp_mdp::limits::check_solve_memory("config", states, rtqmdp_tasks::config::BYTES_PER_STATE)
-        .map_err(|e| in_place(place, crate::error::bad_limit(e)))?;
+    let bytes = T::solve_bytes(&config).map_err(|e| in_place(place, e))?;
+    rtqmdp_mdp::limits::check_memory(
+        "config",
+        &format!(
+            "a grid of {states} states (a solve of about {} bytes per state at most)",
+            bytes / states.max(1)
+        ),
+        bytes,
+    )
+    .map_err(|e| in_place(place, crate::error::bad_limit(e)))?;
     T::build(config).map_err(|e| in_place(place, e))
 }
 

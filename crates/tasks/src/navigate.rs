@@ -220,6 +220,22 @@ impl NavigateConfig {
         Ok((m.width() as u64 * m.height() as u64).saturating_mul(self.heading_cells.max(1) as u64))
     }
 
+    /// An upper estimate of a solve's peak memory \[bytes\], reading the map: the solve holds
+    /// per grid state about a bit (the kinds) and a chunk of the files it writes, and per state
+    /// in the domain its values, policy, sparse layout and halos — so
+    /// [`SOLVE_BYTES_PER_FREE_STATE`] per free map cell and heading (the domain lies within the
+    /// free cells) plus [`SOLVE_BYTES_PER_GRID_STATE`] per grid state.
+    pub fn solve_bytes_estimate(&self) -> Result<u64, TaskError> {
+        let m = self.load_map()?;
+        let nt = self.heading_cells.max(1) as u64;
+        let free = m.cells().iter().filter(|&&o| !self.is_obstacle(o)).count() as u64;
+        let grid = (m.width() as u64 * m.height() as u64).saturating_mul(nt);
+        Ok(free
+            .saturating_mul(nt)
+            .saturating_mul(SOLVE_BYTES_PER_FREE_STATE)
+            .saturating_add(grid.saturating_mul(SOLVE_BYTES_PER_GRID_STATE)))
+    }
+
     /// Sets the map file.
     pub fn with_map(mut self, map: &Path) -> Self {
         self.map = map.to_path_buf();
@@ -353,6 +369,14 @@ fn share(part: u64, whole: u64) -> f64 {
         part as f64 / whole as f64
     }
 }
+
+/// Bytes per free map cell and heading in [`NavigateConfig::solve_bytes_estimate`]: measured
+/// peaks were 62 B per regular state on an 82 M-state building map (296 MB for 4.8 M regular
+/// states) and 43 B per grid state on a mostly free 9 M-state floor; 64 bounds both.
+pub const SOLVE_BYTES_PER_FREE_STATE: u64 = 64;
+/// Bytes per grid state in [`NavigateConfig::solve_bytes_estimate`] (the kinds' bit and rank,
+/// the chunk buffers of the dense files, rounded up).
+pub const SOLVE_BYTES_PER_GRID_STATE: u64 = 1;
 
 /// The map's YAML in a solve folder (beside [`RECORDED_IMAGE`]).
 pub const RECORDED_MAP: &str = "map.yaml";

@@ -374,3 +374,45 @@ fn states_cut_off_from_the_goal_are_blocked_and_reported() {
         .unwrap();
     assert_eq!(sol.stop_reason, rtqmdp_mdp::StopReason::Converged);
 }
+
+/// The memory a solve is checked against before the task is built follows the free cells: a
+/// map that is nine-tenths unknown costs about a tenth of the dense estimate, and the estimate
+/// bounds the measured peak (64 B per free state and heading, 1 B per grid state).
+#[test]
+fn the_solve_memory_estimate_follows_the_free_cells() {
+    use rtqmdp_tasks::navigate::{SOLVE_BYTES_PER_FREE_STATE, SOLVE_BYTES_PER_GRID_STATE};
+    let tmp = tempfile::tempdir().unwrap();
+    // 200 x 100 cells: a 10-cell-wide free band, the rest unknown
+    let map = OccupancyMap::from_fn(200, 100, 0.1, [0.0, 0.0], |_, iy| {
+        if (40..50).contains(&iy) {
+            Occupancy::Free
+        } else {
+            Occupancy::Unknown
+        }
+    });
+    let yaml = tmp.path().join("band.yaml");
+    map.save(&yaml).unwrap();
+    let config = NavigateConfig {
+        goal: Some([10.0, 5.0, 0.0]),
+        heading_cells: 12,
+        ..NavigateConfig::default()
+    }
+    .with_map(&yaml);
+    let grid = config.state_count().unwrap();
+    assert_eq!(grid, 200 * 100 * 12);
+    let estimate = config.solve_bytes_estimate().unwrap();
+    assert_eq!(
+        estimate,
+        200 * 10 * 12 * SOLVE_BYTES_PER_FREE_STATE + grid * SOLVE_BYTES_PER_GRID_STATE
+    );
+    assert!(estimate * 4 < grid * rtqmdp_tasks::config::BYTES_PER_STATE);
+    // unknown cells count as free when they are not obstacles
+    let open = NavigateConfig {
+        unknown_is_obstacle: false,
+        ..config
+    };
+    assert_eq!(
+        open.solve_bytes_estimate().unwrap(),
+        grid * (SOLVE_BYTES_PER_FREE_STATE + SOLVE_BYTES_PER_GRID_STATE)
+    );
+}
