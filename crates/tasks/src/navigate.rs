@@ -372,7 +372,7 @@ fn share(part: u64, whole: u64) -> f64 {
 
 /// Bytes per free map cell and heading in [`NavigateConfig::solve_bytes_estimate`]: measured
 /// peaks were 62 B per regular state on an 82 M-state building map (296 MB for 4.8 M regular
-/// states) and 43 B per grid state on a mostly free 9 M-state floor; 64 bounds both.
+/// states) and about 45 B per grid state on a mostly free 9 M-state floor (390 MiB); 64 bounds both.
 pub const SOLVE_BYTES_PER_FREE_STATE: u64 = 64;
 /// Bytes per grid state in [`NavigateConfig::solve_bytes_estimate`] (the kinds' bit and rank,
 /// the chunk buffers of the dense files, rounded up).
