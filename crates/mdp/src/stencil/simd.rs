@@ -437,6 +437,16 @@ impl StencilBackup {
         let r = iy0 % SEG;
         let low = if W >= 32 { u32::MAX } else { (1u32 << W) - 1 };
         let regular = (seg.regular >> r) & low;
+        let domain = (seg.domain >> r) & low;
+        let lanes = W.min(ny - iy0);
+        // The compact index of each lane's state in the domain, looked up once.
+        let kinds = &self.model.kinds;
+        let mut cis = [0usize; W];
+        for (l, ci) in cis.iter_mut().enumerate().take(lanes) {
+            if domain >> l & 1 == 1 {
+                *ci = kinds.compact_from((ix * ny + iy0 + l) * nt + it);
+            }
+        }
         let mut best = [f64::NEG_INFINITY; W];
         // The best action as a float lane (a select, like `best`), converted once at the end.
         let mut best_a = [0.0f64; W];
@@ -444,11 +454,9 @@ impl StencilBackup {
             // The collision's `u` of each regular lane's own state.
             let mut stay = [0.0f64; W];
             if STAY {
-                let kinds = &self.model.kinds;
-                for (l, u) in stay.iter_mut().enumerate().take(W.min(ny - iy0)) {
+                for (l, u) in stay.iter_mut().enumerate().take(lanes) {
                     if regular >> l & 1 == 1 {
-                        let ci = kinds.compact_from((ix * ny + iy0 + l) * nt + it);
-                        *u = self.u_stay(out.v[ci]);
+                        *u = self.u_stay(out.v[cis[l]]);
                     }
                 }
             }
@@ -483,13 +491,10 @@ impl StencilBackup {
                 keep_best(&mut best, &mut best_a, &q, a);
             }
         }
-        let kinds = &self.model.kinds;
-        let domain = (seg.domain >> r) & low;
-        for l in 0..W.min(ny - iy0) {
+        for (l, &ci) in cis.iter().enumerate().take(lanes) {
             if domain >> l & 1 == 0 {
                 continue;
             }
-            let ci = kinds.compact_from((ix * ny + iy0 + l) * nt + it);
             let i = ci - out.first;
             if regular >> l & 1 == 1 {
                 let val = best[l] as f32;
