@@ -326,21 +326,9 @@ pub fn replay_log(
             ),
         });
     }
-    let lidar = replay
-        .layout
-        .lidar
-        .check("laser")
-        .map_err(|e| ExperimentError::Invalid {
-            field: "recording",
-            expected: "a laser scan layout the lidar models accept",
-            got: e.to_string(),
-        })?;
+    let lidar = replay.layout.checked_lidar("recording")?;
     let geometry = ScanGeometry::of(&lidar);
-    let mut map = MapLog::of(world).ok_or(ExperimentError::Invalid {
-        field: "map",
-        expected: "a world on a map",
-        got: "the keeper field".into(),
-    })?;
+    let mut map = MapLog::of(world).ok_or_else(crate::recording::not_on_map)?;
     map.scan_from = "the estimate".into();
     let deg = |p: [f64; 3]| [p[0] * 1e3, p[1] * 1e3, p[2].to_degrees()];
     let mut steps = Vec::with_capacity(replay.rows.len());

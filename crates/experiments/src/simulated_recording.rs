@@ -56,13 +56,7 @@ pub fn simulate_run(
     seconds: f64,
     seed: u64,
 ) -> Result<SimulatedRun, ExperimentError> {
-    if world.map.is_none() {
-        return Err(ExperimentError::Invalid {
-            field: "map",
-            expected: "a world on a map",
-            got: "the keeper field".into(),
-        });
-    }
+    crate::recording::on_map(world)?;
     if !(seconds.is_finite() && seconds > 0.0 && seconds <= 86_400.0) {
         return Err(ExperimentError::Invalid {
             field: "seconds",

@@ -227,11 +227,7 @@ pub fn localize_recording(
     let params = FilterParams::of(&world)?;
     let mut makers = match &input.policy {
         Some(dir) => {
-            let map = &world.map.as_ref().ok_or(ExperimentError::Invalid {
-                field: "map",
-                expected: "a world on a map",
-                got: "the keeper field".into(),
-            })?;
+            let map = on_map(&world)?;
             Some(crate::recording_outputs::DecisionMakers::open(
                 dir,
                 &map.map,
@@ -258,15 +254,7 @@ pub fn localize_recording(
         &out.join("trajectory.csv"),
         result.trajectory_csv().as_bytes(),
     )?;
-    let map = world
-        .map
-        .as_ref()
-        .map(|m| &m.map)
-        .ok_or(ExperimentError::Invalid {
-            field: "map",
-            expected: "a world on a map",
-            got: "the keeper field".into(),
-        })?;
+    let map = &on_map(&world)?.map;
     let mut plot = rtqmdp_plot::MapPlot::new(
         map,
         &format!("{} on {}", file_name(path), file_name(map_path)),

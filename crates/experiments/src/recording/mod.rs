@@ -238,6 +238,36 @@ pub struct Replay {
     pub scans: Vec<Vec<f32>>,
 }
 
+/// The map world of `world`, or the error every recording tool gives on the keeper field.
+pub(crate) fn on_map(world: &World) -> Result<&MapWorld, ExperimentError> {
+    world.map.as_deref().ok_or_else(not_on_map)
+}
+
+/// The error of a recording tool given the keeper field instead of a map world.
+pub(crate) fn not_on_map() -> ExperimentError {
+    ExperimentError::Invalid {
+        field: "map",
+        expected: "a world on a map",
+        got: "the keeper field".into(),
+    }
+}
+
+impl LaserLayout {
+    /// The layout's lidar, checked: an error naming `field` when the lidar models refuse it.
+    pub(crate) fn checked_lidar(
+        &self,
+        field: &'static str,
+    ) -> Result<rtqmdp_map::Lidar, ExperimentError> {
+        self.lidar
+            .check("laser")
+            .map_err(|e| ExperimentError::Invalid {
+                field,
+                expected: "a laser scan layout the lidar models accept",
+                got: e.to_string(),
+            })
+    }
+}
+
 /// The recording's laser mount, or `fallback` (`--laser-pose`), or the robot's origin.
 pub fn mount_of(data: &RecordingData, fallback: Option<[f64; 3]>) -> LaserMount {
     match (fallback, data.mount) {
@@ -300,11 +330,7 @@ pub fn replay(
     truth: Option<&Truth>,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Replay, ExperimentError> {
-    let map = world.map.as_ref().ok_or(ExperimentError::Invalid {
-        field: "map",
-        expected: "a world on a map",
-        got: "the keeper field".into(),
-    })?;
+    let map = on_map(world)?;
     let first = data.scans.first().ok_or(ExperimentError::Invalid {
         field: "recording",
         expected: "at least one laser scan",
@@ -319,14 +345,7 @@ pub fn replay(
     }
     let (adaptive, n) = particle_plan(params, options.particles)?;
     let layout = LaserLayout::of(first, &mount, map.lidar.config());
-    let lidar = layout
-        .lidar
-        .check("laser")
-        .map_err(|e| ExperimentError::Invalid {
-            field: "recording",
-            expected: "a laser scan layout the lidar models accept",
-            got: e.to_string(),
-        })?;
+    let lidar = layout.checked_lidar("recording")?;
     let on_map = Arc::new(MapWorld::new(map.map.clone(), map.space.clone(), lidar));
     let world = world.clone().on_map((*on_map).clone());
     let mut rng: Rng64 = rng_from_seed(options.seed, 40);

@@ -73,11 +73,7 @@ impl ScanLocaliser {
         particles: Option<usize>,
         seed: u64,
     ) -> Result<Self, ExperimentError> {
-        let map = world.map.as_ref().ok_or(ExperimentError::Invalid {
-            field: "map",
-            expected: "a world on a map",
-            got: "the keeper field".into(),
-        })?;
+        let map = on_map(world)?;
         if !matches!(kind.name(), "lidar" | "lidar-uniform") {
             return Err(ExperimentError::Invalid {
                 field: "kind",
@@ -100,11 +96,11 @@ impl ScanLocaliser {
             .unwrap_or_default()
             .check("localisation.odometry")?;
         let mut rng: Rng64 = rng_from_seed(seed, 40);
-        let on_map = Arc::new((**map).clone());
+        let on_map = Arc::new(map.clone());
         let filter = Self::build(kind, world, &on_map, params, n, &mut rng);
         Ok(Self {
             world: world.clone(),
-            map: (**map).clone(),
+            map: map.clone(),
             params: params.clone(),
             kind,
             particles,
@@ -276,14 +272,7 @@ impl ScanLocaliser {
             });
         }
         let layout = LaserLayout::of(scan, &self.mount, self.map.lidar.config());
-        let lidar = layout
-            .lidar
-            .check("laser")
-            .map_err(|e| ExperimentError::Invalid {
-                field: "scan",
-                expected: "a laser scan layout the lidar models accept",
-                got: e.to_string(),
-            })?;
+        let lidar = layout.checked_lidar("scan")?;
         let on_map = Arc::new(MapWorld::new(
             self.map.map.clone(),
             self.map.space.clone(),
