@@ -3,7 +3,8 @@
 //! `cargo run --release -p rtqmdp-experiments --example nav_debug -- SEED lidar|lidar-uniform known|unknown [FIRST_STEP] [STEPS]`.
 //! Another map: `NAV_MAP=M.yaml NAV_GOAL=X,Y,THETA` (metres, radians), optionally
 //! `NAV_POLICY=DIR` (a solve folder of that map and goal, instead of solving) and
-//! `NAV_FROM=X,Y,THETA` (the start, instead of the seed's random one).
+//! `NAV_FROM=X,Y,THETA` (the start, instead of the seed's random one), `NAV_CONFIG=FILE.toml`
+//! (a navigation configuration, e.g. only a `[localisation]` section).
 
 use rtqmdp_decide::Solved;
 use rtqmdp_experiments::navigate_trials::{
@@ -80,10 +81,14 @@ fn main() {
         .unwrap_or_else(|_| {
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/maps/office.yaml")
         });
+    let base: NavigateConfig = match std::env::var("NAV_CONFIG") {
+        Ok(f) => toml::from_str(&std::fs::read_to_string(f).unwrap()).unwrap(),
+        Err(_) => NavigateConfig::default(),
+    };
     let task = NavigateTask::new(
         NavigateConfig {
             goal: Some(env_pose("NAV_GOAL").unwrap_or([8.0, 3.75, 0.0])),
-            ..NavigateConfig::default()
+            ..base
         }
         .with_map(&root),
     )

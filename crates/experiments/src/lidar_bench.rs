@@ -178,7 +178,7 @@ pub fn bench_lidar(args: &LidarBench) -> Result<serde_json::Value, ExperimentErr
         let mut factors = Vec::new();
         for _ in 0..args.rounds {
             let cloud = tracked_cloud(frames[0].2, args.particles);
-            lf.filter.set_particles(&cloud, &mut rng);
+            rtqmdp_filter::Localiser::set_particles(&mut lf, &cloud, &mut rng);
             let (mut p, mut w, mut r) = (Vec::new(), Vec::new(), Vec::new());
             for (odo, scan, _) in frames.iter().skip(1) {
                 if w.len() == args.updates {

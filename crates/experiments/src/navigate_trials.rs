@@ -249,6 +249,14 @@ pub struct NavigateRow {
     pub stalled: bool,
     /// Collisions.
     pub collisions: u64,
+    /// The true pose at the end (mm, mm, rad).
+    pub end_pose: Pose,
+    /// The true position's distance from the goal's position at the end \[mm\].
+    pub goal_distance: f64,
+    /// The share of the belief's weight in the goal ([`in_goal`]) at the end: near 1 for a
+    /// robot that stopped believing it had arrived, near 0 for one that knew it had not (1
+    /// for the oracle when it reached).
+    pub belief_in_goal: f64,
     /// True positions after every step \[m\] (for the pictures).
     pub path: Vec<(f64, f64)>,
 }
@@ -501,6 +509,16 @@ pub fn run_trial_in(
         max_steps,
         &mut all,
     )?;
+    let belief_in_goal = belief
+        .particles()
+        .iter()
+        .zip(belief.weights())
+        .filter(|(p, _)| in_goal(task, p))
+        .map(|(_, w)| w)
+        .sum::<f64>()
+        / belief.weights().iter().sum::<f64>().max(f64::MIN_POSITIVE);
+    let end_pose = sim.pose();
+    let [gx, gy, _] = task.goal();
     Ok(NavigateRow {
         method,
         filter: if method == NavMethod::Oracle {
@@ -519,6 +537,9 @@ pub fn run_trial_in(
                 (STALL_WINDOW_S / world.action_duration).round() as usize,
             ),
         collisions: sim.collisions(),
+        end_pose,
+        goal_distance: (end_pose.x - gx).hypot(end_pose.y - gy),
+        belief_in_goal,
         path: path.0,
     })
 }
@@ -574,17 +595,19 @@ pub fn trial_count(cfg: &NavigateConfig) -> u64 {
         .sum()
 }
 
+/// The header of `navigate.csv`.
+pub const CSV_HEADER: &str = "method,filter,seed,start_x,start_y,start_theta,time_s,reached,collisions,start,stalled,end_x,end_y,end_theta,goal_distance,belief_in_goal\n";
+
 /// `navigate.csv`: `method, filter, seed, start_x, start_y, start_theta, time_s, reached,
-/// collisions, start, stalled` (the start pose in m, m, rad; `start` is `unknown` or `known`;
-/// `stalled` see [`NavigateRow::stalled`]).
+/// collisions, start, stalled, end_x, end_y, end_theta, goal_distance, belief_in_goal` (poses
+/// and distances in m, m, rad; `start` is `unknown` or `known`; `stalled`, `goal_distance` and
+/// `belief_in_goal` see [`NavigateRow`]).
 pub fn to_csv(rows: &[NavigateRow]) -> String {
-    let mut s = String::from(
-        "method,filter,seed,start_x,start_y,start_theta,time_s,reached,collisions,start,stalled\n",
-    );
+    let mut s = String::from(CSV_HEADER);
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{:.4},{:.4},{:.4},{:.2},{},{},{},{}",
+            "{},{},{},{:.4},{:.4},{:.4},{:.2},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.3}",
             r.method.as_str(),
             r.filter,
             r.seed,
@@ -595,7 +618,12 @@ pub fn to_csv(rows: &[NavigateRow]) -> String {
             r.reached,
             r.collisions,
             r.start.as_str(),
-            r.stalled
+            r.stalled,
+            r.end_pose.x / 1000.0,
+            r.end_pose.y / 1000.0,
+            r.end_pose.theta,
+            r.goal_distance / 1000.0,
+            r.belief_in_goal
         );
     }
     s

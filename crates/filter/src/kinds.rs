@@ -48,6 +48,10 @@ pub trait Localiser: Send {
     fn set_particles(&mut self, poses: &[Pose], rng: &mut Rng64) -> usize;
     /// Forgets everything: particles uniform over the free poses.
     fn reset_uniform(&mut self, rng: &mut Rng64);
+    /// A bumper's reading for the next frame's motion: whether a wall stopped the robot. The
+    /// map filters use it ([`ContactRule::Sensed`](crate::ContactRule::Sensed)); by default it
+    /// is ignored.
+    fn sense_contact(&mut self, _blocked: bool) {}
     /// Counters of what the localiser did.
     fn stats(&self) -> FilterStats;
     /// The weighted mean, standard deviations and covariance of the particles.

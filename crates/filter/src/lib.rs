@@ -76,6 +76,7 @@ pub use crate::pose::{
     PoseFilter, PoseMotion, scatter_square, standard_mcl, uniform_mcl,
 };
 pub use crate::settings::{
-    AdaptiveCountConfig, Expansion, ExpansionConfig, FilterParams, FilterSettings, JitterConfig,
-    JitterParams, LidarFilterConfig, MAX_PARTICLES, OdometryMotionConfig, OdometryParams,
+    AdaptiveCountConfig, ContactRule, Expansion, ExpansionConfig, FilterParams, FilterSettings,
+    GlobalInit, InjectWhen, JitterConfig, JitterParams, LidarFilterConfig, MAX_PARTICLES,
+    OdometryMotionConfig, OdometryParams,
 };

@@ -40,14 +40,14 @@
 //! uniform free pose).
 
 use crate::adaptive::KldResampler;
-use crate::core::{ParticleFilter, Rejection, Reweight, Screening, Support, Systematic};
+use crate::core::{ParticleFilter, Predict, Rejection, Reweight, Screening, Support, Systematic};
 use crate::fastmath::sin_cos;
 use crate::odometry::OdometryMotion;
 use crate::pose::{Jitter, PoseMotion};
-use crate::settings::{FilterParams, LidarFilterConfig};
+use crate::settings::{ContactRule, FilterParams, GlobalInit, InjectWhen, LidarFilterConfig};
 use crate::{FilterStats, Localiser};
 use rand::RngExt;
-use rtqmdp_world::{Detection, MapWorld, Odometry, Pose, Rng64, Scan, World};
+use rtqmdp_world::{Detection, MapWorld, Motion, Odometry, Pose, Rng64, Scan, World};
 use std::sync::Arc;
 
 /// A field over the map's cells, padded by one cell of `far` on every side: a point's value
@@ -597,19 +597,140 @@ impl Support<Pose> for MapSupport {
     }
 }
 
+/// Bisection steps when looking for the last free point of a blocked particle's path (the
+/// simulator's count).
+const CONTACT_BISECTION_STEPS: usize = 20;
+
+/// What [`AtContact`] does with a particle whose sampled motion would end where its footprint
+/// is not free (a *blocked* particle), and with one that moves freely.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactMode {
+    /// A particle is left where its motion ended, for the filter to drop when that is not
+    /// free (the path is not checked: the rule before issue #26).
+    Drop,
+    /// The bumper reported the robot free: a particle whose path is blocked contradicts the
+    /// reading and is marked invalid (NaN) for the filter to drop.
+    RequireFree,
+    /// A blocked particle moves to the last free point of its straight path and stays there.
+    Stop,
+    /// The bumper reported the robot blocked: a blocked particle stops at the wall, and one
+    /// that moves freely contradicts the reading and is marked invalid (NaN) for the filter to
+    /// drop.
+    RequireContact,
+}
+
+/// A motion model on a map with a contact rule ([`ContactMode`]): a blocked particle moves to
+/// the last free point of the straight path from where it was (bisection on the fraction of
+/// the sampled motion, as the simulator's `collision = "stop"` does), or is left for the filter
+/// to drop. [`LidarFilter`] sets `mode` before each motion update from its [`ContactRule`] and
+/// the bumper's reading.
+#[derive(Debug, Clone)]
+pub struct AtContact<M> {
+    /// The motion model.
+    pub inner: M,
+    /// The map whose free poses bound the motion.
+    pub map: Arc<MapWorld>,
+    /// The contact rule of the next motion update.
+    pub mode: ContactMode,
+}
+
+/// The motion from `from` to `to` in `from`'s robot frame (the turn wrapped to (−π, π]).
+fn motion_between(from: &Pose, to: &Pose) -> Motion {
+    let (s, c) = from.theta.sin_cos();
+    let (ex, ey) = (to.x - from.x, to.y - from.y);
+    Motion::new(
+        c * ex + s * ey,
+        -s * ex + c * ey,
+        rtqmdp_world::wrap_angle(to.theta - from.theta),
+    )
+}
+
+/// `from` moved by the fraction `f` of `m`.
+fn along(from: &Pose, m: &Motion, f: f64) -> Pose {
+    from.compose(&Motion::new(m.dx * f, m.dy * f, m.dtheta * f))
+}
+
+/// Where the straight path from the free pose `from` to `to` first stops being free, as the
+/// simulator finds it: the path is checked at steps of at most one map cell (so that no wall is
+/// passed through), and the last free point before the first pose that is not free is found
+/// by bisection. `None` when the whole path is free.
+pub fn contact_on_path(map: &MapWorld, from: &Pose, to: &Pose) -> Option<Pose> {
+    let m = motion_between(from, to);
+    let cell = map.map.resolution() * 1000.0;
+    let steps = ((m.dx.hypot(m.dy) / cell).ceil() as usize).clamp(1, 10_000);
+    let mut lo = 0.0;
+    for i in 1..=steps {
+        let hi_f = i as f64 / steps as f64;
+        if map.is_pose_free(&along(from, &m, hi_f)) {
+            lo = hi_f;
+            continue;
+        }
+        let mut hi = hi_f;
+        for _ in 0..CONTACT_BISECTION_STEPS {
+            let mid = 0.5 * (lo + hi);
+            if map.is_pose_free(&along(from, &m, mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        return Some(if lo > 0.0 { along(from, &m, lo) } else { *from });
+    }
+    None
+}
+
+impl<U: ?Sized, M: Predict<Pose, U>> Predict<Pose, U> for AtContact<M> {
+    fn screen(&self, u: &U) -> Screening {
+        self.inner.screen(u)
+    }
+    #[inline]
+    fn predict<R: rand::Rng + ?Sized>(&self, s: &mut Pose, u: &U, rng: &mut R) {
+        let from = *s;
+        self.inner.predict(s, u, rng);
+        if self.mode == ContactMode::Drop || !self.map.is_pose_free(&from) {
+            return;
+        }
+        let invalid = Pose::new(f64::NAN, f64::NAN, f64::NAN);
+        match (contact_on_path(&self.map, &from, s), self.mode) {
+            (Some(_), ContactMode::RequireFree) | (None, ContactMode::RequireContact) => {
+                *s = invalid;
+            }
+            (Some(at_wall), _) => *s = at_wall,
+            (None, _) => {}
+        }
+    }
+}
+
 /// The particle filter inside a [`LidarFilter`].
 pub type LidarParticles =
-    ParticleFilter<Pose, PoseMotion, LidarModel, Systematic, Jitter, MapSupport>;
+    ParticleFilter<Pose, AtContact<PoseMotion>, LidarModel, Systematic, Jitter, MapSupport>;
 
 /// A lidar localiser on a map world: the filter kinds `lidar` (likelihood field, resampling
 /// below the ESS threshold, augmented MCL's recovery) and `lidar-uniform` (bounded-error
 /// elimination, resampling after any elimination, resets from the scan).
 #[derive(Debug, Clone)]
 pub struct LidarFilter {
-    /// The particle filter.
+    /// The particle filter. Give it a belief through [`Localiser::set_particles`], which also
+    /// tells the filter that its belief is no longer uniform ([`GlobalInit::Scan`]).
     pub filter: LidarParticles,
-    /// Proposes the injected poses: consistent with the scan (kind `lidar` only).
-    proposal: Option<LidarGate>,
+    /// Proposes poses consistent with the scan: the injected ones (kind `lidar`), the global
+    /// localisation's ([`GlobalInit::Scan`]), and the consistency test of
+    /// [`InjectWhen::Inconsistent`].
+    proposal: LidarGate,
+    /// Whether this filter injects (kind `lidar`).
+    injects: bool,
+    contact: ContactRule,
+    global_init: GlobalInit,
+    inject_when: InjectWhen,
+    reset_tries: usize,
+    /// The belief is uniform (built so, or reset) and no scan has weighed it yet.
+    uniform_belief: bool,
+    /// The filter's uniform resets already seen (a reset since makes the belief uniform).
+    uniform_resets_seen: u64,
+    /// Weights before the last scan (for [`InjectWhen::Inconsistent`]).
+    prior_weights: Vec<f64>,
+    /// The bumper's reading for the next frame ([`Localiser::sense_contact`]).
+    sensed_blocked: Option<bool>,
     alpha_slow: f64,
     alpha_fast: f64,
     w_slow: f64,
@@ -638,7 +759,7 @@ impl LidarFilter {
             LidarModel::Likelihood(LidarLikelihood::new(map, p)),
             p.ess_threshold,
             p.alpha_slow,
-            Some(LidarGate::new(map, p)),
+            true,
             n,
             rng,
         )
@@ -655,7 +776,7 @@ impl LidarFilter {
         rng: &mut Rng64,
     ) -> Self {
         let gate = LidarModel::Gate(LidarGate::new(map, &params.lidar));
-        Self::assemble(world, map, params, gate, 1.0, 0.0, None, n, rng)
+        Self::assemble(world, map, params, gate, 1.0, 0.0, false, n, rng)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -666,7 +787,7 @@ impl LidarFilter {
         model: LidarModel,
         threshold: f64,
         alpha_slow: f64,
-        proposal: Option<LidarGate>,
+        injects: bool,
         n: usize,
         rng: &mut Rng64,
     ) -> Self {
@@ -674,12 +795,17 @@ impl LidarFilter {
         let m = &map.map;
         let diagonal =
             (m.width() as f64 * m.resolution()).hypot(m.height() as f64 * m.resolution());
+        let motion = PoseMotion {
+            noise: world.noise,
+            inflation: params.motion_noise_inflation,
+            max_step: diagonal * 1000.0,
+        };
         let filter = ParticleFilter::new(
             n,
-            PoseMotion {
-                noise: world.noise,
-                inflation: params.motion_noise_inflation,
-                max_step: diagonal * 1000.0,
+            AtContact {
+                inner: motion,
+                map: map.clone(),
+                mode: ContactMode::Stop,
             },
             model,
             Systematic { threshold },
@@ -687,9 +813,19 @@ impl LidarFilter {
             MapSupport(map.clone()),
             rng,
         );
+        let uniform_resets_seen = filter.stats().uniform_resets;
         Self {
             filter,
-            proposal,
+            proposal: LidarGate::new(map, p),
+            injects,
+            contact: p.contact,
+            global_init: p.global_init,
+            inject_when: p.inject_when,
+            reset_tries: p.reset_tries,
+            uniform_belief: true,
+            uniform_resets_seen,
+            prior_weights: Vec::with_capacity(n),
+            sensed_blocked: None,
             alpha_slow,
             alpha_fast: p.alpha_fast,
             w_slow: 0.0,
@@ -724,7 +860,17 @@ impl LidarFilter {
         rng: &mut Rng64,
     ) -> bool {
         let step = motion.step(prev, now);
-        self.filter.predict_with(motion, &step, rng)
+        // a recording has no bumper: `Sensed` stops blocked particles at the wall
+        let motion = AtContact {
+            inner: *motion,
+            map: self.filter.motion.map.clone(),
+            mode: if self.contact == ContactRule::Drop {
+                ContactMode::Drop
+            } else {
+                ContactMode::Stop
+            },
+        };
+        self.filter.predict_with(&motion, &step, rng)
     }
 
     /// Resamples now by KLD-sampling ([`KldResampler`]): the particle count becomes Fox's
@@ -763,6 +909,14 @@ impl LidarFilter {
         mut kld: Option<&mut KldResampler>,
         rng: &mut Rng64,
     ) {
+        let gated = self.injects && self.inject_when == InjectWhen::Inconsistent;
+        if let Some(scan) = scan {
+            self.global_from_scan(scan, rng);
+            if gated {
+                self.prior_weights.clear();
+                self.prior_weights.extend_from_slice(self.filter.weights());
+            }
+        }
         let f = &mut self.filter;
         let mut inject = 0.0;
         if let Some(scan) = scan
@@ -783,6 +937,13 @@ impl LidarFilter {
                 inject = (1.0 - self.w_fast / self.w_slow).max(0.0);
             }
         }
+        if inject > 0.0
+            && gated
+            && let Some(scan) = scan
+            && self.consistent_share(scan) >= 0.5
+        {
+            inject = 0.0;
+        }
         if inject > 0.0 {
             match kld.as_deref_mut() {
                 None => self.filter.resample_now(rng),
@@ -795,7 +956,8 @@ impl LidarFilter {
             // The injected poses: each resampled particle is replaced with probability
             // `inject` by a pose consistent with the scan (sensor resetting), or a uniform
             // free pose when `reset_tries` draws find none.
-            if let (Some(gate), Some(scan)) = (self.proposal.as_mut(), scan) {
+            if let (true, Some(scan)) = (self.injects, scan) {
+                let gate = &mut self.proposal;
                 gate.prepare(scan);
                 let mut replaced = std::mem::take(&mut self.scratch);
                 replaced.clear();
@@ -823,6 +985,80 @@ impl LidarFilter {
     }
 }
 
+impl LidarFilter {
+    /// [`GlobalInit::Scan`]: while the belief is uniform (built so, reset by
+    /// [`Localiser::reset_uniform`], or reset because every particle left the free poses), the
+    /// particles are redrawn from the free poses consistent with `scan` before it weighs them:
+    /// up to `reset_tries × N` uniform free poses tested by the bounded-error gate, the N
+    /// drawn with repetition from those that pass; nothing changes when none does. A scan the
+    /// gate refuses leaves the belief uniform for the next one.
+    fn global_from_scan(&mut self, scan: &Scan, rng: &mut Rng64) {
+        let resets = self.filter.stats().uniform_resets;
+        if resets != self.uniform_resets_seen {
+            self.uniform_resets_seen = resets;
+            self.uniform_belief = true;
+        }
+        if !self.uniform_belief {
+            return;
+        }
+        if self.global_init != GlobalInit::Scan {
+            self.uniform_belief = false;
+            return;
+        }
+        if self.proposal.screen(scan) != Screening::Use {
+            return;
+        }
+        self.uniform_belief = false;
+        let gate = &mut self.proposal;
+        gate.prepare(scan);
+        let n = self.filter.particles().len().max(1);
+        let mut found = std::mem::take(&mut self.scratch);
+        found.clear();
+        let support = &self.filter.support;
+        for _ in 0..self.reset_tries.saturating_mul(n) {
+            if found.len() == n {
+                break;
+            }
+            let s = support.sample_uniform(rng);
+            if gate.factor(&s, scan) > 0.0 {
+                found.push(s);
+            }
+        }
+        let k = found.len();
+        if k > 0 {
+            for _ in k..n {
+                let i = rng.random_range(0..k);
+                found.push(found[i]);
+            }
+            self.filter.set_particles(&found, rng);
+        }
+        self.scratch = found;
+    }
+
+    /// The share of the weight before the last scan (`prior_weights`) on particles the
+    /// bounded-error gate finds consistent with `scan`; 0 when the particle set changed size
+    /// since (a reset), so that a changed belief counts as contradicted.
+    fn consistent_share(&mut self, scan: &Scan) -> f64 {
+        let particles = self.filter.particles();
+        if particles.len() != self.prior_weights.len() {
+            return 0.0;
+        }
+        let gate = &mut self.proposal;
+        gate.prepare(scan);
+        particles
+            .iter()
+            .zip(&self.prior_weights)
+            .filter(|(p, _)| gate.factor(p, scan) > 0.0)
+            .map(|(_, w)| w)
+            .sum()
+    }
+
+    /// How this filter's motion update treats blocked particles.
+    pub fn contact_rule(&self) -> ContactRule {
+        self.contact
+    }
+}
+
 impl Localiser for LidarFilter {
     fn update(&mut self, odometry: Option<&Odometry>, detections: &[Detection], rng: &mut Rng64) {
         self.update_frame(odometry, detections, None, rng)
@@ -834,9 +1070,16 @@ impl Localiser for LidarFilter {
         scan: Option<&Scan>,
         rng: &mut Rng64,
     ) {
+        let sensed = self.sensed_blocked.take();
         let f = &mut self.filter;
         f.count_update();
         if let Some(u) = odometry {
+            f.motion.mode = match (self.contact, sensed) {
+                (ContactRule::Stop, _) | (ContactRule::Sensed, None) => ContactMode::Stop,
+                (ContactRule::Drop, _) => ContactMode::Drop,
+                (ContactRule::Sensed, Some(false)) => ContactMode::RequireFree,
+                (ContactRule::Sensed, Some(true)) => ContactMode::RequireContact,
+            };
             f.predict(u, rng);
         }
         self.weigh_and_resample(scan, None, rng);
@@ -848,10 +1091,18 @@ impl Localiser for LidarFilter {
         self.filter.weights()
     }
     fn set_particles(&mut self, poses: &[Pose], rng: &mut Rng64) -> usize {
-        self.filter.set_particles(poses, rng)
+        let kept = self.filter.set_particles(poses, rng);
+        // a set of given poses is a belief, unless none was valid and the set went uniform
+        self.uniform_belief = kept == 0;
+        self.uniform_resets_seen = self.filter.stats().uniform_resets;
+        kept
+    }
+    fn sense_contact(&mut self, blocked: bool) {
+        self.sensed_blocked = Some(blocked);
     }
     fn reset_uniform(&mut self, rng: &mut Rng64) {
         self.filter.reset_uniform(rng);
+        self.uniform_belief = true;
         self.w_slow = 0.0;
         self.w_fast = 0.0;
     }

@@ -132,6 +132,56 @@ impl Expansion {
     }
 }
 
+/// What a map filter's motion update does with a particle whose sampled motion ends where its
+/// footprint is not free (`contact` of `[localisation]`; `docs/world.md`, "Recovery and global
+/// localisation on a map, revised").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactRule {
+    /// By the robot's bumper reading ([`Localiser::sense_contact`](crate::Localiser::sense_contact)):
+    /// when the frame was reported free a blocked particle is dropped (it contradicts the
+    /// reading); when it was reported blocked a blocked particle stops at the wall and one that
+    /// moved freely is dropped; with no reading (recordings) as [`Stop`](Self::Stop).
+    #[default]
+    Sensed,
+    /// It moves to the last free point of its straight path (bisection, as the simulator's
+    /// `collision = "stop"`) and stays there: a blocked robot stays at the wall.
+    Stop,
+    /// It is dropped (weight 0): *Probabilistic Robotics* §5.5's p(x′|m) approximation, the
+    /// rule before issue #26.
+    Drop,
+}
+
+/// How a map filter's uniform belief (an unknown start, or a uniform reset) meets its next
+/// scan (`global_init` of `[localisation]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GlobalInit {
+    /// The particles are first redrawn from the free poses consistent with the scan (the
+    /// bounded-error gate; up to `reset_tries × N` uniform free poses tested, the N drawn with
+    /// repetition from those that pass, uniform when none does), then the scan weighs them:
+    /// Mixture-MCL's dual proposal with a flat prior.
+    #[default]
+    Scan,
+    /// The scan weighs the uniform particles as they are (the rule before issue #26).
+    Uniform,
+}
+
+/// When the kind `lidar`'s augmented-MCL recovery replaces particles (`inject_when` of
+/// `[localisation]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InjectWhen {
+    /// When the averages ask for it and less than half of the predicted belief's weight is
+    /// consistent with the scan (the bounded-error gate): never into a belief that explains
+    /// the scan.
+    #[default]
+    Inconsistent,
+    /// Whenever the short-term average falls below the long-term one (AMCL's rule; the rule
+    /// before issue #26).
+    Dip,
+}
+
 /// The lidar localisers' parameters (kinds `lidar` and `lidar-uniform`; section
 /// `[localisation]` of a navigation configuration, `lidar` of the filter's section; metres and
 /// radians). Argued in `docs/world.md` ("Maps and the lidar").
@@ -164,8 +214,18 @@ pub struct LidarFilterConfig {
     pub jitter_xy: f64,
     /// σ of the jitter after resampling, in θ \[rad\] (duplicates only).
     pub jitter_theta: f64,
-    /// Uniform lidar MCL: uniform poses tried per particle when resetting from a scan.
+    /// Uniform poses tried per particle when drawing poses consistent with a scan (resets,
+    /// injections, global localisation).
     pub reset_tries: usize,
+    /// A particle whose motion is blocked: by the bumper's reading (`"sensed"`), stops at the
+    /// wall (`"stop"`) or is dropped (`"drop"`).
+    pub contact: ContactRule,
+    /// A uniform belief's next scan: first redraw from the scan-consistent poses (`"scan"`) or
+    /// weigh the uniform particles (`"uniform"`).
+    pub global_init: GlobalInit,
+    /// Kind `lidar`: replace particles only when the scan contradicts the belief
+    /// (`"inconsistent"`) or at every dip of the averages (`"dip"`).
+    pub inject_when: InjectWhen,
     /// The odometry motion model and update gate for recordings (`[localisation.odometry]`;
     /// optional, absent unless written: the simulated trials keep the action model). Read and
     /// checked; no localiser reads it yet.
@@ -194,6 +254,9 @@ impl Default for LidarFilterConfig {
             jitter_xy: 0.02,
             jitter_theta: 0.02,
             reset_tries: 200,
+            contact: ContactRule::Sensed,
+            global_init: GlobalInit::Scan,
+            inject_when: InjectWhen::Inconsistent,
             odometry: None,
             adaptive: None,
         }

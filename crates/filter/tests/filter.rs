@@ -580,7 +580,7 @@ fn a_registry_takes_one_more_kind_and_refuses_a_second_of_a_name() {
 #[test]
 fn the_recording_sections_are_optional_named_and_absent_from_the_defaults() {
     let t = toml::Table::try_from(LidarFilterConfig::default()).unwrap();
-    assert_eq!(t.len(), 13, "{t:?}");
+    assert_eq!(t.len(), 16, "{t:?}");
     assert!(!t.contains_key("odometry") && !t.contains_key("adaptive"));
     let mut c = rtqmdp_world::WorldConfig::default();
     FilterSettings::default().store(&mut c);
@@ -803,4 +803,137 @@ fn a_lidar_localiser_predicts_from_odometry_poses_and_adapts_its_count() {
     let a = run(3);
     assert_eq!(a, run(3));
     assert_ne!(a.0, run(4).0);
+}
+
+/// The map filters' contact rules (`docs/world.md`, "Recovery and global localisation on a
+/// map, revised"): a particle driven into the wall stops at it (`stop`), is dropped (`drop`,
+/// and `sensed` with a free reading: every particle contradicted, so the filter resets), and a
+/// blocked reading drops the particles that moved freely.
+#[test]
+fn map_filters_stop_blocked_particles_and_read_the_bumper() {
+    let map = wall_world();
+    let world = World::default();
+    // 0.5 m forward: from x = 1.5 m facing the wall (its face at x = 1.1 m, the disc's radius
+    // 0.2 m) the footprint touches it at x = 1.3 m
+    let forward = Odometry {
+        delta: Motion::new(500.0, 0.0, 0.0),
+        fraction: 1.0,
+    };
+    let facing = |n: usize| -> Vec<Pose> {
+        (0..n)
+            .map(|i| Pose::new(1500.0, 1000.0 + i as f64 * 2.0, std::f64::consts::PI))
+            .collect()
+    };
+    let build = |rule: ContactRule, rng: &mut rtqmdp_world::Rng64| {
+        let mut params = FilterParams::default();
+        params.lidar.contact = rule;
+        LidarFilter::likelihood_field(&world, &map, &params, 500, rng)
+    };
+    let mut rng = rng_from_seed(5, 0);
+
+    let mut f = build(ContactRule::Stop, &mut rng);
+    f.set_particles(&facing(500), &mut rng);
+    f.update_frame(Some(&forward), &[], None, &mut rng);
+    assert_eq!(f.stats().uniform_resets, 0);
+    for p in f.particles() {
+        assert!(map.is_pose_free(p), "{p:?}");
+        assert!((1290.0..1400.0).contains(&p.x), "not at the wall: {p:?}");
+    }
+
+    // `drop` checks where a particle ends: the few whose noise carried them past the 0.1 m
+    // wall survive (the rule's flaw), every other is dropped
+    let mut f = build(ContactRule::Drop, &mut rng);
+    f.set_particles(&facing(500), &mut rng);
+    f.update_frame(Some(&forward), &[], None, &mut rng);
+    if f.stats().uniform_resets == 0 {
+        let mut survivors = f
+            .particles()
+            .iter()
+            .zip(f.weights())
+            .filter(|(_, w)| **w > 0.0);
+        assert!(survivors.all(|(p, _)| p.x < 1000.0));
+    }
+    // a free reading checks the path: every particle is contradicted and the filter resets
+    let mut f = build(ContactRule::Sensed, &mut rng);
+    f.set_particles(&facing(500), &mut rng);
+    f.sense_contact(false);
+    f.update_frame(Some(&forward), &[], None, &mut rng);
+    assert_eq!(f.stats().uniform_resets, 1, "every particle dropped");
+
+    // half the cloud faces away from the wall and moves freely: a blocked reading drops it
+    let mut cloud = facing(250);
+    cloud.extend(facing(250).iter().map(|p| Pose::new(p.x, p.y, 0.0)));
+    let mut f = build(ContactRule::Sensed, &mut rng);
+    f.set_particles(&cloud, &mut rng);
+    f.sense_contact(true);
+    f.update_frame(Some(&forward), &[], None, &mut rng);
+    let kept: Vec<&Pose> = f
+        .particles()
+        .iter()
+        .zip(f.weights())
+        .filter(|(_, w)| **w > 0.0)
+        .map(|(p, _)| p)
+        .collect();
+    assert_eq!(kept.len(), 250);
+    assert!(kept.iter().all(|p| (1290.0..1400.0).contains(&p.x)));
+    // the reading is for one frame: the next, unreported, stops blocked particles again
+    f.update_frame(Some(&forward), &[], None, &mut rng);
+    assert_eq!(f.stats().uniform_resets, 0);
+}
+
+/// A uniform belief meets its first scan drawn from the poses consistent with it
+/// (`global_init = "scan"`), not as uniform particles weighed by it.
+#[test]
+fn a_uniform_map_belief_starts_from_the_scan() {
+    use rtqmdp_world::{Occupancy, OccupancyMap};
+    // a closed 6 m × 4 m room with the wall world's column in it, so that every beam returns
+    let room = OccupancyMap::from_fn(60, 40, 0.1, [0.0, 0.0], |ix, iy| {
+        if ix == 10 || ix == 0 || iy == 0 || ix == 59 || iy == 39 {
+            Occupancy::Occupied
+        } else {
+            Occupancy::Free
+        }
+    });
+    let obstacle = |o: Occupancy| o == Occupancy::Occupied;
+    let space = rtqmdp_map::FreeSpaceMap::new(&room, obstacle, vec![(0.0, 0.2)]);
+    let lidar = rtqmdp_map::LidarConfig::default().check("lidar").unwrap();
+    let map = std::sync::Arc::new(rtqmdp_world::MapWorld::new(room, space, lidar));
+    let world = World::default();
+    let params = FilterParams::default();
+    assert_eq!(params.lidar.global_init, GlobalInit::Scan);
+    let mut rng = rng_from_seed(9, 0);
+    let mut ranges = Vec::new();
+    map.lidar
+        .scan(map.space.grid(), [2.5, 2.0, 0.5], &mut rng, &mut ranges);
+    let scan = rtqmdp_world::Scan { ranges };
+    let mut gate = LidarGate::new(&map, &params.lidar);
+    gate.prepare(&scan);
+    let share = |poses: &[Pose], gate: &LidarGate| {
+        poses.iter().filter(|p| gate.factor(p, &scan) > 0.0).count() as f64 / poses.len() as f64
+    };
+    let uniform: Vec<Pose> = (0..2000)
+        .map(|_| map.sample_free_pose(&mut rng).unwrap())
+        .collect();
+    let by_chance = share(&uniform, &gate);
+    assert!(gate.factor(&Pose::new(2500.0, 2000.0, 0.5), &scan) > 0.0);
+    for kind in ["lidar", "lidar-uniform"] {
+        let mut f = if kind == "lidar" {
+            LidarFilter::likelihood_field(&world, &map, &params, 1000, &mut rng)
+        } else {
+            LidarFilter::uniform_gate(&world, &map, &params, 1000, &mut rng)
+        };
+        assert!(share(f.particles(), &gate) < 2.0 * by_chance + 0.05);
+        f.update_frame(None, &[], Some(&scan), &mut rng);
+        let after = share(f.particles(), &gate);
+        assert!(
+            after > 0.9 && after > 2.0 * by_chance,
+            "{kind}: {after} consistent after the first scan, {by_chance} of uniform poses"
+        );
+        // a belief that was given is not redrawn
+        let given: Vec<Pose> = uniform[..1000].to_vec();
+        f.set_particles(&given, &mut rng);
+        let mut g = f.clone();
+        g.update_frame(None, &[], None, &mut rng);
+        assert_eq!(g.particles(), &given[..]);
+    }
 }

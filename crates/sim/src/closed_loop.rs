@@ -48,6 +48,7 @@ pub trait BeliefSource {
 /// A localiser fed every frame's odometry and detections.
 impl BeliefSource for Box<dyn Localiser> {
     fn frame(&mut self, frame: &Frame<'_>, rng: &mut Rng64) {
+        self.sense_contact(frame.blocked);
         self.update_frame(Some(&frame.odometry), frame.detections, frame.scan, rng)
     }
     fn reset(&mut self, rng: &mut Rng64) {

@@ -61,6 +61,10 @@ pub struct Frame<'a> {
     /// The lidar scan taken at this frame, on a map world (at the lidar's rate: not every
     /// frame has one); `None` on the keeper field.
     pub scan: Option<&'a Scan>,
+    /// Whether a wall stopped the robot during this frame's motion (from the colliding frame
+    /// to the end of its action): what a bumper reports. The map filters use it
+    /// (`docs/world.md`, "Recovery and global localisation on a map, revised").
+    pub blocked: bool,
 }
 
 /// What one action did.
@@ -317,6 +321,7 @@ impl Simulator {
                 ball: self.ball,
                 collisions: self.collisions,
                 scan: scanned.then_some(&self.scan),
+                blocked: stuck,
             };
             on_frame(&frame);
         }
