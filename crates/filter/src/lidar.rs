@@ -47,7 +47,7 @@ use crate::pose::{Jitter, PoseMotion};
 use crate::settings::{ContactRule, FilterParams, GlobalInit, InjectWhen, LidarFilterConfig};
 use crate::{FilterStats, Localiser};
 use rand::RngExt;
-use rtqmdp_world::{Detection, MapWorld, Motion, Odometry, Pose, Rng64, Scan, World};
+use rtqmdp_world::{Detection, MapWorld, Odometry, Pose, Rng64, Scan, World};
 use std::sync::Arc;
 
 /// A field over the map's cells, padded by one cell of `far` on every side: a point's value
@@ -634,47 +634,63 @@ pub struct AtContact<M> {
     pub mode: ContactMode,
 }
 
-/// The motion from `from` to `to` in `from`'s robot frame (the turn wrapped to (−π, π]).
-fn motion_between(from: &Pose, to: &Pose) -> Motion {
-    let (s, c) = from.theta.sin_cos();
-    let (ex, ey) = (to.x - from.x, to.y - from.y);
-    Motion::new(
-        c * ex + s * ey,
-        -s * ex + c * ey,
-        rtqmdp_world::wrap_angle(to.theta - from.theta),
-    )
-}
-
-/// `from` moved by the fraction `f` of `m`.
-fn along(from: &Pose, m: &Motion, f: f64) -> Pose {
-    from.compose(&Motion::new(m.dx * f, m.dy * f, m.dtheta * f))
-}
-
 /// Where the straight path from the free pose `from` to `to` first stops being free, as the
 /// simulator finds it: the path is checked at steps of at most one map cell (so that no wall is
 /// passed through), and the last free point before the first pose that is not free is found
 /// by bisection. `None` when the whole path is free.
 pub fn contact_on_path(map: &MapWorld, from: &Pose, to: &Pose) -> Option<Pose> {
-    let m = motion_between(from, to);
+    first_contact(map, from, to, true)
+}
+
+/// Whether the straight path from the free pose `from` to `to` is free at every step of
+/// [`contact_on_path`] (the same test, without locating the contact).
+pub fn path_is_free(map: &MapWorld, from: &Pose, to: &Pose) -> bool {
+    first_contact(map, from, to, false).is_none()
+}
+
+/// [`contact_on_path`]; with `locate` false the first pose found not free is returned as it
+/// is (no bisection).
+fn first_contact(map: &MapWorld, from: &Pose, to: &Pose, locate: bool) -> Option<Pose> {
+    // `from` composed with a fraction f of the motion to `to`: the translation is applied in
+    // `from`'s frame, so the position moves linearly in f and the heading turns by f·dθ
+    let (ex, ey) = (to.x - from.x, to.y - from.y);
+    let turn = rtqmdp_world::wrap_angle(to.theta - from.theta);
+    let along = |f: f64| Pose {
+        x: from.x + f * ex,
+        y: from.y + f * ey,
+        theta: rtqmdp_world::wrap_angle(from.theta + f * turn),
+    };
+    // far from every obstacle the whole path is free: no step needs checking
+    let reach = ex.hypot(ey) / 1000.0 + map.space.largest_offset() * turn.abs();
+    if map
+        .space
+        .free_margin(from.x / 1000.0, from.y / 1000.0, from.theta)
+        >= reach
+    {
+        return None;
+    }
     let cell = map.map.resolution() * 1000.0;
-    let steps = ((m.dx.hypot(m.dy) / cell).ceil() as usize).clamp(1, 10_000);
+    let steps = ((ex.hypot(ey) / cell).ceil() as usize).clamp(1, 10_000);
     let mut lo = 0.0;
     for i in 1..=steps {
         let hi_f = i as f64 / steps as f64;
-        if map.is_pose_free(&along(from, &m, hi_f)) {
+        if map.is_pose_free(&along(hi_f)) {
             lo = hi_f;
             continue;
+        }
+        if !locate {
+            return Some(along(hi_f));
         }
         let mut hi = hi_f;
         for _ in 0..CONTACT_BISECTION_STEPS {
             let mid = 0.5 * (lo + hi);
-            if map.is_pose_free(&along(from, &m, mid)) {
+            if map.is_pose_free(&along(mid)) {
                 lo = mid;
             } else {
                 hi = mid;
             }
         }
-        return Some(if lo > 0.0 { along(from, &m, lo) } else { *from });
+        return Some(if lo > 0.0 { along(lo) } else { *from });
     }
     None
 }
@@ -691,6 +707,12 @@ impl<U: ?Sized, M: Predict<Pose, U>> Predict<Pose, U> for AtContact<M> {
             return;
         }
         let invalid = Pose::new(f64::NAN, f64::NAN, f64::NAN);
+        if self.mode == ContactMode::RequireFree {
+            if !path_is_free(&self.map, &from, s) {
+                *s = invalid;
+            }
+            return;
+        }
         match (contact_on_path(&self.map, &from, s), self.mode) {
             (Some(_), ContactMode::RequireFree) | (None, ContactMode::RequireContact) => {
                 *s = invalid;
@@ -860,14 +882,14 @@ impl LidarFilter {
         rng: &mut Rng64,
     ) -> bool {
         let step = motion.step(prev, now);
-        // a recording has no bumper: `Sensed` stops blocked particles at the wall
+        // a recording's odometry is measured: with `Sensed` it says the robot moved freely
         let motion = AtContact {
             inner: *motion,
             map: self.filter.motion.map.clone(),
-            mode: if self.contact == ContactRule::Drop {
-                ContactMode::Drop
-            } else {
-                ContactMode::Stop
+            mode: match self.contact {
+                ContactRule::Drop => ContactMode::Drop,
+                ContactRule::Stop => ContactMode::Stop,
+                ContactRule::Sensed => ContactMode::RequireFree,
             },
         };
         self.filter.predict_with(&motion, &step, rng)
@@ -1043,12 +1065,16 @@ impl LidarFilter {
         if particles.len() != self.prior_weights.len() {
             return 0.0;
         }
-        let gate = &mut self.proposal;
-        gate.prepare(scan);
-        particles
+        self.proposal.prepare(scan);
+        // the gate's batch kernel (one thread: waking the pool costs more than the sums)
+        let consistent = &mut self.factors;
+        consistent.clear();
+        consistent.resize(particles.len(), 0.0);
+        self.proposal.factors(particles, scan, consistent);
+        consistent
             .iter()
             .zip(&self.prior_weights)
-            .filter(|(p, _)| gate.factor(p, scan) > 0.0)
+            .filter(|(c, _)| **c > 0.0)
             .map(|(_, w)| w)
             .sum()
     }

@@ -141,7 +141,8 @@ pub enum ContactRule {
     /// By the robot's bumper reading ([`Localiser::sense_contact`](crate::Localiser::sense_contact)):
     /// when the frame was reported free a blocked particle is dropped (it contradicts the
     /// reading); when it was reported blocked a blocked particle stops at the wall and one that
-    /// moved freely is dropped; with no reading (recordings) as [`Stop`](Self::Stop).
+    /// moved freely is dropped. A recording's odometry is measured, so there a particle whose
+    /// path the measured motion blocks is dropped (it contradicts the measurement).
     #[default]
     Sensed,
     /// It moves to the last free point of its straight path (bisection, as the simulator's

@@ -937,3 +937,50 @@ fn a_uniform_map_belief_starts_from_the_scan() {
         assert_eq!(g.particles(), &given[..]);
     }
 }
+
+/// The contact check of a particle's path (the clearance shortcut, then cell steps) says
+/// "free" exactly when a 1 mm march along the same path finds every pose free, and a contact
+/// it reports is free and short of the end.
+#[test]
+fn the_path_contact_check_agrees_with_a_fine_march() {
+    use rand::RngExt;
+    use rtqmdp_filter::lidar::{contact_on_path, path_is_free};
+    let map = wall_world();
+    let mut rng = rng_from_seed(21, 0);
+    let (mut free, mut blocked) = (0, 0);
+    for _ in 0..3000 {
+        let from = map.sample_free_pose(&mut rng).unwrap();
+        let len = rng.random_range(0.0..600.0);
+        let dir = rng.random_range(-3.2..3.2);
+        let to = Pose::new(
+            from.x + len * f64::cos(dir),
+            from.y + len * f64::sin(dir),
+            from.theta + rng.random_range(-0.5..0.5),
+        );
+        let steps = (len.ceil() as usize).max(1);
+        let marched = (1..=steps).all(|i| {
+            let f = i as f64 / steps as f64;
+            map.is_pose_free(&Pose::new(
+                from.x + f * (to.x - from.x),
+                from.y + f * (to.y - from.y),
+                from.theta + f * wrap_angle(to.theta - from.theta),
+            ))
+        });
+        let contact = contact_on_path(&map, &from, &to);
+        assert_eq!(path_is_free(&map, &from, &to), contact.is_none());
+        // the blocked band beside the wall (the disc's 0.2 m either side of a 0.1 m column) is
+        // wider than the 0.1 m cells, so stepping by cells misses nothing a march finds
+        assert_eq!(contact.is_none(), marched, "{from:?} -> {to:?}");
+        match contact {
+            Some(c) => {
+                assert!(map.is_pose_free(&c));
+                blocked += 1;
+            }
+            None => free += 1,
+        }
+    }
+    assert!(
+        free > 500 && blocked > 100,
+        "{free} free, {blocked} blocked"
+    );
+}

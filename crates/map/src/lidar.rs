@@ -229,6 +229,43 @@ impl FreeSpaceMap {
             }
         })
     }
+    /// How far \[m\] every covering disc of the footprint at `(x, y, theta)` may move before the
+    /// [`is_free`](Self::is_free) test could fail: the least, over the discs, of its cell's
+    /// clearance less the disc's radius and half a cell, less √2 cells (a point and its cell's
+    /// centre differ by up to half a cell diagonal at each end of the move; the distance
+    /// transform changes by at most the distance between cell centres), and no farther than a
+    /// cell short of the map's edge. Negative when the pose is not free or so close to an
+    /// obstacle that nothing is promised; −∞ off the map. A path
+    /// on which no disc centre moves farther than this is free at every point.
+    #[inline]
+    pub fn free_margin(&self, x: f64, y: f64, theta: f64) -> f64 {
+        if !(x.is_finite() && y.is_finite() && theta.is_finite()) {
+            return f64::NEG_INFINITY;
+        }
+        let r = self.grid.resolution;
+        let slack = r / 2.0 + std::f64::consts::SQRT_2 * r;
+        self.discs.iter().fold(f64::INFINITY, |m, &(off, rho)| {
+            let (px, py) = if off == 0.0 {
+                (x, y)
+            } else {
+                (x + off * theta.cos(), y + off * theta.sin())
+            };
+            let c = match self.grid.cell_of(px, py) {
+                Some((ix, iy)) => self.clearance[ix * self.grid.height + iy] - rho - slack,
+                None => f64::NEG_INFINITY,
+            };
+            // the disc centre must also stay on the map (off it nothing is free)
+            let [ox, oy] = self.grid.origin;
+            let (w, h) = (self.grid.width as f64 * r, self.grid.height as f64 * r);
+            let edge = (px - ox).min(ox + w - px).min(py - oy).min(oy + h - py) - r;
+            m.min(c).min(edge)
+        })
+    }
+    /// The largest offset \[m\] of a covering disc from the pose (how far a turn of 1 rad moves
+    /// a disc centre).
+    pub fn largest_offset(&self) -> f64 {
+        self.discs.iter().map(|d| d.0.abs()).fold(0.0, f64::max)
+    }
     /// A pose drawn uniformly over the free poses (a uniform cell among those whose clearance
     /// admits the largest disc, a uniform point in it and a uniform heading, rejected until
     /// free), or `None` when no cell is free.
