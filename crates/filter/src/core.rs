@@ -428,6 +428,25 @@ where
         self.weights.resize(self.target, 1.0 / self.target as f64);
     }
 
+    /// Gives weight 0 to every particle `keep` refuses (called with each particle's index)
+    /// and normalises the rest — unless that would leave no weight, in which case nothing
+    /// changes. Returns whether it reweighted. Allocates nothing.
+    pub fn keep_only(&mut self, keep: impl Fn(usize) -> bool) -> bool {
+        let kept: f64 = (0..self.weights.len())
+            .filter(|&i| keep(i))
+            .map(|i| self.weights[i])
+            .sum();
+        if !(kept.is_finite() && kept > 0.0) {
+            return false;
+        }
+        for (i, w) in self.weights.iter_mut().enumerate() {
+            if !keep(i) {
+                *w = 0.0;
+            }
+        }
+        self.normalise()
+    }
+
     /// Normalises the weights; false when their sum is zero or not finite.
     fn normalise(&mut self) -> bool {
         let sum: f64 = self.weights.iter().sum();

@@ -602,28 +602,21 @@ impl Support<Pose> for MapSupport {
 const CONTACT_BISECTION_STEPS: usize = 20;
 
 /// What [`AtContact`] does with a particle whose sampled motion would end where its footprint
-/// is not free (a *blocked* particle), and with one that moves freely.
+/// is not free (a *blocked* particle).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ContactMode {
-    /// A particle is left where its motion ended, for the filter to drop when that is not
-    /// free (the path is not checked: the rule before issue #26).
+    /// It is left where its motion ended, for the filter to drop when that is not free (the
+    /// path is not checked: the rule before issue #26).
     Drop,
-    /// The bumper reported the robot free: a particle whose path is blocked contradicts the
-    /// reading and is marked invalid (NaN) for the filter to drop.
-    RequireFree,
-    /// A blocked particle moves to the last free point of its straight path and stays there.
+    /// It moves to the last free point of its straight path and stays there.
     Stop,
-    /// The bumper reported the robot blocked: a blocked particle stops at the wall, and one
-    /// that moves freely contradicts the reading and is marked invalid (NaN) for the filter to
-    /// drop.
-    RequireContact,
 }
 
 /// A motion model on a map with a contact rule ([`ContactMode`]): a blocked particle moves to
 /// the last free point of the straight path from where it was (bisection on the fraction of
 /// the sampled motion, as the simulator's `collision = "stop"` does), or is left for the filter
-/// to drop. [`LidarFilter`] sets `mode` before each motion update from its [`ContactRule`] and
-/// the bumper's reading.
+/// to drop. With `record` it notes which particles were blocked, for [`LidarFilter`] to weigh
+/// them against the bumper's reading ([`ContactRule::Sensed`]).
 #[derive(Debug, Clone)]
 pub struct AtContact<M> {
     /// The motion model.
@@ -632,6 +625,11 @@ pub struct AtContact<M> {
     pub map: Arc<MapWorld>,
     /// The contact rule of the next motion update.
     pub mode: ContactMode,
+    /// With `record`, whether each predicted particle's path was blocked, in the order of
+    /// the calls (cleared by the caller before a motion update).
+    pub contacts: std::cell::RefCell<Vec<bool>>,
+    /// Record the contacts.
+    pub record: bool,
 }
 
 /// Where the straight path from the free pose `from` to `to` first stops being free, as the
@@ -706,19 +704,12 @@ impl<U: ?Sized, M: Predict<Pose, U>> Predict<Pose, U> for AtContact<M> {
         if self.mode == ContactMode::Drop || !self.map.is_pose_free(&from) {
             return;
         }
-        let invalid = Pose::new(f64::NAN, f64::NAN, f64::NAN);
-        if self.mode == ContactMode::RequireFree {
-            if !path_is_free(&self.map, &from, s) {
-                *s = invalid;
-            }
-            return;
+        let contact = contact_on_path(&self.map, &from, s);
+        if self.record {
+            self.contacts.borrow_mut().push(contact.is_some());
         }
-        match (contact_on_path(&self.map, &from, s), self.mode) {
-            (Some(_), ContactMode::RequireFree) | (None, ContactMode::RequireContact) => {
-                *s = invalid;
-            }
-            (Some(at_wall), _) => *s = at_wall,
-            (None, _) => {}
+        if let Some(at_wall) = contact {
+            *s = at_wall;
         }
     }
 }
@@ -745,6 +736,8 @@ pub struct LidarFilter {
     global_init: GlobalInit,
     inject_when: InjectWhen,
     reset_tries: usize,
+    /// Expansion before injection (\[mm\], \[rad\]).
+    expansion: (f64, f64),
     /// The belief is uniform (built so, or reset) and no scan has weighed it yet.
     uniform_belief: bool,
     /// The filter's uniform resets already seen (a reset since makes the belief uniform).
@@ -753,6 +746,8 @@ pub struct LidarFilter {
     prior_weights: Vec<f64>,
     /// The bumper's reading for the next frame ([`Localiser::sense_contact`]).
     sensed_blocked: Option<bool>,
+    /// Expansions before injection.
+    expansions: u64,
     alpha_slow: f64,
     alpha_fast: f64,
     w_slow: f64,
@@ -828,6 +823,8 @@ impl LidarFilter {
                 inner: motion,
                 map: map.clone(),
                 mode: ContactMode::Stop,
+                contacts: std::cell::RefCell::new(Vec::with_capacity(n)),
+                record: false,
             },
             model,
             Systematic { threshold },
@@ -844,10 +841,12 @@ impl LidarFilter {
             global_init: p.global_init,
             inject_when: p.inject_when,
             reset_tries: p.reset_tries,
+            expansion: (p.expansion_xy * 1000.0, p.expansion_theta),
             uniform_belief: true,
             uniform_resets_seen,
             prior_weights: Vec::with_capacity(n),
             sensed_blocked: None,
+            expansions: 0,
             alpha_slow,
             alpha_fast: p.alpha_fast,
             w_slow: 0.0,
@@ -883,16 +882,27 @@ impl LidarFilter {
     ) -> bool {
         let step = motion.step(prev, now);
         // a recording's odometry is measured: with `Sensed` it says the robot moved freely
+        let sensed = self.contact == ContactRule::Sensed;
+        let mut contacts = std::mem::take(&mut *self.filter.motion.contacts.borrow_mut());
+        contacts.clear();
         let motion = AtContact {
             inner: *motion,
             map: self.filter.motion.map.clone(),
-            mode: match self.contact {
-                ContactRule::Drop => ContactMode::Drop,
-                ContactRule::Stop => ContactMode::Stop,
-                ContactRule::Sensed => ContactMode::RequireFree,
+            mode: if self.contact == ContactRule::Drop {
+                ContactMode::Drop
+            } else {
+                ContactMode::Stop
             },
+            contacts: std::cell::RefCell::new(contacts),
+            record: sensed,
         };
-        self.filter.predict_with(&motion, &step, rng)
+        let used = self.filter.predict_with(&motion, &step, rng);
+        let contacts = motion.contacts.into_inner();
+        if sensed && used {
+            self.filter.keep_only(|i| !contacts[i]);
+        }
+        *self.filter.motion.contacts.borrow_mut() = contacts;
+        used
     }
 
     /// Resamples now by KLD-sampling ([`KldResampler`]): the particle count becomes Fox's
@@ -937,6 +947,7 @@ impl LidarFilter {
             if gated {
                 self.prior_weights.clear();
                 self.prior_weights.extend_from_slice(self.filter.weights());
+                self.expand_if_inconsistent(scan, rng);
             }
         }
         let f = &mut self.filter;
@@ -962,7 +973,7 @@ impl LidarFilter {
         if inject > 0.0
             && gated
             && let Some(scan) = scan
-            && self.consistent_share(scan) >= 0.5
+            && self.consistent_share(scan) > 0.0
         {
             inject = 0.0;
         }
@@ -1057,6 +1068,49 @@ impl LidarFilter {
         self.scratch = found;
     }
 
+    /// Expansion resetting before any injection: when no particle is consistent with `scan`
+    /// (and the scan is usable), every particle is displaced by a length uniform in
+    /// ±`expansion.0` in a uniform direction and a turn uniform in ±`expansion.1`, kept only
+    /// where it lands free (else it stays), and `prior_weights` follow the kept weights. The
+    /// scan then weighs the expanded cloud. Allocates nothing once the buffers have grown.
+    fn expand_if_inconsistent(&mut self, scan: &Scan, rng: &mut Rng64) {
+        let (xy, th) = self.expansion;
+        if (xy <= 0.0 && th <= 0.0)
+            || self.proposal.screen(scan) != Screening::Use
+            || self.consistent_share(scan) > 0.0
+        {
+            return;
+        }
+        let mut moved = std::mem::take(&mut self.scratch);
+        moved.clear();
+        moved.extend_from_slice(self.filter.particles());
+        let support = &self.filter.support;
+        for p in moved.iter_mut() {
+            let r = rng.random_range(-xy..=xy);
+            let dir = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+            let q = Pose::new(
+                p.x + r * dir.cos(),
+                p.y + r * dir.sin(),
+                rtqmdp_world::wrap_angle(p.theta + rng.random_range(-th..=th)),
+            );
+            if support.is_valid(&q) {
+                *p = q;
+            }
+        }
+        let weights = std::mem::take(&mut self.prior_weights);
+        self.filter.set_weighted_particles(&moved, &weights, rng);
+        self.prior_weights = weights;
+        self.prior_weights.clear();
+        self.prior_weights.extend_from_slice(self.filter.weights());
+        self.expansions += 1;
+        self.scratch = moved;
+    }
+
+    /// Expansions before injection so far ([`expand_if_inconsistent`](Self::expand_if_inconsistent)).
+    pub fn expansions(&self) -> u64 {
+        self.expansions
+    }
+
     /// The share of the weight before the last scan (`prior_weights`) on particles the
     /// bounded-error gate finds consistent with `scan`; 0 when the particle set changed size
     /// since (a reset), so that a changed belief counts as contradicted.
@@ -1100,13 +1154,21 @@ impl Localiser for LidarFilter {
         let f = &mut self.filter;
         f.count_update();
         if let Some(u) = odometry {
-            f.motion.mode = match (self.contact, sensed) {
-                (ContactRule::Stop, _) | (ContactRule::Sensed, None) => ContactMode::Stop,
-                (ContactRule::Drop, _) => ContactMode::Drop,
-                (ContactRule::Sensed, Some(false)) => ContactMode::RequireFree,
-                (ContactRule::Sensed, Some(true)) => ContactMode::RequireContact,
+            f.motion.mode = match self.contact {
+                ContactRule::Drop => ContactMode::Drop,
+                ContactRule::Stop | ContactRule::Sensed => ContactMode::Stop,
             };
-            f.predict(u, rng);
+            let reading = sensed.filter(|_| self.contact == ContactRule::Sensed);
+            f.motion.record = reading.is_some();
+            f.motion.contacts.borrow_mut().clear();
+            let used = f.predict(u, rng);
+            if let (Some(blocked), true) = (reading, used) {
+                // the particles that agree with the bumper, unless none does
+                let contacts = std::mem::take(&mut *f.motion.contacts.borrow_mut());
+                f.keep_only(|i| contacts[i] == blocked);
+                *f.motion.contacts.borrow_mut() = contacts;
+            }
+            f.motion.record = false;
         }
         self.weigh_and_resample(scan, None, rng);
     }

@@ -139,10 +139,10 @@ impl Expansion {
 #[serde(rename_all = "snake_case")]
 pub enum ContactRule {
     /// By the robot's bumper reading ([`Localiser::sense_contact`](crate::Localiser::sense_contact)):
-    /// when the frame was reported free a blocked particle is dropped (it contradicts the
-    /// reading); when it was reported blocked a blocked particle stops at the wall and one that
-    /// moved freely is dropped. A recording's odometry is measured, so there a particle whose
-    /// path the measured motion blocks is dropped (it contradicts the measurement).
+    /// a blocked particle stops at the wall, and the particles that disagree with the reading
+    /// (blocked when it says free, free when it says blocked) are dropped — unless every
+    /// particle disagrees, when the reading is not used. A recording's odometry is measured,
+    /// so there it counts as a reading "free".
     #[default]
     Sensed,
     /// It moves to the last free point of its straight path (bisection, as the simulator's
@@ -173,9 +173,9 @@ pub enum GlobalInit {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InjectWhen {
-    /// When the averages ask for it and less than half of the predicted belief's weight is
-    /// consistent with the scan (the bounded-error gate): never into a belief that explains
-    /// the scan.
+    /// When the averages ask for it and no particle of the predicted belief is consistent
+    /// with the scan (the bounded-error gate's set estimate is empty): never into a belief
+    /// any part of which explains the scan.
     #[default]
     Inconsistent,
     /// Whenever the short-term average falls below the long-term one (AMCL's rule; the rule
@@ -227,6 +227,13 @@ pub struct LidarFilterConfig {
     /// Kind `lidar`: replace particles only when the scan contradicts the belief
     /// (`"inconsistent"`) or at every dip of the averages (`"dip"`).
     pub inject_when: InjectWhen,
+    /// Kind `lidar` with `inject_when = "inconsistent"`: a belief no particle of which is
+    /// consistent with the scan is first expanded by a displacement uniform in ± this \[m\]
+    /// (emcl2's `expansion_radius_position`; 0: no expansion).
+    pub expansion_xy: f64,
+    /// The expansion's turn, uniform in ± this \[rad\] (emcl2's
+    /// `expansion_radius_orientation`).
+    pub expansion_theta: f64,
     /// The odometry motion model and update gate for recordings (`[localisation.odometry]`;
     /// optional, absent unless written: the simulated trials keep the action model). Read and
     /// checked; no localiser reads it yet.
@@ -258,6 +265,8 @@ impl Default for LidarFilterConfig {
             contact: ContactRule::Sensed,
             global_init: GlobalInit::Scan,
             inject_when: InjectWhen::Inconsistent,
+            expansion_xy: 0.1,
+            expansion_theta: 0.2,
             odometry: None,
             adaptive: None,
         }
@@ -336,6 +345,18 @@ impl LidarFilterConfig {
         ] {
             if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
                 return Err(bad(f, "a σ in [0, 10]", v.to_string()));
+            }
+        }
+        for (f, v, top) in [
+            ("expansion_xy", self.expansion_xy, 10.0),
+            (
+                "expansion_theta",
+                self.expansion_theta,
+                std::f64::consts::PI,
+            ),
+        ] {
+            if !(v.is_finite() && (0.0..=top).contains(&v)) {
+                return Err(bad(f, &format!("a radius in [0, {top}]"), v.to_string()));
             }
         }
         if self.reset_tries == 0 || self.reset_tries > 1_000_000 {

@@ -580,7 +580,7 @@ fn a_registry_takes_one_more_kind_and_refuses_a_second_of_a_name() {
 #[test]
 fn the_recording_sections_are_optional_named_and_absent_from_the_defaults() {
     let t = toml::Table::try_from(LidarFilterConfig::default()).unwrap();
-    assert_eq!(t.len(), 16, "{t:?}");
+    assert_eq!(t.len(), 18, "{t:?}");
     assert!(!t.contains_key("odometry") && !t.contains_key("adaptive"));
     let mut c = rtqmdp_world::WorldConfig::default();
     FilterSettings::default().store(&mut c);
@@ -853,12 +853,18 @@ fn map_filters_stop_blocked_particles_and_read_the_bumper() {
             .filter(|(_, w)| **w > 0.0);
         assert!(survivors.all(|(p, _)| p.x < 1000.0));
     }
-    // a free reading checks the path: every particle is contradicted and the filter resets
+    // a free reading that every particle contradicts is not used: they stop at the wall
     let mut f = build(ContactRule::Sensed, &mut rng);
     f.set_particles(&facing(500), &mut rng);
     f.sense_contact(false);
     f.update_frame(Some(&forward), &[], None, &mut rng);
-    assert_eq!(f.stats().uniform_resets, 1, "every particle dropped");
+    assert_eq!(f.stats().uniform_resets, 0);
+    assert!(
+        f.particles()
+            .iter()
+            .all(|p| (1290.0..1400.0).contains(&p.x))
+    );
+    assert!(f.weights().iter().all(|&w| w > 0.0));
 
     // half the cloud faces away from the wall and moves freely: a blocked reading drops it
     let mut cloud = facing(250);
@@ -867,15 +873,25 @@ fn map_filters_stop_blocked_particles_and_read_the_bumper() {
     f.set_particles(&cloud, &mut rng);
     f.sense_contact(true);
     f.update_frame(Some(&forward), &[], None, &mut rng);
-    let kept: Vec<&Pose> = f
-        .particles()
-        .iter()
-        .zip(f.weights())
-        .filter(|(_, w)| **w > 0.0)
-        .map(|(p, _)| p)
-        .collect();
-    assert_eq!(kept.len(), 250);
-    assert!(kept.iter().all(|p| (1290.0..1400.0).contains(&p.x)));
+    let kept = |f: &LidarFilter| -> Vec<Pose> {
+        f.particles()
+            .iter()
+            .zip(f.weights())
+            .filter(|(_, w)| **w > 0.0)
+            .map(|(p, _)| *p)
+            .collect()
+    };
+    let k = kept(&f);
+    assert_eq!(k.len(), 250);
+    assert!(k.iter().all(|p| (1290.0..1400.0).contains(&p.x)));
+    // and a free reading keeps the half that moved freely
+    let mut g = build(ContactRule::Sensed, &mut rng);
+    g.set_particles(&cloud, &mut rng);
+    g.sense_contact(false);
+    g.update_frame(Some(&forward), &[], None, &mut rng);
+    let k = kept(&g);
+    assert_eq!(k.len(), 250);
+    assert!(k.iter().all(|p| p.x > 1700.0));
     // the reading is for one frame: the next, unreported, stops blocked particles again
     f.update_frame(Some(&forward), &[], None, &mut rng);
     assert_eq!(f.stats().uniform_resets, 0);

@@ -488,7 +488,12 @@ impl Lidar {
             let truth = *z;
             *z = if u < self.cumulative[0] {
                 let n: f64 = StandardNormal.sample(&mut *rng);
-                (truth + c.sigma_hit * n).clamp(0.0, max)
+                if truth >= max {
+                    // no surface within range: no return, not a blurred phantom below max
+                    max
+                } else {
+                    (truth + c.sigma_hit * n).clamp(0.0, max)
+                }
             } else if u < self.cumulative[1] {
                 let v: f64 = rng.random();
                 let tail = 1.0 - (-c.lambda_short * truth).exp();
