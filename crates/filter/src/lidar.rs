@@ -38,6 +38,19 @@
 //! The kind `lidar-uniform` recovers as the paper's uniform MCL does: when every particle is
 //! eliminated it resets from the scan (uniform free poses tried until consistent, then a
 //! uniform free pose).
+//!
+//! **On a map, both kinds** (issue #26; `docs/world.md`, "Recovery and global localisation on
+//! a map, revised"; each rule has a switch in [`LidarFilterConfig`]):
+//!
+//! - *Contact* ([`ContactRule`], [`AtContact`]): a particle whose motion is blocked stops at
+//!   the wall (its path checked at cell steps), and the bumper's reading
+//!   ([`Localiser::sense_contact`]) drops the particles that disagree with it, unless all do;
+//!   a recording's measured odometry counts as a reading "free".
+//! - *Global localisation from the scan* ([`GlobalInit`]): a uniform belief is redrawn from
+//!   the scan-consistent poses before the scan weighs it.
+//! - *Injection only into a contradicted belief* ([`InjectWhen`], kind `lidar`): augmented MCL
+//!   replaces particles only when no particle passes the bounded-error gate, and only after
+//!   an expansion by emcl2's ±0.1 m / ±0.2 rad failed to make one pass.
 
 use crate::adaptive::KldResampler;
 use crate::core::{ParticleFilter, Predict, Rejection, Reweight, Screening, Support, Systematic};
@@ -1106,7 +1119,8 @@ impl LidarFilter {
         self.scratch = moved;
     }
 
-    /// Expansions before injection so far ([`expand_if_inconsistent`](Self::expand_if_inconsistent)).
+    /// Expansions before injection so far (a belief no particle of which passed the gate,
+    /// displaced by the expansion radii before the scan weighed it).
     pub fn expansions(&self) -> u64 {
         self.expansions
     }

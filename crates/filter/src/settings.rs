@@ -235,13 +235,13 @@ pub struct LidarFilterConfig {
     /// `expansion_radius_orientation`).
     pub expansion_theta: f64,
     /// The odometry motion model and update gate for recordings (`[localisation.odometry]`;
-    /// optional, absent unless written: the simulated trials keep the action model). Read and
-    /// checked; no localiser reads it yet.
+    /// optional, absent unless written: the simulated trials keep the action model; a replay
+    /// without it uses nav2's defaults).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub odometry: Option<OdometryMotionConfig>,
     /// KLD-sampling's adaptive particle count (`[localisation.adaptive]`; optional, absent
-    /// unless written: the simulated trials keep N fixed). Read and checked; no localiser reads
-    /// it yet.
+    /// unless written: the simulated trials keep N fixed; a replay without it uses nav2's
+    /// defaults).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adaptive: Option<AdaptiveCountConfig>,
 }
