@@ -714,11 +714,13 @@ impl<U: ?Sized, M: Predict<Pose, U>> Predict<Pose, U> for AtContact<M> {
     fn predict<R: rand::Rng + ?Sized>(&self, s: &mut Pose, u: &U, rng: &mut R) {
         let from = *s;
         self.inner.predict(s, u, rng);
-        if self.mode == ContactMode::Drop || !self.map.is_pose_free(&from) {
-            return;
-        }
-        let contact = contact_on_path(&self.map, &from, s);
+        let contact = if self.mode == ContactMode::Drop || !self.map.is_pose_free(&from) {
+            None
+        } else {
+            contact_on_path(&self.map, &from, s)
+        };
         if self.record {
+            // one flag per call, so that flag i is particle i's
             self.contacts.borrow_mut().push(contact.is_some());
         }
         if let Some(at_wall) = contact {
@@ -911,7 +913,7 @@ impl LidarFilter {
         };
         let used = self.filter.predict_with(&motion, &step, rng);
         let contacts = motion.contacts.into_inner();
-        if sensed && used {
+        if sensed && used && contacts.len() == self.filter.particles().len() {
             self.filter.keep_only(|i| !contacts[i]);
         }
         *self.filter.motion.contacts.borrow_mut() = contacts;
@@ -1179,7 +1181,9 @@ impl Localiser for LidarFilter {
             if let (Some(blocked), true) = (reading, used) {
                 // the particles that agree with the bumper, unless none does
                 let contacts = std::mem::take(&mut *f.motion.contacts.borrow_mut());
-                f.keep_only(|i| contacts[i] == blocked);
+                if contacts.len() == f.particles().len() {
+                    f.keep_only(|i| contacts[i] == blocked);
+                }
                 *f.motion.contacts.borrow_mut() = contacts;
             }
             f.motion.record = false;
