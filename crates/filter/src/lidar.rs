@@ -729,6 +729,23 @@ impl<U: ?Sized, M: Predict<Pose, U>> Predict<Pose, U> for AtContact<M> {
     }
 }
 
+/// The motion mode of a contact rule (the bumper's reading is applied after the motion).
+fn contact_mode(rule: ContactRule) -> ContactMode {
+    match rule {
+        ContactRule::Drop => ContactMode::Drop,
+        ContactRule::Stop | ContactRule::Sensed => ContactMode::Stop,
+    }
+}
+
+/// After a motion update that recorded one contact flag per particle: keeps the particles
+/// whose flag agrees with the bumper's reading `blocked`, unless none does
+/// ([`ParticleFilter::keep_only`]).
+fn keep_agreeing(filter: &mut LidarParticles, contacts: &[bool], blocked: bool) {
+    if contacts.len() == filter.particles().len() {
+        filter.keep_only(|i| contacts[i] == blocked);
+    }
+}
+
 /// The particle filter inside a [`LidarFilter`].
 pub type LidarParticles =
     ParticleFilter<Pose, AtContact<PoseMotion>, LidarModel, Systematic, Jitter, MapSupport>;
@@ -903,18 +920,14 @@ impl LidarFilter {
         let motion = AtContact {
             inner: *motion,
             map: self.filter.motion.map.clone(),
-            mode: if self.contact == ContactRule::Drop {
-                ContactMode::Drop
-            } else {
-                ContactMode::Stop
-            },
+            mode: contact_mode(self.contact),
             contacts: std::cell::RefCell::new(contacts),
             record: sensed,
         };
         let used = self.filter.predict_with(&motion, &step, rng);
         let contacts = motion.contacts.into_inner();
-        if sensed && used && contacts.len() == self.filter.particles().len() {
-            self.filter.keep_only(|i| !contacts[i]);
+        if sensed && used {
+            keep_agreeing(&mut self.filter, &contacts, false);
         }
         *self.filter.motion.contacts.borrow_mut() = contacts;
         used
@@ -957,15 +970,18 @@ impl LidarFilter {
         rng: &mut Rng64,
     ) {
         let gated = self.injects && self.inject_when == InjectWhen::Inconsistent;
+        // the predicted belief's consistent share, when the expansion test already measured it
+        let mut share = None;
         if let Some(scan) = scan {
             self.global_from_scan(scan, rng);
             if gated {
                 self.prior_weights.clear();
                 self.prior_weights.extend_from_slice(self.filter.weights());
-                self.expand_if_inconsistent(scan, rng);
+                share = self.expand_if_inconsistent(scan, rng);
             }
         }
         let f = &mut self.filter;
+        let resets = f.stats().resets;
         let mut inject = 0.0;
         if let Some(scan) = scan
             && f.observe_parallel(scan, &mut self.factors, rng)
@@ -985,10 +1001,13 @@ impl LidarFilter {
                 inject = (1.0 - self.w_fast / self.w_slow).max(0.0);
             }
         }
+        if self.filter.stats().resets != resets {
+            share = None; // the scan reset the particles: measure them anew
+        }
         if inject > 0.0
             && gated
             && let Some(scan) = scan
-            && self.consistent_share(scan) > 0.0
+            && share.unwrap_or_else(|| self.consistent_share(scan)) > 0.0
         {
             inject = 0.0;
         }
@@ -1087,14 +1106,17 @@ impl LidarFilter {
     /// (and the scan is usable), every particle is displaced by a length uniform in
     /// ±`expansion.0` in a uniform direction and a turn uniform in ±`expansion.1`, kept only
     /// where it lands free (else it stays), and `prior_weights` follow the kept weights. The
-    /// scan then weighs the expanded cloud. Allocates nothing once the buffers have grown.
-    fn expand_if_inconsistent(&mut self, scan: &Scan, rng: &mut Rng64) {
+    /// scan then weighs the expanded cloud. Returns the consistent share when it measured it
+    /// and left the cloud as it was (`None` when it did not measure, or expanded). Allocates
+    /// nothing once the buffers have grown.
+    fn expand_if_inconsistent(&mut self, scan: &Scan, rng: &mut Rng64) -> Option<f64> {
         let (xy, th) = self.expansion;
-        if (xy <= 0.0 && th <= 0.0)
-            || self.proposal.screen(scan) != Screening::Use
-            || self.consistent_share(scan) > 0.0
-        {
-            return;
+        if (xy <= 0.0 && th <= 0.0) || self.proposal.screen(scan) != Screening::Use {
+            return None;
+        }
+        let share = self.consistent_share(scan);
+        if share > 0.0 {
+            return Some(share);
         }
         let mut moved = std::mem::take(&mut self.scratch);
         moved.clear();
@@ -1119,6 +1141,7 @@ impl LidarFilter {
         self.prior_weights.extend_from_slice(self.filter.weights());
         self.expansions += 1;
         self.scratch = moved;
+        None
     }
 
     /// Expansions before injection so far (a belief no particle of which passed the gate,
@@ -1148,11 +1171,6 @@ impl LidarFilter {
             .map(|(_, w)| w)
             .sum()
     }
-
-    /// How this filter's motion update treats blocked particles.
-    pub fn contact_rule(&self) -> ContactRule {
-        self.contact
-    }
 }
 
 impl Localiser for LidarFilter {
@@ -1170,10 +1188,7 @@ impl Localiser for LidarFilter {
         let f = &mut self.filter;
         f.count_update();
         if let Some(u) = odometry {
-            f.motion.mode = match self.contact {
-                ContactRule::Drop => ContactMode::Drop,
-                ContactRule::Stop | ContactRule::Sensed => ContactMode::Stop,
-            };
+            f.motion.mode = contact_mode(self.contact);
             let reading = sensed.filter(|_| self.contact == ContactRule::Sensed);
             f.motion.record = reading.is_some();
             f.motion.contacts.borrow_mut().clear();
@@ -1181,9 +1196,7 @@ impl Localiser for LidarFilter {
             if let (Some(blocked), true) = (reading, used) {
                 // the particles that agree with the bumper, unless none does
                 let contacts = std::mem::take(&mut *f.motion.contacts.borrow_mut());
-                if contacts.len() == f.particles().len() {
-                    f.keep_only(|i| contacts[i] == blocked);
-                }
+                keep_agreeing(f, &contacts, blocked);
                 *f.motion.contacts.borrow_mut() = contacts;
             }
             f.motion.record = false;

@@ -293,6 +293,49 @@ fn mm(p: [f64; 3]) -> Pose {
 /// The particle count of a replay or a [`ScanLocaliser`]: a fixed count (checked to be in
 /// 1..=1,000,000), or, for `None`, KLD-sampling's adaptive count from the settings'
 /// `[localisation.adaptive]` (nav2's defaults when absent), starting at its maximum.
+/// A known start as RViz's 2D Pose Estimate gives it: `n` poses drawn about `p` (`[x m, y m,
+/// θ rad]`) with the standard deviations `sigma`, handed to `filter`; an error naming `field`
+/// when none of them is free.
+pub(crate) fn start_about(
+    filter: &mut LidarFilter,
+    p: [f64; 3],
+    sigma: [f64; 3],
+    n: usize,
+    rng: &mut Rng64,
+    field: &'static str,
+) -> Result<(), ExperimentError> {
+    let mut poses = Vec::with_capacity(n);
+    for _ in 0..n {
+        let g = |rng: &mut Rng64| -> f64 { StandardNormal.sample(rng) };
+        poses.push(Pose::new(
+            (p[0] + sigma[0] * g(rng)) * MM,
+            (p[1] + sigma[1] * g(rng)) * MM,
+            p[2] + sigma[2] * g(rng),
+        ));
+    }
+    if filter.set_particles(&poses, rng) == 0 {
+        return Err(ExperimentError::Invalid {
+            field,
+            expected: "a pose near free space of the map",
+            got: format!("{:.3},{:.3},{:.3}", p[0], p[1], p[2]),
+        });
+    }
+    Ok(())
+}
+
+/// The odometry motion model and update gate of a replay: `[localisation.odometry]`, checked,
+/// or nav2's defaults when it is absent.
+pub(crate) fn recording_odometry(
+    params: &FilterParams,
+) -> Result<rtqmdp_filter::OdometryParams, ExperimentError> {
+    Ok(params
+        .lidar
+        .odometry
+        .clone()
+        .unwrap_or_default()
+        .check("localisation.odometry")?)
+}
+
 fn particle_plan(
     params: &FilterParams,
     particles: Option<usize>,
@@ -362,30 +405,9 @@ pub fn replay(
         }
     };
     if let RecordingStart::Known(p) = options.start {
-        let s = options.start_sigma;
-        let mut poses = Vec::with_capacity(n);
-        for _ in 0..n {
-            let g = |rng: &mut Rng64| -> f64 { StandardNormal.sample(rng) };
-            poses.push(Pose::new(
-                (p[0] + s[0] * g(&mut rng)) * MM,
-                (p[1] + s[1] * g(&mut rng)) * MM,
-                p[2] + s[2] * g(&mut rng),
-            ));
-        }
-        if filter.set_particles(&poses, &mut rng) == 0 {
-            return Err(ExperimentError::Invalid {
-                field: "start",
-                expected: "a pose near free space of the map",
-                got: format!("{:.3},{:.3},{:.3}", p[0], p[1], p[2]),
-            });
-        }
+        start_about(&mut filter, p, options.start_sigma, n, &mut rng, "start")?;
     }
-    let odo = params
-        .lidar
-        .odometry
-        .clone()
-        .unwrap_or_default()
-        .check("localisation.odometry")?;
+    let odo = recording_odometry(params)?;
     let (motion, mut gate) = (odo.motion, odo.gate);
     let odometry: Vec<(f64, [f64; 3])> = data.odometry.iter().map(to_pose).collect();
     let mut skipped = Skipped::default();

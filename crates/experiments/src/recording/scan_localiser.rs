@@ -89,12 +89,7 @@ impl ScanLocaliser {
             });
         }
         let (adaptive, n) = particle_plan(params, particles)?;
-        let odo = params
-            .lidar
-            .odometry
-            .clone()
-            .unwrap_or_default()
-            .check("localisation.odometry")?;
+        let odo = recording_odometry(params)?;
         let mut rng: Rng64 = rng_from_seed(seed, 40);
         let on_map = Arc::new(map.clone());
         let filter = Self::build(kind, world, &on_map, params, n, &mut rng);
@@ -165,24 +160,7 @@ impl ScanLocaliser {
             &mut self.rng,
         );
         if let Some(p) = start {
-            let s = self.start_sigma;
-            let rng = &mut self.rng;
-            let mut poses = Vec::with_capacity(n);
-            for _ in 0..n {
-                let g = |rng: &mut Rng64| -> f64 { StandardNormal.sample(rng) };
-                poses.push(Pose::new(
-                    (p[0] + s[0] * g(rng)) * MM,
-                    (p[1] + s[1] * g(rng)) * MM,
-                    p[2] + s[2] * g(rng),
-                ));
-            }
-            if filter.set_particles(&poses, rng) == 0 {
-                return Err(ExperimentError::Invalid {
-                    field: "pose",
-                    expected: "a pose near free space of the map",
-                    got: format!("{:.3},{:.3},{:.3}", p[0], p[1], p[2]),
-                });
-            }
+            start_about(&mut filter, p, self.start_sigma, n, &mut self.rng, "pose")?;
         }
         self.filter = filter;
         self.kld = self.adaptive.map(KldResampler::new);
